@@ -1,0 +1,65 @@
+"""Bodies: what a controller perceives through and acts on."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Generic, TypeVar
+
+__all__ = ["Body", "VirtualBody"]
+
+P = TypeVar("P")
+C = TypeVar("C")
+
+
+class VirtualBody(ABC, Generic[P, C]):
+    """Anything a controller can sit on: a real body, or a layer seen from above.
+
+    It gives percepts of type ``P`` and takes commands of type ``C``.
+    """
+
+    #: Shown in reprs and used to name trace columns.
+    name: str = "body"
+    #: Base ticks between two runs; a real body runs every tick.
+    period: int = 1
+
+    def merge(self, earlier: P, later: P) -> P:
+        """Combine two percepts the layer above has not seen yet into one.
+
+        The default keeps the later one. Override it when a percept carries
+        events, such as "arrived", that must reach a slower layer: an event
+        is kept until the layer above has seen it.
+        """
+        del earlier
+        return later
+
+    @property
+    def body(self) -> Body[object, object]:
+        """The real body at the bottom of the stack."""
+        raise NotImplementedError
+
+
+class Body(VirtualBody[P, C]):
+    """A robot's body: sensors give percepts, actuators take commands.
+
+    Reactions nothing controls, such as a crash, happen inside :meth:`act`.
+    """
+
+    @abstractmethod
+    def sense(self) -> P:
+        """What the sensors report now. Sensing does not change the body or the world."""
+
+    @abstractmethod
+    def act(self, command: C) -> None:
+        """Carry out ``command`` for one tick, including any uncontrolled reaction."""
+
+    def reset(self) -> None:
+        """Put the body back where it started. The default does nothing."""
+
+    @property
+    def body(self) -> Body[object, object]:
+        """A body is its own bottom."""
+        return self  # type: ignore[return-value]
+
+    def __repr__(self) -> str:
+        """Its name, in the nesting style of the layers above it."""
+        return f"<{self.name}>"

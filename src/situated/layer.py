@@ -1,0 +1,123 @@
+"""Layers: controllers that treat the layer below as a virtual body.
+
+Every base tick has two passes (see ``docs/ticks.md``):
+
+1. percepts flow up: each layer that runs tells the one above what it
+   perceives, from its own state and the percept from below
+   (:meth:`Layer.perceive`);
+2. commands flow down: each layer that runs computes its command to the layer
+   below and its next state, from its state, the percept from below and the
+   command from above (:meth:`Layer.command`, :meth:`Layer.transition`).
+"""
+
+from __future__ import annotations
+
+from abc import abstractmethod
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
+
+from situated.body import Body, VirtualBody
+from situated.controller import Controller
+
+__all__ = ["Layer", "LayerController", "LayerPercept"]
+
+S = TypeVar("S")
+PB = TypeVar("PB")  # percept from below
+CB = TypeVar("CB")  # command to below
+PA = TypeVar("PA")  # percept to above
+CA = TypeVar("CA")  # command from above
+
+
+class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
+    """A controller in a hierarchy, and a virtual body for the layer above it.
+
+    Subclasses give :meth:`initial_state`, :meth:`perceive`, :meth:`command` and
+    :meth:`transition`. They may override :meth:`step` to compute the last two
+    together, and :meth:`merge` to keep events for a slower layer above.
+    """
+
+    def __init__(self, below: VirtualBody[PB, CB], *, period: int = 1, name: str | None = None) -> None:
+        """Stack this layer on ``below``; it runs every ``period`` base ticks."""
+        if isinstance(period, bool) or not isinstance(period, int) or period < 1:
+            raise ValueError(f"a layer's period must be a positive whole number of ticks, got {period!r}")
+        self.below = below
+        self.period = period
+        if name is not None:
+            self.name = name
+        elif "name" not in type(self).__dict__:
+            self.name = type(self).__name__
+        #: The current belief state; the runner keeps it up to date.
+        self.state: S = self.initial_state()
+
+    @abstractmethod
+    def initial_state(self) -> S:
+        """The belief state before the first tick."""
+
+    @abstractmethod
+    def perceive(self, state: S, percept: PB) -> PA:
+        """What this layer tells the layer above, given the percept from below."""
+
+    @abstractmethod
+    def command(self, state: S, percept: PB, command: CA) -> CB:
+        """χ: the command to the layer below."""
+
+    @abstractmethod
+    def transition(self, state: S, percept: PB, command: CA) -> S:
+        """σ: the next belief state."""
+
+    def step(self, state: S, percept: PB, command: CA) -> tuple[CB, S]:
+        """The command to the layer below and the next state, together."""
+        return self.command(state, percept, command), self.transition(state, percept, command)
+
+    def reset(self) -> None:
+        """Return this layer and everything below it to their initial states."""
+        self.state = self.initial_state()
+        below = self.below
+        if isinstance(below, Layer | Body):
+            below.reset()
+
+    @property
+    def body(self) -> Body[object, object]:
+        """The real body at the bottom of the stack."""
+        return self.below.body
+
+    def as_controller(self) -> LayerController[S, PB, CB, PA, CA]:
+        """Read this layer as a plain controller, for the causality checker."""
+        return LayerController(self)
+
+    def __repr__(self) -> str:
+        """Nested like Gymnasium wrappers: ``<Top<Middle<DeliveryBody>>>``."""
+        return f"<{self.name}{self.below!r}>"
+
+
+@dataclass(frozen=True, slots=True)
+class LayerPercept(Generic[PB, CA]):
+    """What a layer observes in one tick when seen as a plain controller."""
+
+    below: PB
+    above: CA
+
+
+@dataclass(frozen=True, slots=True)
+class LayerController(Controller[Any, LayerPercept[PB, CA], tuple[CB, PA]], Generic[S, PB, CB, PA, CA]):
+    """A layer read as a controller: its percept is (percept from below, command from above).
+
+    Its command is (command to below, percept to above).
+    """
+
+    layer: Layer[S, PB, CB, PA, CA]
+
+    def initial_state(self) -> S:
+        """The layer's initial state."""
+        return self.layer.initial_state()
+
+    def transition(self, state: S, percept: LayerPercept[PB, CA]) -> S:
+        """The layer's σ."""
+        return self.layer.transition(state, percept.below, percept.above)
+
+    def command(self, state: S, percept: LayerPercept[PB, CA]) -> tuple[CB, PA]:
+        """The layer's χ together with what it perceives."""
+        return (
+            self.layer.command(state, percept.below, percept.above),
+            self.layer.perceive(state, percept.below),
+        )

@@ -1,0 +1,190 @@
+"""The runner: steps a hierarchy of layers on a body and records the traces between them."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any, Generic, TypeVar
+
+from situated.body import Body, VirtualBody
+from situated.layer import Layer
+from situated.trace import FIRST_TICK, Trace
+
+__all__ = ["Boundary", "RunResult", "Runner", "StopReason", "levels_of"]
+
+R = TypeVar("R")
+
+
+class StopReason(Enum):
+    """Why :meth:`Runner.run` returned."""
+
+    UNTIL = "until"
+    """The stop condition held for the top layer's report."""
+    TICK_LIMIT = "tick-limit"
+    """The requested number of ticks ran."""
+
+
+@dataclass(frozen=True, slots=True)
+class Boundary:
+    """The traces across one boundary: what went up, and what came down.
+
+    ``lower`` perceives for ``upper``; the ticks are those at which ``upper``
+    ran. ``commands`` is ``None`` for the boundary above the top layer.
+    """
+
+    lower: str
+    upper: str
+    percepts: Trace[Any]
+    commands: Trace[Any] | None
+
+
+@dataclass(frozen=True, slots=True)
+class RunResult(Generic[R]):
+    """How a call to :meth:`Runner.run` ended."""
+
+    ticks: int
+    """Ticks run by this call."""
+    last_tick: int
+    """The runner's clock after the call."""
+    reason: StopReason
+    report: R | None
+    """The top layer's latest report to the runner."""
+
+
+def levels_of(
+    top: VirtualBody[Any, Any],
+) -> tuple[Body[Any, Any], tuple[Layer[Any, Any, Any, Any, Any], ...]]:
+    """The body at the bottom of ``top`` and the layers above it, bottom first."""
+    layers: list[Layer[Any, Any, Any, Any, Any]] = []
+    node: VirtualBody[Any, Any] = top
+    while isinstance(node, Layer):
+        layers.append(node)
+        node = node.below
+    if not isinstance(node, Body):
+        raise TypeError(f"the bottom of a hierarchy must be a Body, got {node!r}")
+    layers.reverse()
+    return node, tuple(layers)
+
+
+class Runner(Generic[R]):
+    """Steps a hierarchy tick by tick, deterministically, recording every boundary.
+
+    ``R`` is the type of the top layer's report (its percept for the runner).
+    ``command`` is the command the runner gives the top layer every tick.
+    """
+
+    def __init__(self, top: VirtualBody[R, Any], *, record: bool = True, command: object = None) -> None:
+        """Prepare to run ``top`` from tick 1."""
+        self.top = top
+        self.record = record
+        self.command = command
+        self.body, self.layers = levels_of(top)
+        below: VirtualBody[Any, Any] = self.body
+        for layer in self.layers:
+            if layer.period % below.period:
+                raise ValueError(
+                    f"layer {layer.name!r} runs every {layer.period} ticks, which is not a multiple of"
+                    f" the {below.period} of {below.name!r} below it"
+                )
+            below = layer
+        self._cycle = self.layers[-1].period if self.layers else 1
+        # How many layers (counted from the bottom) run at each phase of the cycle.
+        self._running = tuple(
+            sum(1 for layer in self.layers if phase % layer.period == 0) for phase in range(self._cycle)
+        )
+        self.reset(reset_hierarchy=False)
+
+    def reset(self, *, reset_hierarchy: bool = True) -> None:
+        """Rewind the clock to tick 0, clear the traces, and reset the body and layers."""
+        if reset_hierarchy:
+            self.body.reset()
+            for layer in self.layers:
+                layer.state = layer.initial_state()
+        n = len(self.layers)
+        self.tick = FIRST_TICK - 1
+        self.report: R | None = None
+        self._inbox: list[Any] = [None] * (n + 1)
+        self._seen: list[Any] = [None] * n
+        self._held: list[Any] = [*([None] * n), self.command]
+        lower = [self.body, *self.layers]
+        upper = [layer.name for layer in self.layers] + ["runner"]
+        self.boundaries = tuple(
+            Boundary(
+                lower[i].name,
+                upper[i],
+                Trace(period=lower[i + 1].period if i < n else self._cycle),
+                Trace(period=lower[i + 1].period) if i < n else None,
+            )
+            for i in range(n + 1)
+        )
+
+    def boundary(self, lower: str) -> Boundary:
+        """The boundary above the level called ``lower``."""
+        for b in self.boundaries:
+            if b.lower == lower:
+                return b
+        raise KeyError(lower)
+
+    def step(self) -> R | None:
+        """Run one base tick and return the top layer's latest report."""
+        self.run(1)
+        return self.report
+
+    def run(self, max_ticks: int, until: Callable[[R], bool] | None = None) -> RunResult[R]:  # noqa: C901 - the tick loop is inlined for speed
+        """Run up to ``max_ticks`` ticks, stopping early after a tick at which ``until(report)`` holds."""
+        if max_ticks < 0:
+            raise ValueError(f"max_ticks must not be negative, got {max_ticks}")
+        layers = self.layers
+        n_layers = len(layers)
+        merges = [lower.merge for lower in (self.body, *layers)]
+        perceives = [layer.perceive for layer in layers]
+        steps = [layer.step for layer in layers]
+        sense = self.body.sense
+        act = self.body.act
+        inbox, seen, held = self._inbox, self._seen, self._held
+        running, cycle = self._running, self._cycle
+        record = self.record
+        pts = [b.percepts.data.append for b in self.boundaries]
+        cts = [b.commands.data.append for b in self.boundaries if b.commands is not None]
+        report = self.report
+        t = self.tick
+        done = 0
+        reason = StopReason.TICK_LIMIT
+        while done < max_ticks:
+            t += 1
+            done += 1
+            n = running[(t - FIRST_TICK) % cycle]
+            p = sense()
+            # Percepts flow up through the layers that run at this tick.
+            for i in range(n):
+                held_p = inbox[i]
+                if held_p is not None:
+                    p = merges[i](held_p, p)
+                    inbox[i] = None
+                seen[i] = p
+                p = perceives[i](layers[i].state, p)
+            if n < n_layers:
+                held_p = inbox[n]
+                inbox[n] = p if held_p is None else merges[n](held_p, p)
+            else:
+                report = p
+            # Commands flow down; a layer that does not run keeps its last command.
+            c = held[n]
+            for i in range(n - 1, -1, -1):
+                layer = layers[i]
+                c, layer.state = steps[i](layer.state, seen[i], c)
+                held[i] = c
+            act(held[0])
+            if record:
+                for i in range(n):
+                    pts[i](seen[i])
+                    cts[i](held[i])
+                if n == n_layers:
+                    pts[n](report)
+            if until is not None and report is not None and until(report):
+                reason = StopReason.UNTIL
+                break
+        self.tick = t
+        self.report = report
+        return RunResult(done, t, reason, report)

@@ -1,0 +1,1 @@
+"""The worlds shipped with situated, as YAML files."""
