@@ -19,7 +19,6 @@ import time
 from collections.abc import Callable
 
 import reference_plain
-
 from situated import Runner
 from situated.delivery import DeliveryBody, delivery_robot, plan_finished
 from situated.scenario import load_scenario
@@ -66,7 +65,9 @@ def main() -> None:
         "body alone": ticks_per_second(body_alone, args.runs, args.repeats),
         "plain reference (no traces)": ticks_per_second(reference_plain.run, args.runs, args.repeats),
     }
-    print(f"default plan: {len(script)} body ticks per run, {args.runs} runs x {args.repeats} repeats (median)")
+    print(
+        f"default plan: {len(script)} body ticks per run, {args.runs} runs x {args.repeats} repeats (median)"
+    )
     for name, rate in figures.items():
         print(f"  {name:<28} {rate:>10,.0f} body ticks/s")
     ratio = figures["hierarchy, traces on"] / figures["plain reference (no traces)"]

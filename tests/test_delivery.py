@@ -191,3 +191,22 @@ def test_unknown_plan_location_is_rejected():
     sc = load_scenario("default")
     with pytest.raises(KeyError, match="unknown location 'kitchen'"):
         delivery_robot(sc.world, ["kitchen"])
+
+
+@pytest.mark.parametrize("record", [True, False])
+def test_unrolled_loop_equals_the_general_loop(record):
+    """The fast loop used when every layer runs every tick gives exactly the general loop's run."""
+    results = []
+    for unroll in (True, False):
+        sc = load_scenario("default")
+        runner = Runner(delivery_robot(sc.world, sc.plan), record=record)
+        runner._unroll = unroll
+        res = runner.run(5000, plan_finished)
+        results.append(
+            (
+                res,
+                runner.body.sense(),
+                [(b.percepts.data, b.commands and b.commands.data) for b in runner.boundaries],
+            )
+        )
+    assert results[0] == results[1]

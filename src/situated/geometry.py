@@ -10,6 +10,8 @@ import math
 from dataclasses import dataclass
 from typing import TypeAlias
 
+_floor = math.floor
+
 __all__ = [
     "Point",
     "Segment",
@@ -170,4 +172,4 @@ class SegmentGrid:
     def near(self, x: float, y: float) -> SegmentTable | None:
         """The segments that may be within reach of (x, y), or ``None`` if there are none."""
         size = self.cell
-        return self.cells.get((math.floor(x / size), math.floor(y / size)))
+        return self.cells.get((_floor(x / size), _floor(y / size)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
@@ -93,6 +94,8 @@ class Runner(Generic[R]):
         self._running = tuple(
             sum(1 for layer in self.layers if phase % layer.period == 0) for phase in range(self._cycle)
         )
+        self._loops: dict[tuple[bool, bool], Callable[..., Any]] = {}
+        self._unroll = True  # the tests turn it off to compare with the general loop
         self.reset(reset_hierarchy=False)
 
     def reset(self, *, reset_hierarchy: bool = True) -> None:
@@ -102,6 +105,7 @@ class Runner(Generic[R]):
             for layer in self.layers:
                 layer.state = layer.initial_state()
         n = len(self.layers)
+        self._loops.clear()  # they hold the old traces' append methods
         self.tick = FIRST_TICK - 1
         self.report: R | None = None
         self._inbox: list[Any] = [None] * (n + 1)
@@ -131,10 +135,12 @@ class Runner(Generic[R]):
         self.run(1)
         return self.report
 
-    def run(self, max_ticks: int, until: Callable[[R], bool] | None = None) -> RunResult[R]:  # noqa: C901 - the tick loop is inlined for speed
+    def run(self, max_ticks: int, until: Callable[[R], bool] | None = None) -> RunResult[R]:  # noqa: C901, PLR0915 - the tick loop is inlined for speed
         """Run up to ``max_ticks`` ticks, stopping early after a tick at which ``until(report)`` holds."""
         if max_ticks < 0:
             raise ValueError(f"max_ticks must not be negative, got {max_ticks}")
+        if self._cycle == 1 and self._unroll:
+            return self._run_every_tick(max_ticks, until)
         layers = self.layers
         n_layers = len(layers)
         merges = [lower.merge for lower in (self.body, *layers)]
@@ -188,3 +194,74 @@ class Runner(Generic[R]):
         self.tick = t
         self.report = report
         return RunResult(done, t, reason, report)
+
+    def _run_every_tick(self, max_ticks: int, until: Callable[[R], bool] | None) -> RunResult[R]:
+        """The same loop as :meth:`run` when every layer runs every tick, unrolled for speed."""
+        key = (self.record, until is not None)
+        loop = self._loops.get(key)
+        if loop is None:
+            loop = self._loops[key] = _unrolled_loop(self, record=self.record, has_until=until is not None)
+        done, t, report, stopped, held = loop(max_ticks, until, self.tick, self.report, *self._held)
+        self._held[:] = held
+        self.tick = t
+        self.report = report
+        return RunResult(done, t, StopReason.UNTIL if stopped else StopReason.TICK_LIMIT, report)
+
+
+def _unrolled_loop(runner: Runner[Any], *, record: bool, has_until: bool) -> Callable[..., Any]:
+    """The tick loop for a hierarchy whose layers all run every tick, bound to ``runner``'s levels."""
+    n = len(runner.layers)
+    args: list[Any] = [runner.body.sense, runner.body.act]
+    for layer in runner.layers:
+        args += [layer, layer.perceive, layer.step]
+    if record:
+        for b in runner.boundaries:
+            args.append(b.percepts.data.append)
+            if b.commands is not None:
+                args.append(b.commands.data.append)
+    factory = _loop_factory(n, record=record, has_until=has_until)
+    loop: Callable[..., Any] = factory(*args)
+    return loop
+
+
+@functools.cache
+def _loop_factory(n: int, *, record: bool, has_until: bool) -> Callable[..., Callable[..., Any]]:
+    """Generate, once per shape of hierarchy, a factory for its unrolled tick loop.
+
+    The loop is the hot path of every simulation. Unrolling it over the
+    layers, with each layer's methods bound to local names, removes the list
+    indexing and inner loops of the general :meth:`Runner.run`; this is the
+    technique ``dataclasses`` uses to build ``__init__``. Layer k receives
+    percept ``p{k}`` and command ``c{k+1}``, and sends ``p{k+1}`` up and
+    ``c{k}`` down.
+    """
+    params = ["sense", "act"]
+    for k in range(n):
+        params += [f"L{k}", f"perceive{k}", f"step{k}"]
+    if record:
+        for k in range(n + 1):
+            params.append(f"rp{k}")
+            if k < n:
+                params.append(f"rc{k}")
+    cs = ", ".join(f"c{k}" for k in range(n + 1))
+    body = [f"def loop(max_ticks, until, t, report, {cs}):", "    done = 0", "    stopped = False"]
+    body += ["    while done < max_ticks:", "        t += 1", "        done += 1", "        p0 = sense()"]
+    for k in range(n):
+        body += [f"        s{k} = L{k}.state", f"        p{k + 1} = perceive{k}(s{k}, p{k})"]
+    body.append(f"        report = p{n}")
+    body += [f"        c{k}, L{k}.state = step{k}(s{k}, p{k}, c{k + 1})" for k in range(n - 1, -1, -1)]
+    body.append("        act(c0)")
+    if record:
+        for k in range(n + 1):
+            body.append(f"        rp{k}(p{k})")
+            if k < n:
+                body.append(f"        rc{k}(c{k})")
+    if has_until:
+        body += ["        if until(report):", "            stopped = True", "            break"]
+    body.append(f"    return done, t, report, stopped, [{cs}]")
+    source = f"def factory({', '.join(params)}):\n" + "\n".join("    " + line for line in body)
+    source += "\n    return loop\n"
+    namespace: dict[str, Any] = {}
+    exec(source, namespace)  # noqa: S102 - source built above from fixed templates, no user text
+    factory: Callable[..., Callable[..., Any]] = namespace["factory"]
+    return factory

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
-from math import floor
 from typing import NamedTuple
 
 from situated.body import Body
@@ -87,8 +86,10 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         # Headings take few distinct values (multiples of the turn angle from the
         # start), so each heading's move and whisker vectors are computed once.
         self._vectors: dict[float, tuple[float, float, float, float]] = {}
-        self._grid_version = -1
+        self._turn = self.config.turn
         self._grid = SegmentGrid(1.0, {})
+        self._grid_version = -1
+        self._near: SegmentTable | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -98,6 +99,7 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         self.y = start.y
         self.heading = start.heading
         self.crashed = False
+        self._grid_version = -1  # look the walls up again at the new position
 
     def _vectors_for(self, heading: float) -> tuple[float, float, float, float]:
         cfg = self.config
@@ -112,21 +114,21 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         self._vectors[heading] = v
         return v
 
-    def _walls_near(self, x: float, y: float) -> SegmentTable | None:
-        world = self.world
-        if world.version != self._grid_version:
+    def _walls_here(self) -> SegmentTable | None:
+        """The walls that may be within reach of the current position, or ``None``."""
+        if self.world.version != self._grid_version:
             cfg = self.config
             # The margin covers rounding at cell edges; missing a wall is never an option.
             reach = max(cfg.speed, cfg.whisker_length) * 1.01 + 1e-6
-            self._grid = SegmentGrid.of(world.wall_table, reach)
-            self._grid_version = world.version
-        cell = self._grid.cell
-        return self._grid.cells.get((floor(x / cell), floor(y / cell)))
+            self._grid = SegmentGrid.of(self.world.wall_table, reach, cell=max(1.0, reach / 2))
+            self._grid_version = self.world.version
+            self._near = self._grid.near(self.x, self.y)
+        return self._near
 
     def sense(self) -> BodyPercept:
         """Position, compass, and whether the whisker touches a wall."""
         x, y, heading = self.x, self.y, self.heading
-        walls = self._walls_near(x, y)
+        walls = self._walls_here()
         whisker = False
         if walls is not None:
             v = self._vectors.get(heading) or self._vectors_for(heading)
@@ -139,16 +141,22 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         if self.crashed:
             return
         heading = self.heading
+        # Wrapping only when out of range gives the same bits as always wrapping.
         if command is _LEFT:
-            heading = normalize_heading(heading + self.config.turn)
+            heading += self._turn
+            if heading >= 360.0:
+                heading = normalize_heading(heading)
         elif command is _RIGHT:
-            heading = normalize_heading(heading - self.config.turn)
+            heading -= self._turn
+            if heading < 0.0:
+                heading = normalize_heading(heading)
         v = self._vectors.get(heading) or self._vectors_for(heading)
         x, y = self.x, self.y
         nx = x + v[0]
         ny = y + v[1]
-        walls = self._walls_near(x, y)
+        walls = self._walls_here()
         if walls is not None and segment_hits_any(x, y, nx, ny, walls):
             self.crashed = True
             return
         self.x, self.y, self.heading = nx, ny, heading
+        self._near = self._grid.near(nx, ny)
