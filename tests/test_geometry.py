@@ -92,11 +92,24 @@ def test_touching_parallel_and_collinear_cases():
     assert a.intersects(Segment(Point(0, -1), Point(2, 1)))  # proper crossing
 
 
-@given(st.lists(segments, max_size=6), points, st.floats(0, 6), st.floats(0, 360))
-def test_grid_never_misses_a_wall_within_reach(walls, p, length, angle):
+@given(segments, segments)
+def test_hit_test_agrees_with_segments_intersect(s, t):
+    """The inlined hit test over a table gives the same answer as the plain intersection test."""
+    table = SegmentTable.of((t,))
+    assert segment_hits_any(s.start.x, s.start.y, s.end.x, s.end.y, table) == s.intersects(t)
+
+
+@given(
+    st.lists(segments, max_size=6),
+    points,
+    st.floats(0, 6),
+    st.floats(0, 360),
+    st.sampled_from([1.0, 3.0, 12.0]),
+)
+def test_grid_never_misses_a_wall_within_reach(walls, p, length, angle, cell):
     """Looking walls up by grid cell finds every hit that testing all walls finds."""
     table = SegmentTable.of(tuple(walls))
-    grid = SegmentGrid.of(table, reach=6.0 * 1.01 + 1e-6)
+    grid = SegmentGrid.of(table, reach=6.0 * 1.01 + 1e-6, cell=cell)
     ex = p.x + length * math.cos(math.radians(angle))
     ey = p.y + length * math.sin(math.radians(angle))
     near = grid.near(p.x, p.y)

@@ -140,9 +140,25 @@ def segment_hits_any(ax: float, ay: float, bx: float, by: float, table: SegmentT
     for cx, cy, dx, dy, minx, maxx, miny, maxy in table.rows:
         if maxx < lox or minx > hix or maxy < loy or miny > hiy:
             continue
-        if segments_intersect(ax, ay, bx, by, cx, cy, dx, dy):
+        # The orientations of segments_intersect, inlined: this runs every tick.
+        d1 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+        d2 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+        if (d1 > 0 and d2 > 0) or (d1 < 0 and d2 < 0):
+            continue  # A and B strictly on one side of CD
+        d3 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        d4 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+        if (d3 > 0 and d4 > 0) or (d3 < 0 and d4 < 0):
+            continue
+        if (d1 and d2 and d3 and d4) or segments_intersect(ax, ay, bx, by, cx, cy, dx, dy):
             return True
     return False
+
+
+def _distance_to_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    vx, vy = bx - ax, by - ay
+    length2 = vx * vx + vy * vy
+    u = 0.0 if length2 == 0 else max(0.0, min(1.0, ((px - ax) * vx + (py - ay) * vy) / length2))
+    return math.hypot(px - (ax + u * vx), py - (ay + u * vy))
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,12 +177,16 @@ class SegmentGrid:
     def of(cls, table: SegmentTable, reach: float, cell: float | None = None) -> SegmentGrid:
         """Index ``table`` for points whose tests stay within ``reach`` of them."""
         size = cell if cell is not None else max(4.0, 2.0 * reach)
+        # A point of a cell is within reach of a segment only if the cell's centre
+        # is within reach plus half the cell's diagonal (and a margin for rounding).
+        slack = reach + size * 0.7072 + 1e-6
         buckets: dict[tuple[int, int], list[WallRow]] = {}
         for row in table.rows:
-            _, _, _, _, minx, maxx, miny, maxy = row
+            ax, ay, bx, by, minx, maxx, miny, maxy = row
             for i in range(math.floor((minx - reach) / size), math.floor((maxx + reach) / size) + 1):
                 for j in range(math.floor((miny - reach) / size), math.floor((maxy + reach) / size) + 1):
-                    buckets.setdefault((i, j), []).append(row)
+                    if _distance_to_segment((i + 0.5) * size, (j + 0.5) * size, ax, ay, bx, by) <= slack:
+                        buckets.setdefault((i, j), []).append(row)
         return cls(size, {k: SegmentTable(tuple(v)) for k, v in buckets.items()})
 
     def near(self, x: float, y: float) -> SegmentTable | None:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 from situated.errors import SituatedError
-from situated.geometry import Point, Segment, SegmentTable, normalize_heading
+from situated.geometry import Point, Segment, SegmentGrid, SegmentTable, normalize_heading
 
 __all__ = ["Pose", "UnknownLocationError", "World"]
 
@@ -75,6 +75,7 @@ class World:
         self.version = 0
         #: The walls prepared for hit tests; rebuilt on every wall edit, read every tick.
         self.wall_table = SegmentTable(())
+        self._grids: dict[tuple[float, float], SegmentGrid] = {}
         for w in walls:
             self.add_wall(w.start, w.end)
         for name, p in (locations or {}).items():
@@ -132,7 +133,16 @@ class World:
 
     def _changed_walls(self) -> None:
         self.wall_table = SegmentTable.of(tuple(self._walls.values()))
+        self._grids.clear()
         self.version += 1
+
+    def wall_grid(self, reach: float, cell: float) -> SegmentGrid:
+        """The walls indexed for hit tests within ``reach``; built once per wall edit and shared."""
+        key = (reach, cell)
+        grid = self._grids.get(key)
+        if grid is None:
+            grid = self._grids[key] = SegmentGrid.of(self.wall_table, reach, cell)
+        return grid
 
     # -- locations -----------------------------------------------------------
 

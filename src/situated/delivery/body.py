@@ -120,7 +120,7 @@ class DeliveryBody(Body[BodyPercept, Steer]):
             cfg = self.config
             # The margin covers rounding at cell edges; missing a wall is never an option.
             reach = max(cfg.speed, cfg.whisker_length) * 1.01 + 1e-6
-            self._grid = SegmentGrid.of(self.world.wall_table, reach, cell=max(1.0, reach / 2))
+            self._grid = self.world.wall_grid(reach, max(1.0, reach / 2))
             self._grid_version = self.world.version
             self._near = self._grid.near(self.x, self.y)
         return self._near

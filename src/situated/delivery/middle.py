@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from math import atan2, degrees
+from math import sqrt as _sqrt
 from typing import NamedTuple
 
 from situated.body import VirtualBody
@@ -89,6 +90,10 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
     ) -> None:
         """Stack on ``below`` (normally the body)."""
         self.config = config if config is not None else MiddleConfig()
+        # Copied out of the config: they are read every tick.
+        self._arrive_within = self.config.arrive_within
+        self._give_up_after = self.config.give_up_after
+        self._straight_within = self.config.straight_within
         super().__init__(below, period=period)
 
     def initial_state(self) -> MiddleState:
@@ -97,15 +102,18 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
 
     def perceive(self, state: MiddleState, percept: BodyPercept) -> Progress:
         """Arrived, gave up or crashed, judged against the previous goal."""
-        goal = state.goal
+        goal, leg_ticks = state
+        crashed = percept[4]
         if goal is None:
-            return _PROGRESS[1] if percept.crashed else NOTHING
-        dx = percept.x - goal.x
-        dy = percept.y - goal.y
-        arrived = math.sqrt(dx * dx + dy * dy) < self.config.arrive_within
-        limit = self.config.give_up_after
-        gave_up = limit is not None and state.leg_ticks >= limit
-        return _PROGRESS[4 * arrived + 2 * gave_up + percept.crashed]
+            return _PROGRESS[1] if crashed else NOTHING
+        dx = percept[0] - goal.x
+        dy = percept[1] - goal.y
+        arrived = _sqrt(dx * dx + dy * dy) < self._arrive_within
+        limit = self._give_up_after
+        gave_up = limit is not None and leg_ticks >= limit
+        if arrived or gave_up or crashed:
+            return _PROGRESS[4 * arrived + 2 * gave_up + crashed]
+        return NOTHING
 
     def merge(self, earlier: Progress, later: Progress) -> Progress:
         """Keep arrival and giving up until the top layer has seen them."""
@@ -141,9 +149,9 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         self, state: MiddleState, percept: BodyPercept, command: Point | None
     ) -> tuple[Steer, MiddleState]:
         """Both at once; the runner's hot path, so :meth:`command` and :meth:`transition` are inlined."""
-        prev = state[0]
+        prev, leg_ticks = state
         nxt: MiddleState = (
-            _new_state(MiddleState, (prev, state[1] + 1))
+            _new_state(MiddleState, (prev, leg_ticks + 1))
             if command is prev or command == prev
             else _new_state(MiddleState, (command, 1))
         )
@@ -154,7 +162,7 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         d = (
             degrees(atan2(command.y - percept[1], command.x - percept[0])) - percept[2] + 540.0
         ) % 360.0 - 180.0
-        within = self.config.straight_within
+        within = self._straight_within
         if d > within:
             return _LEFT, nxt
         if d < -within:
