@@ -67,7 +67,48 @@ def _parse_plan(text: str | None, scenario: Scenario) -> tuple[str, ...]:
     return names
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class LazyGroup(click.Group):
+    """A command group whose heavier subcommands are imported only when used.
+
+    ``situated serve`` needs the web extra and ``situated sweep`` the batched
+    engine; ``situated run`` should start without importing either.
+    """
+
+    def __init__(self, *args: Any, lazy: dict[str, str] | None = None, **kwargs: Any) -> None:
+        """``lazy`` maps a command name to ``"module:attribute"``."""
+        super().__init__(*args, **kwargs)
+        self.lazy = dict(lazy or {})
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        """Eager and lazy commands, sorted."""
+        return sorted({*super().list_commands(ctx), *self.lazy})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        """Import a lazy command on first use."""
+        target = self.lazy.get(cmd_name)
+        if target is None:
+            return super().get_command(ctx, cmd_name)
+        module_name, attr = target.split(":")
+        import importlib
+
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as err:
+            extra = LAZY_EXTRAS.get(cmd_name, cmd_name)
+            raise click.ClickException(
+                f"'situated {cmd_name}' needs {err.name}: pip install 'situated[{extra}]'"
+            ) from None
+        command: click.Command = getattr(module, attr)
+        return command
+
+
+#: Subcommands that live beside the modules they drive.
+LAZY_COMMANDS: dict[str, str] = {}
+#: The extra that brings each lazy command's dependencies.
+LAZY_EXTRAS: dict[str, str] = {}
+
+
+@click.group(cls=LazyGroup, lazy=LAZY_COMMANDS, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="situated")
 def cli() -> None:
     """Situated robots: bodies, controllers and hierarchies of layers (Poole & Mackworth, ch. 2)."""
