@@ -88,9 +88,14 @@ def check_layer(
     """Check a layer on sample percepts from below and commands from above.
 
     Its period is a positive whole number; ``perceive``, ``command`` and
-    ``transition`` leave the state they are given untouched and are
-    deterministic; ``step`` agrees with ``command`` and ``transition``; and the
+    ``transition`` are deterministic and leave the state they are given
+    untouched; ``step`` agrees with ``command`` and ``transition``; and the
     layer, read as a controller, is causal.
+
+    A layer whose belief state is a store that grows in place (it sets
+    ``mutable_state = True``, as rule layers do) is checked by behaviour
+    instead: two fresh states given the same percepts and commands must
+    produce the same outputs, tick by tick.
     """
     if not isinstance(layer, Layer):
         raise _fail(layer, "is not a situated.Layer")
@@ -98,32 +103,59 @@ def check_layer(
         raise _fail(layer, f"period must be a positive whole number of ticks, got {layer.period!r}")
     if not percepts or not commands:
         raise CheckError("check_layer needs at least one percept and one command to try")
+    ticks = max(len(percepts), len(commands)) * 2
+    script = [(percepts[k % len(percepts)], commands[k % len(commands)]) for k in range(ticks)]
+    alternatives = [LayerPercept(p, c) for p in percepts[:3] for c in commands[:3]]
+    trace = Trace([LayerPercept(p, c) for p, c in script])
+    if getattr(layer, "mutable_state", False):
+        _check_growing_layer(layer, script)
+        check_causality(layer.as_controller(), trace, alternatives)
+        return
     if layer.initial_state() != layer.initial_state():
         raise _fail(layer, "initial_state() is not deterministic")
     state = layer.initial_state()
-    trace = []
-    for k in range(max(len(percepts), len(commands)) * 2):
-        p, c = percepts[k % len(percepts)], commands[k % len(commands)]
-        trace.append(LayerPercept(p, c))
+    for p, c in script:
         before = copy.deepcopy(state)
         up = layer.perceive(state, p)
         down = layer.command(state, p, c)
         nxt = layer.transition(state, p, c)
         if state != before:
-            raise _fail(
-                layer,
-                "changed the state it was given; return a new state from transition() instead",
-            )
+            raise _fail(layer, "changed the state it was given; return a new state from transition() instead")
         if layer.perceive(state, p) != up or layer.command(state, p, c) != down:
             raise _fail(layer, "perceive() or command() is not deterministic")
         if layer.step(state, p, c) != (down, nxt):
             raise _fail(layer, "step() disagrees with command() and transition()")
-        merged = layer.merge(up, up)
-        if type(merged) is not type(up):
-            raise _fail(layer, f"merge() returned a {type(merged).__name__}, not a percept")
+        _check_merge(layer, up)
         state = nxt
-    alternatives = [LayerPercept(p, c) for p in percepts[:3] for c in commands[:3]]
-    check_causality(layer.as_controller(), Trace(trace), alternatives)
+    check_causality(layer.as_controller(), trace, alternatives)
+
+
+def _check_merge(layer: Layer[Any, Any, Any, Any, Any], up: object) -> None:
+    merged = layer.merge(up, up)
+    if type(merged) is not type(up):
+        raise _fail(layer, f"merge() returned a {type(merged).__name__}, not a percept")
+
+
+def _check_growing_layer(layer: Layer[Any, Any, Any, Any, Any], script: Sequence[tuple[Any, Any]]) -> None:
+    def outputs(use_step: bool) -> list[tuple[object, object]]:
+        state = layer.initial_state()
+        seen = []
+        for p, c in script:
+            up = layer.perceive(state, p)
+            if use_step:
+                down, state = layer.step(state, p, c)
+            else:
+                down = layer.command(state, p, c)
+                state = layer.transition(state, p, c)
+            _check_merge(layer, up)
+            seen.append((up, down))
+        return seen
+
+    first = outputs(use_step=True)
+    if outputs(use_step=True) != first:
+        raise _fail(layer, "two fresh states given the same percepts and commands behaved differently")
+    if outputs(use_step=False) != first:
+        raise _fail(layer, "step() disagrees with command() and transition()")
 
 
 def check_hierarchy(top: Layer[Any, Any, Any, Any, Any] | Body[Any, Any]) -> None:

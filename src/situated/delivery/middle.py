@@ -36,7 +36,7 @@ NOTHING = _PROGRESS[0]
 
 
 class MiddleState(NamedTuple):
-    """The previous goal position and how many ticks the current leg has lasted.
+    """The previous goal position and how many base ticks the current leg has lasted.
 
     A NamedTuple because a new one is made every tick.
     """
@@ -138,12 +138,12 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         return _STRAIGHT
 
     def transition(self, state: MiddleState, percept: BodyPercept, command: Point | None) -> MiddleState:
-        """Remember the goal; count the ticks since it last changed."""
+        """Remember the goal; count the base ticks since it last changed."""
         del percept
         prev = state.goal
         if command is prev or command == prev:
-            return MiddleState(prev, state.leg_ticks + 1)
-        return MiddleState(command, 1)
+            return MiddleState(prev, state.leg_ticks + self.period)
+        return MiddleState(command, self.period)
 
     def step(
         self, state: MiddleState, percept: BodyPercept, command: Point | None
@@ -151,9 +151,9 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         """Both at once; the runner's hot path, so :meth:`command` and :meth:`transition` are inlined."""
         prev, leg_ticks = state
         nxt: MiddleState = (
-            _new_state(MiddleState, (prev, leg_ticks + 1))
+            _new_state(MiddleState, (prev, leg_ticks + self.period))
             if command is prev or command == prev
-            else _new_state(MiddleState, (command, 1))
+            else _new_state(MiddleState, (command, self.period))
         )
         if percept[3]:  # whisker
             return _LEFT, nxt
