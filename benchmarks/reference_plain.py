@@ -1,9 +1,9 @@
-"""A plain reference implementation of the delivery robot: no framework, no traces.
+"""A plain reference implementation of the delivery robot: one function, no framework, no traces.
 
-It is what a careful programmer writes in an afternoon: one class per layer,
-tuples for percepts, every wall tested every tick. ``bench_delivery.py`` runs
-it in the same process as situated, so the two figures can be compared as a
-ratio on a noisy machine.
+It is the fastest straightforward Python we know for the book's robot and
+plan: locals only, every wall tested every tick, the middle and top layers
+folded into the loop. ``bench_delivery.py`` runs it in the same process as
+situated, so the two figures can be compared as a ratio on a noisy machine.
 """
 
 from __future__ import annotations
@@ -15,83 +15,54 @@ LOCATIONS = {"mail": (-5.0, 10.0), "o103": (50.0, 10.0), "o109": (100.0, 10.0), 
 PLAN = ("o109", "storage", "o109", "o103")
 
 
-def _orient(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
-    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+def _cross(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx: float, dy: float) -> bool:
+    d1 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+    d2 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+    d3 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    d4 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+    return d1 * d2 <= 0 and d3 * d4 <= 0
 
 
-def _on(ax: float, ay: float, bx: float, by: float, px: float, py: float) -> bool:
-    return min(ax, bx) <= px <= max(ax, bx) and min(ay, by) <= py <= max(ay, by)
-
-
-def _cross(
-    p: tuple[float, float], q: tuple[float, float], r: tuple[float, float], s: tuple[float, float]
-) -> bool:
-    d1 = _orient(*r, *s, *p)
-    d2 = _orient(*r, *s, *q)
-    d3 = _orient(*p, *q, *r)
-    d4 = _orient(*p, *q, *s)
-    if d1 * d2 < 0 and d3 * d4 < 0:
-        return True
-    return (
-        (d1 == 0 and _on(*r, *s, *p))
-        or (d2 == 0 and _on(*r, *s, *q))
-        or (d3 == 0 and _on(*p, *q, *r))
-        or (d4 == 0 and _on(*p, *q, *s))
-    )
-
-
-class Body:
-    def __init__(self) -> None:
-        self.x, self.y, self.heading, self.crashed = 0.0, 0.0, 90.0, False
-
-    def percept(self) -> tuple[float, float, float, bool, bool]:
-        a = math.radians(self.heading - 30)
-        end = (self.x + 6 * math.cos(a), self.y + 6 * math.sin(a))
-        whisker = any(_cross((self.x, self.y), end, w0, w1) for w0, w1 in WALLS)
-        return self.x, self.y, self.heading, whisker, self.crashed
-
-    def do(self, steer: str) -> None:
-        if self.crashed:
-            return
-        h = (self.heading + {"left": 18, "straight": 0, "right": -18}[steer]) % 360
-        a = math.radians(h)
-        nxt = (self.x + math.cos(a), self.y + math.sin(a))
-        if any(_cross((self.x, self.y), nxt, w0, w1) for w0, w1 in WALLS):
-            self.crashed = True
-            return
-        (self.x, self.y), self.heading = nxt, h
-
-
-class Middle:
-    def __init__(self, body: Body) -> None:
-        self.body, self.goal = body, None
-
-    def arrived(self) -> bool:
-        x, y, _, _, _ = self.body.percept()
-        return self.goal is not None and math.hypot(self.goal[0] - x, self.goal[1] - y) < 3.0
-
-    def do(self, goal: tuple[float, float]) -> None:
-        x, y, compass, whisker, _ = self.body.percept()
-        self.goal = goal
-        if whisker:
-            steer = "left"
-        else:
-            d = (math.degrees(math.atan2(goal[1] - y, goal[0] - x)) - compass + 540) % 360 - 180
-            steer = "left" if d > 11 else "right" if d < -11 else "straight"
-        self.body.do(steer)
-
-
-def run(max_ticks: int = 5000) -> int:
+def run(max_ticks: int = 5000) -> int:  # noqa: C901 - one fused loop is the point
     """Run the default plan; return the number of body ticks."""
-    middle = Middle(Body())
+    cos, sin, radians, atan2, degrees, hypot = (
+        math.cos,
+        math.sin,
+        math.radians,
+        math.atan2,
+        math.degrees,
+        math.hypot,
+    )
+    x, y, heading = 0.0, 0.0, 90.0
     to_do = list(PLAN)
-    goal = None
-    for tick in range(1, max_ticks + 1):
-        if goal is None or middle.arrived():
+    goal: tuple[float, float] | None = None
+    tick = 0
+    while tick < max_ticks:
+        tick += 1
+        a = radians(heading - 30)
+        ex, ey = x + 6 * cos(a), y + 6 * sin(a)
+        whisker = False
+        for (cx, cy), (dx, dy) in WALLS:
+            if _cross(x, y, ex, ey, cx, cy, dx, dy):
+                whisker = True
+                break
+        if goal is None or hypot(goal[0] - x, goal[1] - y) < 3.0:
             if not to_do:
                 return tick
             goal = LOCATIONS[to_do.pop(0)]
-        middle.do(goal)
-        if middle.body.crashed:
-            return tick
+        if whisker:
+            heading += 18
+        else:
+            d = (degrees(atan2(goal[1] - y, goal[0] - x)) - heading + 540) % 360 - 180
+            if d > 11:
+                heading += 18
+            elif d < -11:
+                heading -= 18
+        heading %= 360
+        a = radians(heading)
+        nx, ny = x + cos(a), y + sin(a)
+        for (cx, cy), (dx, dy) in WALLS:
+            if _cross(x, y, nx, ny, cx, cy, dx, dy):
+                return tick
+        x, y = nx, ny
     return max_ticks

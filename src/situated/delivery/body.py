@@ -114,21 +114,21 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         self._vectors[heading] = v
         return v
 
-    def _walls_here(self) -> SegmentTable | None:
-        """The walls that may be within reach of the current position, or ``None``."""
-        if self.world.version != self._grid_version:
-            cfg = self.config
-            # The margin covers rounding at cell edges; missing a wall is never an option.
-            reach = max(cfg.speed, cfg.whisker_length) * 1.01 + 1e-6
-            self._grid = self.world.wall_grid(reach, max(1.0, reach / 2))
-            self._grid_version = self.world.version
-            self._near = self._grid.near(self.x, self.y)
-        return self._near
+    def _regrid(self) -> None:
+        """The world's walls changed: fetch its grid and look the walls up again here."""
+        cfg = self.config
+        # The margin covers rounding at cell edges; missing a wall is never an option.
+        reach = max(cfg.speed, cfg.whisker_length) * 1.01 + 1e-6
+        self._grid = self.world.wall_grid(reach, max(1.0, reach / 2))
+        self._grid_version = self.world.version
+        self._near = self._grid.near(self.x, self.y)
 
     def sense(self) -> BodyPercept:
         """Position, compass, and whether the whisker touches a wall."""
+        if self.world.version != self._grid_version:
+            self._regrid()
         x, y, heading = self.x, self.y, self.heading
-        walls = self._walls_here()
+        walls = self._near
         whisker = False
         if walls is not None:
             v = self._vectors.get(heading) or self._vectors_for(heading)
@@ -154,7 +154,9 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         x, y = self.x, self.y
         nx = x + v[0]
         ny = y + v[1]
-        walls = self._walls_here()
+        if self.world.version != self._grid_version:
+            self._regrid()
+        walls = self._near
         if walls is not None and segment_hits_any(x, y, nx, ny, walls):
             self.crashed = True
             return

@@ -10,7 +10,7 @@ from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.layer import Layer
 
-from .middle import Progress
+from .middle import NOTHING, Progress
 
 __all__ = ["PlanReport", "TopLayer", "TopState"]
 
@@ -73,6 +73,8 @@ class TopLayer(Layer[TopState, Progress, "Point | None", PlanReport, None]):
 
     def perceive(self, state: TopState, percept: Progress) -> PlanReport:
         """Which location was reached or given up on, and whether the plan is done."""
+        if percept is NOTHING and state.goal is not None:
+            return _QUIET  # the usual tick, answered without looking further
         arrived, gave_up = percept.arrived, percept.gave_up
         if not (arrived or gave_up):
             if percept.crashed:
@@ -102,8 +104,12 @@ class TopLayer(Layer[TopState, Progress, "Point | None", PlanReport, None]):
 
     def step(self, state: TopState, percept: Progress, command: None) -> tuple[Point | None, TopState]:
         """Assign the next goal at this tick; the middle layer already heads for it."""
-        if state.goal is not None and not (percept.arrived or percept.gave_up):
-            return self._position(state.goal), state
+        goal = state.goal
+        if goal is not None and (percept is NOTHING or not (percept.arrived or percept.gave_up)):
+            try:
+                return self.locations[goal], state
+            except KeyError:
+                pass  # reported below
         nxt = self.transition(state, percept, command)
         goal = nxt.goal
         return (None if goal is None else self._position(goal)), nxt
