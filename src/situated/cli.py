@@ -11,6 +11,7 @@ from typing import Any
 
 import click
 
+from situated.body import VirtualBody
 from situated.delivery import BodyPercept, PlanReport, delivery_robot, plan_finished
 from situated.errors import SituatedError
 from situated.runner import Runner
@@ -135,7 +136,32 @@ def cli() -> None:
 )
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object with the outcome.")
 @click.option("--middle-period", type=click.IntRange(min=1), default=1, show_default=True)
-@click.option("--top-period", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option(
+    "--top-period",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Middle-layer ticks per top-layer tick.",
+)
+@click.option(
+    "--controller",
+    type=click.Choice(["python", "rules"]),
+    default="python",
+    show_default=True,
+    help="Run the middle and top layers in Python, or from the seed's rules.",
+)
+@click.option(
+    "--middle-rules",
+    multiple=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Rule files replacing the shipped middle layer (repeat for several); implies --controller rules.",
+)
+@click.option(
+    "--top-rules",
+    multiple=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Rule files replacing the shipped top layer (repeat for several); implies --controller rules.",
+)
 def run(
     world: str,
     plan: str | None,
@@ -146,6 +172,9 @@ def run(
     as_json: bool,
     middle_period: int,
     top_period: int,
+    controller: str,
+    middle_rules: tuple[Path, ...],
+    top_rules: tuple[Path, ...],
 ) -> None:
     """Simulate the delivery robot in WORLD: a YAML file, or a shipped world (default, trap).
 
@@ -153,14 +182,20 @@ def run(
     """
     scenario = load_scenario(world)
     names = _parse_plan(plan, scenario)
-    top = delivery_robot(
-        scenario.world,
-        names,
-        body=scenario.body,
-        middle=scenario.middle,
-        middle_period=middle_period,
-        top_period=top_period * middle_period,
-    )
+    top: VirtualBody[PlanReport, None]
+    if controller == "rules" or middle_rules or top_rules:
+        top, names = _rule_robot(
+            scenario, names, plan is not None, middle_rules, top_rules, middle_period, top_period
+        )
+    else:
+        top = delivery_robot(
+            scenario.world,
+            names,
+            body=scenario.body,
+            middle=scenario.middle,
+            middle_period=middle_period,
+            top_period=top_period * middle_period,
+        )
     runner = Runner(top)
     runner.run(steps, plan_finished)
     summary = summarise(runner)
@@ -177,6 +212,37 @@ def run(
         click.echo(json.dumps(summary.as_json()))
         return
     _print_summary(summary, names, scenario, plot_path if not no_plot else None, trace_path)
+
+
+def _rule_robot(
+    scenario: Scenario,
+    plan: tuple[str, ...],
+    plan_given: bool,
+    middle_files: tuple[Path, ...],
+    top_files: tuple[Path, ...],
+    middle_period: int,
+    top_period: int,
+) -> tuple[VirtualBody[PlanReport, None], tuple[str, ...]]:
+    from situated.delivery.rules import load_rules, rule_robot, startup_plan
+
+    middle_program = load_rules(middle_files) if middle_files else None
+    top_program = load_rules(top_files) if top_files else None
+    own_plan = startup_plan(top_program) if top_program is not None else None
+    if own_plan is not None:
+        if plan_given:
+            raise SituatedError("--plan: the --top-rules files assign to_do at time 0 themselves")
+        scenario.world.check_plan(own_plan)
+    top = rule_robot(
+        scenario.world,
+        None if own_plan is not None else plan,
+        middle_program=middle_program,
+        top_program=top_program,
+        body=scenario.body,
+        middle=scenario.middle,
+        middle_period=middle_period,
+        top_period=top_period * middle_period,
+    )
+    return top, own_plan if own_plan is not None else plan
 
 
 def _print_summary(
@@ -201,10 +267,55 @@ def _print_summary(
         click.echo(f"trace: {trace}")
 
 
+@cli.group()
+def rules() -> None:
+    """Check rule programs, and run whole-system programs."""
+
+
+@rules.command("check")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+def rules_check(files: tuple[Path, ...]) -> None:
+    """Load FILES as one program and report its errors and warnings (exit status 2 on errors)."""
+    from situated.delivery.rules import load_rules
+    from situated.rules import check_program
+
+    diagnostics = check_program(load_rules(files))
+    for d in diagnostics:
+        click.echo(str(d))
+    errors = sum(d.severity == "error" for d in diagnostics)
+    warnings = len(diagnostics) - errors
+    click.echo(f"{len(files)} file(s): {errors} error(s), {warnings} warning(s)", err=True)
+    if errors:
+        raise click.exceptions.Exit(EXIT_USAGE)
+
+
+@rules.command("simulate")
+@click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--from", "from_tick", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--to", "to_tick", type=click.IntRange(min=0), required=True, help="Last tick to run.")
+@click.option(
+    "--show", "shows", multiple=True, required=True, help="A goal whose bindings to print each tick."
+)
+def rules_simulate(files: tuple[Path, ...], from_tick: int, to_tick: int, shows: tuple[str, ...]) -> None:
+    """Run a whole-system program (robot and environment as rules); print --show's bindings, a line a tick."""
+    from situated.delivery.rules import load_rules
+    from situated.rules import Engine, RuleError
+
+    if to_tick < from_tick:
+        raise SituatedError(f"--to {to_tick} is before --from {from_tick}")
+    try:
+        engine = Engine(load_rules(files))
+        queries = [engine.compile_query(goal) for goal in shows]
+        for step in engine.simulate(from_tick, to_tick, queries):
+            click.echo(str(step))
+    except RuleError as err:
+        raise SituatedError(str(err)) from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; errors are one line on stderr with exit status 2."""
     try:
-        cli.main(
+        code = cli.main(
             args=list(argv) if argv is not None else None,
             prog_name="situated",
             standalone_mode=False,
@@ -220,7 +331,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SituatedError as err:
         click.echo(f"situated: error: {err}", err=True)
         return EXIT_USAGE
-    return 0
+    # Without standalone mode click returns a command's exit status instead of exiting.
+    return code if isinstance(code, int) else 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,265 @@
+"""The delivery robot's middle and top layers run from the seed's own rules.
+
+The shipped programs (``situated/rules/programs``) are the seed's code as the
+seed writes it, plus two clearly marked files: the predicates the seed leaves
+out, and situated's extensions (giving up, and the top layer's report).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
+
+from situated.body import VirtualBody
+from situated.errors import SituatedError
+from situated.geometry import Point
+from situated.rules import Engine, Program, RuleError, load_program, parse_program, program_path
+from situated.rules.layer import RuleIO, RuleLayer
+from situated.rules.terms import NIL, Atom, Compound, list_items, to_term
+from situated.world import World
+
+from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
+from .middle import NOTHING, MiddleConfig, Progress
+from .top import PlanReport
+
+__all__ = [
+    "MIDDLE_PROGRAMS",
+    "TOP_PROGRAMS",
+    "MiddleRules",
+    "TopRules",
+    "load_rules",
+    "plan_program",
+    "rule_robot",
+    "startup_plan",
+]
+
+#: The middle layer's shipped files: the seed's code, what it leaves out, and giving up.
+MIDDLE_PROGRAMS = ("delivery_middle.pl", "delivery_missing.pl", "delivery_give_up.pl")
+#: The top layer's shipped files: the seed's code, and its report to the runner.
+#: The plan (the seed's start-up) is added by :func:`plan_program`.
+TOP_PROGRAMS = ("delivery_top.pl", "delivery_report.pl")
+
+_STEER = {s.value: s for s in Steer}
+_PROGRESS = {
+    (a, g, c): Progress(a, g, c) for a in (False, True) for g in (False, True) for c in (False, True)
+}
+
+
+def load_rules(files: Iterable[str | Path]) -> Program:
+    """Read rule files, turning a rule error into a one-line :class:`SituatedError`."""
+    try:
+        return load_program(list(files))
+    except RuleError as err:
+        raise SituatedError(str(err)) from None
+
+
+def plan_program(plan: Sequence[str]) -> Program:
+    """The seed's start-up for ``plan``: ``assign(to_do, [goto(...), ...], 0).`` and ``arrived(1).``."""
+    goals = ", ".join(f"goto({to_term(name)})" for name in plan)
+    return parse_program(f"assign(to_do, [{goals}], 0).\narrived(1).\n", "<plan>")
+
+
+def startup_plan(program: Program) -> tuple[str, ...] | None:
+    """The plan a program assigns itself (``assign(to_do, [goto(L), ...], 0).``), if it does."""
+    for c in program.clauses:
+        head = c.head
+        if not (isinstance(head, Compound) and c.indicator == "assign/3" and c.is_fact):
+            continue
+        fluent, value, time = head.args
+        if fluent != Atom("to_do") or time != 0:
+            continue
+        items, tail = list_items(value)
+        names = []
+        for item in items:
+            if not (
+                isinstance(item, Compound)
+                and item.functor == "goto"
+                and len(item.args) == 1
+                and isinstance(item.args[0], Atom)
+            ):
+                raise SituatedError(f"{c.where}: to_do at time 0: expected goto(Location) items, got {item}")
+            names.append(item.args[0].name)
+        if tail != NIL:
+            raise SituatedError(f"{c.where}: to_do at time 0 must be a proper list")
+        return tuple(names)
+    return None
+
+
+class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
+    def __init__(self, engine: Engine) -> None:
+        super().__init__(engine)
+        self.steer = engine.compile_query("steer(D, T)")
+        self.arrived = engine.compile_query("arrived(T)")
+        self.gave_up = engine.compile_query("gave_up(T)") if _defines(engine, "gave_up/1") else None
+
+    def percept_in(self, percept: BodyPercept, tick: int) -> None:
+        e = self.engine
+        e.add_fact("whisker_sensor", ("on" if percept.whisker else "off", tick))
+        e.add_fact("robot_pos", ((percept.x, percept.y), tick))
+        e.assign_input("compass", percept.compass)
+
+    def command_in(self, command: Point | None, tick: int) -> None:
+        del tick
+        if command is not None:
+            self.engine.assign_input("goal_pos", (command.x, command.y))
+
+    def percept_out(self, percept: BodyPercept, tick: int) -> Progress:
+        arrived = self.arrived.holds(T=tick)
+        gave_up = self.gave_up is not None and self.gave_up.holds(T=tick)
+        if not (arrived or gave_up or percept.crashed):
+            return NOTHING
+        return _PROGRESS[arrived, gave_up, percept.crashed]
+
+    def command_out(self, tick: int) -> Steer:
+        answer = self.steer.first(T=tick)
+        if answer is None:
+            raise SituatedError(f"middle layer rules: steer(D, {tick}) has no answer at tick {tick}")
+        d = answer["D"]
+        if not isinstance(d, str) or d not in _STEER:
+            raise SituatedError(f"middle layer rules: steer({d!r}, {tick}): expected left, straight or right")
+        return _STEER[d]
+
+
+class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
+    def __init__(self, engine: Engine) -> None:
+        super().__init__(engine)
+        self.goal = engine.compile_query("val(goal_pos, (X, Y), T)")
+        self.reached = engine.compile_query("reached(L, T)") if _defines(engine, "reached/2") else None
+        self.given_up = engine.compile_query("given_up(L, T)") if _defines(engine, "given_up/2") else None
+        self.done = engine.compile_query("done(T)") if _defines(engine, "done/1") else None
+        self.takes_gave_up = "gave_up/1" in _inputs(engine)
+        self._last: tuple[object, object] | None = None
+        self._point: Point | None = None
+
+    def percept_in(self, percept: Progress, tick: int) -> None:
+        if percept.arrived:
+            self.engine.add_fact("arrived", (tick,))
+        if percept.gave_up and self.takes_gave_up:
+            self.engine.add_fact("gave_up", (tick,))
+
+    def command_in(self, command: None, tick: int) -> None:
+        del command, tick
+
+    def percept_out(self, percept: Progress, tick: int) -> PlanReport:
+        reached = self.reached.first(T=tick) if self.reached is not None else None
+        given_up = self.given_up.first(T=tick) if self.given_up is not None else None
+        done = self.done is not None and self.done.holds(T=tick)
+        if reached is None and given_up is None and not done and not percept.crashed:
+            return _QUIET
+        return PlanReport(
+            arrived=None if reached is None else str(reached["L"]),
+            gave_up=None if given_up is None else str(given_up["L"]),
+            done=done,
+            crashed=percept.crashed,
+        )
+
+    def command_out(self, tick: int) -> Point | None:
+        answer = self.goal.first(T=tick)
+        if answer is None:
+            return None
+        xy = (answer["X"], answer["Y"])
+        if xy != self._last:  # the same goal tick after tick: keep one Point
+            x, y = xy
+            if not isinstance(x, int | float) or not isinstance(y, int | float):
+                raise SituatedError(f"top layer rules: goal_pos {xy!r} at tick {tick}: expected numbers")
+            self._last, self._point = xy, Point(float(x), float(y))
+        return self._point
+
+
+_QUIET = PlanReport()
+
+
+def _defines(engine: Engine, indicator: str) -> bool:
+    return any(c.indicator == indicator for c in engine.program.clauses)
+
+
+def _inputs(engine: Engine) -> set[str]:
+    from situated.rules.terms import DeclKind
+
+    return {d.indicator for d in engine.program.declared(DeclKind.INPUT) if d.arity is not None}
+
+
+class MiddleRules(RuleLayer[BodyPercept, Steer, Progress, "Point | None"]):
+    """The seed's middle layer, run from rules."""
+
+    name = "middle"
+
+    def __init__(
+        self,
+        below: VirtualBody[BodyPercept, Steer],
+        program: Program | None = None,
+        config: MiddleConfig | None = None,
+        *,
+        period: int = 1,
+    ) -> None:
+        """Run ``program`` (the shipped middle-layer files by default) on ``below``."""
+        cfg = config if config is not None else MiddleConfig()
+        limit = cfg.give_up_after
+        rows: list[tuple[object, ...]] = [] if limit is None else [(limit,)]
+        super().__init__(
+            below,
+            program if program is not None else load_rules(program_path(f) for f in MIDDLE_PROGRAMS),
+            externals={"give_up_after/1": lambda: rows} if _needs(program, "give_up_after/1") else None,
+            period=period,
+        )
+
+    def make_io(self, engine: Engine) -> _MiddleIO:
+        """Whisker, position and compass in; steer and arrived out."""
+        return _MiddleIO(engine)
+
+
+class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
+    """The seed's top layer, run from rules; ``at/2`` comes live from the world's locations."""
+
+    name = "top"
+
+    def __init__(
+        self,
+        below: VirtualBody[Progress, Point | None],
+        world: World,
+        plan: Sequence[str] | None = None,
+        program: Program | None = None,
+        *,
+        period: int = 1,
+    ) -> None:
+        """Run ``program`` (the shipped files with ``plan`` as start-up by default) on ``below``."""
+        if program is None:
+            shipped = load_rules(program_path(f) for f in TOP_PROGRAMS)
+            program = shipped + plan_program(world.check_plan(plan or ()))
+        elif plan is not None:
+            program = program + plan_program(world.check_plan(plan))
+        locations = world.locations
+
+        def at() -> Iterator[tuple[object, ...]]:
+            for name, p in locations.items():
+                yield (name, (p.x, p.y))
+
+        super().__init__(below, program, externals={"at/2": at}, period=period)
+
+    def make_io(self, engine: Engine) -> _TopIO:
+        """Arrived in; the goal position down; reached, given up and done to the runner."""
+        return _TopIO(engine)
+
+
+def _needs(program: Program | None, indicator: str) -> bool:
+    if program is None:
+        return True
+    from situated.rules.terms import DeclKind
+
+    return any(d.indicator == indicator for d in program.declared(DeclKind.EXTERNAL))
+
+
+def rule_robot(  # noqa: PLR0913 - each part of the robot may be replaced
+    world: World,
+    plan: Sequence[str] | None,
+    *,
+    middle_program: Program | None = None,
+    top_program: Program | None = None,
+    body: BodyConfig | None = None,
+    middle: MiddleConfig | None = None,
+    middle_period: int = 1,
+    top_period: int = 1,
+) -> TopRules:
+    """The delivery robot with both controller layers run from rules; returns the top layer."""
+    mid = MiddleRules(DeliveryBody(world, body), middle_program, middle, period=middle_period)
+    return TopRules(mid, world, plan, top_program, period=top_period)

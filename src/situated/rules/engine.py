@@ -1,0 +1,505 @@
+"""The engine: a compiled rule program run tick by tick.
+
+One tick ``T`` runs in this order:
+
+1. :meth:`Engine.begin_tick` drops the previous tick's input facts. Inputs for
+   ``T`` then enter: facts of declared input predicates (:meth:`Engine.add_fact`)
+   and assignments of declared input fluents (:meth:`Engine.assign_input`). They
+   may come in several phases; each invalidates what was derived from the last.
+2. The assignments for ``T`` are derived: every ``assign(F, V, T)`` clause is
+   solved with ``T`` bound, and the results are stored at ``T`` together. Their
+   bodies therefore see the inputs at ``T`` and the fluents' history before
+   ``T``, never each other's results at ``T``.
+3. Queries (:class:`Query`) read the outputs; a query derives step 2 first if
+   the inputs changed since it was last done.
+
+Time 0 is derived when the engine is built: the program's ``assign(..., 0)``
+facts are stored then. Input facts last one tick; fluents keep their whole
+history. What holds at ``T`` depends only on facts at ``T`` and the history
+before ``T``, so a rule layer is causal by construction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from situated.rules._builtins import BUILTINS
+from situated.rules._compile import (
+    Machine,
+    Pred,
+    Runner,
+    compile_clause,
+    each,
+    finalize,
+    ground_fact,
+    mark_recursion,
+)
+from situated.rules._runtime import Ref, from_python, is_ground, resolve, to_python, undo
+from situated.rules.check import Diagnostic, check_program
+from situated.rules.errors import RuleLoadError, RuleRuntimeError, UndefinedPredicateError
+from situated.rules.fluents import FluentStore
+from situated.rules.parser import parse_query
+from situated.rules.terms import (
+    Atom,
+    Call,
+    Clause,
+    Compound,
+    Conj,
+    DeclKind,
+    Disj,
+    Goal,
+    Not,
+    Program,
+    Var,
+    format_term,
+    variables,
+)
+
+__all__ = ["Engine", "External", "Query", "SimulationStep"]
+
+External = Callable[[], Iterable[Sequence[object]]]
+"""A predicate implemented in Python: called (at most once a tick) for its current facts.
+
+For ``at/2`` it returns rows such as ``("o109", (100.0, 10.0))``.
+"""
+
+
+def _calls(goal: Goal) -> Iterator[Call]:
+    if isinstance(goal, Call):
+        yield goal
+    elif isinstance(goal, Conj | Disj):
+        for g in goal.goals:
+            yield from _calls(g)
+    elif isinstance(goal, Not):
+        yield from _calls(goal.goal)
+
+
+class Engine:
+    """A rule program compiled for solving; see the module docstring for the tick order.
+
+    Raises :class:`~situated.rules.errors.RuleLoadError` (or its subclass
+    :class:`~situated.rules.errors.UndefinedPredicateError`) when the program
+    has errors; its warnings are kept in :attr:`diagnostics`.
+
+    ``max_depth`` bounds the nesting of predicate calls and ``max_steps`` the
+    calls made by one query or one derivation; past either, solving stops with
+    a :class:`~situated.rules.errors.RuleRuntimeError` naming the predicate.
+    """
+
+    def __init__(
+        self,
+        program: Program,
+        externals: Mapping[str, External] | None = None,
+        *,
+        max_depth: int = 200,
+        max_steps: int = 1_000_000,
+    ) -> None:
+        """Check and compile ``program``, then derive time 0."""
+        externals = dict(externals or {})
+        diagnostics = check_program(program, externals)
+        for d in program.declared(DeclKind.EXTERNAL):
+            if d.indicator not in externals:
+                message = f"external {d.indicator} is declared but not supplied to the engine"
+                diagnostics.append(Diagnostic("error", d.source, d.line, d.column, message, "external"))
+        errors = [d for d in diagnostics if d.severity == "error"]
+        if errors:
+            cls = UndefinedPredicateError if errors[0].code == "undefined-predicate" else RuleLoadError
+            raise cls(diagnostics)
+        self.program = program
+        self.diagnostics: tuple[Diagnostic, ...] = tuple(diagnostics)
+        self.fluents = FluentStore()
+        self._m = m = Machine(self.fluents, max_depth, max_steps)
+        self._preds: dict[str, Pred] = {}
+        self._inputs: dict[str, Pred] = {}
+        self._inputs_by_name: dict[tuple[str, int], Pred] = {}
+        self._input_list: list[Pred] = []
+        self.input_fluents = frozenset(d.name for d in program.declared(DeclKind.INPUT) if d.arity is None)
+        self._assign: list[tuple[Clause, Runner]] = []
+        self._derived_keys: list[Any] = []
+        self._derived_version = -1
+        self._queries: dict[str, Query] = {}
+        self._build(program, externals)
+        self.derive_assignments()
+        del m
+
+    # -- building ------------------------------------------------------------
+
+    def _pred(self, indicator: str) -> Pred:
+        p = self._preds.get(indicator)
+        if p is None:
+            name, _, arity = indicator.rpartition("/")
+            p = self._preds[indicator] = Pred(name, int(arity))
+        return p
+
+    def _build(self, program: Program, externals: dict[str, External]) -> None:  # noqa: C901, PLR0912 - a compiler of specialised closures branches on every case
+        groups: dict[str, list[Clause]] = {}
+        for c in program.clauses:
+            groups.setdefault(c.indicator, []).append(c)
+        for d in program.declared(DeclKind.INPUT):
+            if d.arity is not None:
+                p = self._inputs[d.indicator] = self._pred(d.indicator)
+                self._inputs_by_name[d.name, d.arity] = p
+                p.source, p.line, p.column = d.source, d.line, d.column
+        self._input_list = list(self._inputs.values())
+        for ind, fn in externals.items():
+            p = self._pred(ind)
+            p.external = _external_rows(fn, p)
+        for ind in groups:
+            if ind != "assign/3":
+                first = groups[ind][0]
+                p = self._pred(ind)
+                p.source, p.line, p.column = first.source, first.line, first.column
+        # Which predicates are facts only, and which are called from several
+        # places without recursion (tabled), must be known before compiling calls.
+        rules: list[tuple[Pred, Clause]] = []
+        for ind, clauses in groups.items():
+            if ind == "assign/3":
+                continue
+            p = self._preds[ind]
+            facts = [ground_fact(c) for c in clauses]
+            if all(f is not None for f in facts):
+                p.static_facts = [f for f in facts if f is not None]
+                p.reset_facts()
+            else:
+                rules.extend((p, c) for c in clauses)
+                p.has_rules = True
+        mark_recursion(groups, self._preds)
+        for p, c in rules:
+            p.runners.append(compile_clause(c, self._preds, self._m, BUILTINS))
+        for c in groups.get("assign/3", []):
+            self._assign.append((c, compile_clause(c, self._preds, self._m, BUILTINS)[1]))
+        for p in self._preds.values():
+            finalize(p, self._m)
+
+    # -- ticks and inputs ----------------------------------------------------
+
+    @property
+    def tick(self) -> int:
+        """The current tick."""
+        return self._m.tick
+
+    def begin_tick(self, tick: int) -> None:
+        """Start tick ``tick`` (later than the current one): the last tick's input facts go."""
+        m = self._m
+        if type(tick) is not int or tick <= m.tick:
+            raise ValueError(f"tick {tick!r} must be an integer after the current tick {m.tick}")
+        # The previous tick's assignments become history, derived if nobody asked yet.
+        if self._derived_version != m.version:
+            self.derive_assignments()
+        if self._derived_keys:
+            self._derived_keys = []
+        for p in self._input_list:
+            if len(p.facts) != len(p.static_facts):
+                p.reset_facts()
+        m.tick = tick
+        m.version += 1
+
+    def add_fact(self, name: str, args: Sequence[object]) -> None:
+        """Add the input fact ``name(args...)`` for the current tick.
+
+        ``args`` are Python values or terms (see :func:`~situated.rules.terms.to_term`),
+        e.g. ``engine.add_fact("whisker_sensor", ("off", 5))``.
+        """
+        p = self._inputs_by_name.get((name, len(args)))
+        if p is None:
+            indicator = f"{name}/{len(args)}"
+            raise ValueError(f"{indicator} is not declared as an input (add ':- input {indicator}.')")
+        fact = tuple([_input_value(a) for a in args])
+        if self._derived_keys:
+            self._invalidate()
+        else:
+            self._m.version += 1
+        p.add_fact(fact)
+
+    def assign_input(self, fluent: object, value: object) -> None:
+        """Assign ``value`` to the declared input fluent ``fluent`` at the current tick."""
+        if fluent not in self.input_fluents:
+            raise ValueError(f"{fluent!r} is not declared as an input fluent (add ':- input {fluent}.')")
+        v = _input_value(value)
+        if self._derived_keys:
+            self._invalidate()
+        else:
+            self._m.version += 1
+        self.fluents.add(fluent, v, self._m.tick)
+
+    def _invalidate(self) -> None:
+        """Inputs changed: forget this tick's derived assignments and cached answers."""
+        if self._derived_keys:
+            for key in reversed(self._derived_keys):
+                self.fluents.pop(key)
+            self._derived_keys = []
+        self._m.version += 1
+
+    # -- deriving ------------------------------------------------------------
+
+    def derive_assignments(self) -> list[tuple[object, object]]:  # noqa: C901 - a compiler of specialised closures branches on every case
+        """Derive and store this tick's assignments (step 2); the new ones, as Python values.
+
+        Nothing is done again until the inputs change.
+        """
+        m = self._m
+        if self._derived_version == m.version:
+            return []
+        if self._derived_keys:
+            self._invalidate()
+        t = m.tick
+        made: list[tuple[Any, Any]] = []
+        trail = m.trail
+        m.budget = m.max_steps
+        for clause, runner in self._assign:
+            fluent, value = Ref(), Ref()
+            mark = len(trail)
+            try:
+                r = runner((fluent, value, t), 0)
+                if r is False:
+                    continue
+                for _ in each(r):
+                    f, v = resolve(fluent), resolve(value)
+                    if not (is_ground(f) and is_ground(v)):
+                        what = format_term(Compound("assign", (_show(f), _show(v), t)))
+                        raise RuleRuntimeError(
+                            clause.source, clause.line, clause.column, f"the assignment {what} is not ground"
+                        )
+                    made.append((f, v))
+            except RecursionError as e:
+                raise _recursion_error(clause.source, clause.line, clause.column, e) from None
+            finally:
+                undo(trail, mark)
+        new: list[tuple[object, object]] = []
+        for f, v in made:
+            if self.fluents.add(f, v, t):
+                self._derived_keys.append(f)
+                new.append((to_python(f), to_python(v)))
+        if new:
+            m.version += 1  # the fluents changed: tables and answers made before are stale
+        self._derived_version = m.version
+        return new
+
+    # -- queries -------------------------------------------------------------
+
+    def compile_query(self, goal: str | Goal) -> Query:
+        """Compile ``goal`` (source text or a goal) once, to be run every tick."""
+        if isinstance(goal, str):
+            cached = self._queries.get(goal)
+            if cached is not None:
+                return cached
+            query = Query(self, parse_query(goal, "<query>"))
+            self._queries[goal] = query
+            return query
+        return Query(self, goal)
+
+    def query(self, goal: str, **bindings: object) -> list[dict[str, object]]:
+        """Every answer to ``goal`` now: a shortcut for ``compile_query(goal).all(...)``."""
+        return self.compile_query(goal).all(**bindings)
+
+    def simulate(
+        self, from_tick: int, to_tick: int, show: Sequence[str | Query], *, time: str = "T"
+    ) -> Iterator[SimulationStep]:
+        """Run ticks ``from_tick..to_tick`` with no inputs; yield each tick's answers to ``show``.
+
+        For whole-system programs, where the environment is rules too. The
+        variable named ``time`` in each goal is bound to the tick.
+        """
+        queries = [q if isinstance(q, Query) else self.compile_query(q) for q in show]
+        if from_tick < self.tick:
+            raise ValueError(f"cannot simulate from tick {from_tick}: the engine is at tick {self.tick}")
+        for t in range(from_tick, to_tick + 1):
+            if t > self.tick:
+                self.begin_tick(t)
+            self.derive_assignments()
+            answers = tuple(tuple(q.all(**({time: t} if time in q.variables else {}))) for q in queries)
+            yield SimulationStep(t, tuple(q.text for q in queries), answers)
+
+    # -- for queries ---------------------------------------------------------
+
+    @property
+    def version(self) -> int:
+        """Changes whenever an input or the tick does: answers cached under it are current."""
+        return self._m.version
+
+    def _compile_query(self, goal: Goal, names: tuple[str, ...]) -> Pred:
+        for call in _calls(goal):
+            term = call.term
+            ind = call.indicator
+            if isinstance(term, Var):
+                continue
+            if ind not in self._preds and ind not in BUILTINS:
+                message = f"undefined predicate {ind} in the query"
+                diag = Diagnostic("error", "<query>", call.line, call.column, message, "undefined-predicate")
+                raise UndefinedPredicateError([diag])
+        head = Compound("$query", tuple(Var(n) for n in names)) if names else Atom("$query")
+        clause = Clause(head, goal, "<query>", 1, 1)
+        p = Pred("$query", len(names))
+        p.source, p.line, p.column = "<query>", 1, 1
+        p.has_rules = True
+        p.runners.append(compile_clause(clause, self._preds, self._m, BUILTINS))
+        finalize(p, self._m)
+        return p
+
+
+def _show(t: Any) -> Any:
+    from situated.rules._runtime import to_surface
+
+    return to_surface(t)
+
+
+def _input_value(value: object) -> Any:
+    """The runtime term of an input value, which must be ground."""
+    tv = type(value)
+    if tv is str or tv is float or tv is int:
+        return value
+    if isinstance(value, tuple) and len(value) == 2:  # positions, the most common input
+        x, y = value[0], value[1]
+        if type(x) is float and type(y) is float:
+            return (",", x, y)
+    term = from_python(value)
+    if not is_ground(term):
+        raise ValueError(f"the input {value!r} is not ground")
+    return term
+
+
+def _external_rows(fn: External, p: Pred) -> Callable[[], Iterator[tuple[Any, ...]]]:
+    def rows() -> Iterator[tuple[Any, ...]]:
+        for row in fn():
+            if len(row) != p.arity:
+                raise RuleRuntimeError(
+                    p.source, p.line, p.column, f"external {p.indicator} returned the row {row!r}"
+                )
+            yield tuple(from_python(a) for a in row)
+
+    return rows
+
+
+def _recursion_error(source: str, line: int, column: int, error: RecursionError) -> RuleRuntimeError:
+    """Python's stack ran out before max_depth: name the deepest predicate being solved."""
+    pred: Pred | None = None
+    tb = error.__traceback__
+    while tb is not None:
+        for candidate in tb.tb_frame.f_locals.values():
+            if isinstance(candidate, Pred) and candidate.name != "$query":
+                pred = candidate
+        tb = tb.tb_next
+    if pred is not None:
+        source, line, column = pred.source, pred.line, pred.column
+    where = f" in {pred.indicator}" if pred is not None else ""
+    return RuleRuntimeError(
+        source,
+        line,
+        column,
+        f"recursion too deep for Python's stack{where}: runaway recursion? (lower max_depth)",
+    )
+
+
+class Query:
+    """A goal compiled once; run it with :meth:`first`, :meth:`all` or :meth:`holds`.
+
+    Keyword arguments bind the goal's variables (``q.first(T=5)``); answers map
+    every other named variable (not starting with ``_``) to its Python value.
+    Answers are cached until the engine's inputs or tick change.
+    """
+
+    def __init__(self, engine: Engine, goal: Goal) -> None:
+        """Compile ``goal`` against ``engine``'s predicates."""
+        self.engine = engine
+        self.goal = goal
+        self.text = str(goal)
+        names: list[str] = []
+        for call in _calls(goal):
+            for v in variables(call.term):
+                if v.name != "_" and v.name not in names:
+                    names.append(v.name)
+        self.variables: tuple[str, ...] = tuple(names)
+        self._shown = tuple(i for i, n in enumerate(names) if not n.startswith("_"))
+        self._pred = engine._compile_query(goal, self.variables)  # noqa: SLF001 - the engine's own helper
+        self._last_key: Any = None
+        self._last: list[dict[str, object]] = []
+
+    def __repr__(self) -> str:
+        """The goal."""
+        return f"Query({self.text!r})"
+
+    def all(self, **bindings: object) -> list[dict[str, object]]:
+        """Every answer, in order."""
+        return list(self._answers(bindings, first=False))
+
+    def first(self, **bindings: object) -> dict[str, object] | None:
+        """The first answer, or ``None`` if there is none."""
+        answers = self._answers(bindings, first=True)
+        return dict(answers[0]) if answers else None
+
+    def holds(self, **bindings: object) -> bool:
+        """Whether the goal has an answer."""
+        return bool(self._answers(bindings, first=True))
+
+    def _answers(self, bindings: dict[str, object], *, first: bool) -> list[dict[str, object]]:  # noqa: C901 - a compiler of specialised closures branches on every case
+        engine = self.engine
+        m = engine._m  # noqa: SLF001 - the query is the engine's own helper
+        if engine._derived_version != m.version:  # noqa: SLF001
+            engine.derive_assignments()
+        # One answer is cached: asking again before the inputs change costs nothing.
+        key = (m.version, first, *bindings.items())
+        if key == self._last_key:
+            return self._last
+        names = self.variables
+        args: list[Any] = []
+        for n in names:
+            if n in bindings:
+                args.append(from_python(bindings[n]))
+            else:
+                args.append(Ref())
+        if len(bindings) > len(args) or any(n not in names for n in bindings):
+            unknown = sorted(set(bindings) - set(names))
+            raise ValueError(f"{', '.join(unknown)}: not variables of {self.text}")
+        shown = self._shown
+        out: list[dict[str, object]] = []
+        trail = m.trail
+        mark = len(trail)
+        m.budget = m.max_steps
+        try:
+            r = self._pred.solve(tuple(args), 0)
+            if r is True:
+                out.append({names[i]: to_python(args[i]) for i in shown})
+            elif r is not False:
+                for _ in r:
+                    out.append({names[i]: to_python(args[i]) for i in shown})
+                    if first:
+                        break
+        except RecursionError as e:
+            raise _recursion_error("<query>", 1, 1, e) from None
+        finally:
+            undo(trail, mark)
+        self._last_key = key
+        self._last = out
+        return out
+
+
+@dataclass(frozen=True, slots=True)
+class SimulationStep:
+    """One tick of :meth:`Engine.simulate`: each shown goal's answers."""
+
+    tick: int
+    goals: tuple[str, ...]
+    answers: tuple[tuple[dict[str, object], ...], ...]
+
+    def __str__(self) -> str:
+        """One line: the tick, then each goal's bindings (``no`` if it failed)."""
+        parts = []
+        for answers in self.answers:
+            if not answers:
+                parts.append("no")
+                continue
+            parts.append(
+                " ; ".join(
+                    ", ".join(f"{k}={_value_text(v)}" for k, v in a.items() if k != "T") or "yes"
+                    for a in answers
+                )
+            )
+        return f"{self.tick}: " + " | ".join(parts)
+
+
+def _value_text(value: object) -> str:
+    from situated.rules.terms import to_term
+
+    return str(to_term(value))

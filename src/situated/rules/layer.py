@@ -1,0 +1,169 @@
+"""Rule programs as layers: a rule layer plugs in wherever a Python layer does.
+
+Every run of the layer is one tick T of its program, numbered in base ticks
+(a layer with period 5 runs at T = 1, 6, 11, ...):
+
+1. up pass (:meth:`RuleLayer.perceive`): the percept from below enters as
+   facts for T, and the outputs sent up are queried;
+2. down pass (:meth:`RuleLayer.step`): the command from above enters as
+   facts for T, the assignments for T are derived and stored, and the command
+   sent down is queried.
+
+What goes in and comes out is translated by a :class:`RuleIO`, which knows
+the Python percept and command types on either side.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Generic, TypeVar
+
+from situated.body import VirtualBody
+from situated.errors import SituatedError
+from situated.layer import Layer
+from situated.rules.engine import Engine, External
+from situated.rules.errors import RuleError
+from situated.rules.terms import Program
+from situated.trace import FIRST_TICK
+
+__all__ = ["RuleBelief", "RuleIO", "RuleLayer"]
+
+PB = TypeVar("PB")
+CB = TypeVar("CB")
+PA = TypeVar("PA")
+CA = TypeVar("CA")
+
+
+class RuleIO(ABC, Generic[PB, CB, PA, CA]):
+    """Translates between a layer's Python percepts and commands and its program's facts.
+
+    One is made per engine (see :meth:`RuleLayer.make_io`), so it may compile
+    its queries once in ``__init__``.
+    """
+
+    def __init__(self, engine: Engine) -> None:
+        """Keep the engine; subclasses compile their queries here."""
+        self.engine = engine
+
+    @abstractmethod
+    def percept_in(self, percept: PB, tick: int) -> None:
+        """Enter the percept from below as facts (or input fluent assignments) for ``tick``."""
+
+    @abstractmethod
+    def command_in(self, command: CA, tick: int) -> None:
+        """Enter the command from above for ``tick``."""
+
+    @abstractmethod
+    def percept_out(self, percept: PB, tick: int) -> PA:
+        """Query what the layer tells the layer above at ``tick``."""
+
+    @abstractmethod
+    def command_out(self, tick: int) -> CB:
+        """Query the command sent below at ``tick``."""
+
+
+@dataclass(eq=False)
+class RuleBelief:
+    """A rule layer's belief state: its program's fluent history, which only grows.
+
+    ``tick`` is the last tick the layer completed; the history at and before
+    it is never rewritten.
+    """
+
+    engine: Engine
+    io: RuleIO[Any, Any, Any, Any]
+    tick: int = 0
+    commanded: int = field(default=0, repr=False)
+
+    def describe(self) -> dict[str, str]:
+        """The latest value of every fluent, for viewers."""
+        store = self.engine.fluents
+        return {str(f): repr(store.latest(f)) for f in store.fluents()}
+
+
+class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
+    """A layer whose controller is a rule program; subclasses give :meth:`make_io`."""
+
+    #: The belief state is a store that grows in place (see :class:`RuleBelief`),
+    #: so the checkers compare behaviour rather than states.
+    mutable_state = True
+
+    def __init__(
+        self,
+        below: VirtualBody[PB, CB],
+        program: Program,
+        *,
+        externals: Mapping[str, External] | None = None,
+        period: int = 1,
+        name: str | None = None,
+    ) -> None:
+        """Run ``program`` as a layer on ``below``; ``externals`` supply Python predicates."""
+        self.program = program
+        self.externals = dict(externals or {})
+        super().__init__(below, period=period, name=name)
+
+    @abstractmethod
+    def make_io(self, engine: Engine) -> RuleIO[PB, CB, PA, CA]:
+        """The translator for a fresh engine."""
+
+    def initial_state(self) -> RuleBelief:
+        """A fresh engine: the program's time-0 assignments, nothing else."""
+        try:
+            engine = Engine(self.program, self.externals)
+        except RuleError as err:
+            raise SituatedError(str(err)) from None
+        return RuleBelief(engine, self.make_io(engine))
+
+    def _tick_of(self, belief: RuleBelief) -> int:
+        return FIRST_TICK if belief.tick == 0 else belief.tick + self.period
+
+    def _enter_percept(self, belief: RuleBelief, percept: PB) -> int:
+        t = self._tick_of(belief)
+        if belief.engine.tick < t:
+            belief.engine.begin_tick(t)
+            belief.io.percept_in(percept, t)
+        return t
+
+    def _enter_command(self, belief: RuleBelief, percept: PB, command: CA) -> int:
+        t = self._enter_percept(belief, percept)
+        if belief.commanded < t:
+            belief.io.command_in(command, t)
+            belief.commanded = t
+        return t
+
+    def perceive(self, state: RuleBelief, percept: PB) -> PA:
+        """Enter the percept for this tick and query what is sent up."""
+        try:
+            t = self._enter_percept(state, percept)
+            out: PA = state.io.percept_out(percept, t)
+        except RuleError as err:
+            raise SituatedError(str(err)) from None
+        return out
+
+    def command(self, state: RuleBelief, percept: PB, command: CA) -> CB:
+        """Enter the command from above, derive this tick's assignments, query the command down."""
+        try:
+            t = self._enter_command(state, percept, command)
+            state.engine.derive_assignments()
+            out: CB = state.io.command_out(t)
+        except RuleError as err:
+            raise SituatedError(str(err)) from None
+        return out
+
+    def transition(self, state: RuleBelief, percept: PB, command: CA) -> RuleBelief:
+        """Store this tick's assignments as history; the belief is the same, grown store."""
+        try:
+            t = self._enter_command(state, percept, command)
+            state.engine.derive_assignments()
+        except RuleError as err:
+            raise SituatedError(str(err)) from None
+        state.tick = t
+        return state
+
+    def step(self, state: RuleBelief, percept: PB, command: CA) -> tuple[CB, RuleBelief]:
+        """Both at once."""
+        down = self.command(state, percept, command)
+        state.tick = self._tick_of(state)
+        return down, state
