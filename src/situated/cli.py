@@ -104,9 +104,9 @@ class LazyGroup(click.Group):
 
 
 #: Subcommands that live beside the modules they drive.
-LAZY_COMMANDS: dict[str, str] = {}
+LAZY_COMMANDS: dict[str, str] = {"sweep": "situated.sweep.cli:sweep"}
 #: The extra that brings each lazy command's dependencies.
-LAZY_EXTRAS: dict[str, str] = {}
+LAZY_EXTRAS: dict[str, str] = {"sweep": "sweep"}
 
 
 @click.group(cls=LazyGroup, lazy=LAZY_COMMANDS, context_settings={"help_option_names": ["-h", "--help"]})

@@ -70,14 +70,14 @@ class World:
         self._walls: dict[str, Segment] = {}
         self._locations: dict[str, Point] = {}
         self._next_wall = 0
+        self._next_obstacle = 0
         self.start = start if start is not None else Pose(0.0, 0.0, 90.0)
         #: Incremented by every edit, so viewers can tell the world changed.
         self.version = 0
         #: The walls prepared for hit tests; rebuilt on every wall edit, read every tick.
         self.wall_table = SegmentTable(())
         self._grids: dict[tuple[float, float], SegmentGrid] = {}
-        for w in walls:
-            self.add_wall(w.start, w.end)
+        self.add_walls(walls)
         for name, p in (locations or {}).items():
             self.set_location(name, p)
 
@@ -104,12 +104,27 @@ class World:
         self._changed_walls()
         return wall_id
 
+    def add_walls(self, segments: Iterable[Segment]) -> list[str]:
+        """Add many wall segments at once (prepared for hit tests once); return their ids."""
+        ids = []
+        for seg in segments:
+            wall_id = f"wall-{self._next_wall}"
+            self._next_wall += 1
+            self._walls[wall_id] = Segment(_point(seg.start), _point(seg.end))
+            ids.append(wall_id)
+        if ids:
+            self._changed_walls()
+        return ids
+
     def add_obstacle(self, corners: Sequence[Point | Sequence[float]], name: str | None = None) -> list[str]:
         """Add a polygon obstacle as its edges; return the ids of the edge walls."""
         pts = [_point(c) for c in corners]
         if len(pts) < 2:
             raise SituatedError("an obstacle needs at least two corners")
-        base = name if name is not None else f"obstacle-{self._next_wall}"
+        if name is None:
+            name = f"obstacle-{self._next_obstacle}"
+            self._next_obstacle += 1
+        base = name
         edges = list(zip(pts, pts[1:] + pts[:1], strict=True)) if len(pts) > 2 else [(pts[0], pts[1])]
         return [self.add_wall(a, b, f"{base}.{i}") for i, (a, b) in enumerate(edges)]
 

@@ -1,0 +1,578 @@
+"""The batched engine: many delivery robots stepped in lockstep by a compiled kernel."""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum, IntFlag
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from situated.delivery import BodyConfig, MiddleConfig, Steer
+from situated.errors import SituatedError
+from situated.world import Pose, World
+
+from . import _kernel as k
+
+__all__ = ["Batch", "Event", "EventKind", "Events", "Outcome", "RobotSpec", "TieKind", "wall_index"]
+
+F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
+I8 = npt.NDArray[np.int8]
+Bools = npt.NDArray[np.bool_]
+
+#: The steering commands by the codes in :attr:`Batch.commands` (-1 is no command).
+COMMANDS = (Steer.LEFT, Steer.STRAIGHT, Steer.RIGHT)
+_MAX_CELLS = 4_000_000  # per world; a sparse, huge world gets coarser cells instead
+
+
+class EventKind(IntFlag):
+    """What happened to a robot at a tick; flags, so ``stop_on`` can name several."""
+
+    ARRIVED = k.EV_ARRIVED
+    """The middle layer reported arrival at the previous goal (the location is given)."""
+    GAVE_UP = k.EV_GAVE_UP
+    """The middle layer gave up on the leg (the location is given)."""
+    CRASHED = k.EV_CRASHED
+    """The top layer saw the crash; the robot stops (the move that crashed was the tick before)."""
+    DONE = k.EV_DONE
+    """The plan is finished: its last location reached or given up on."""
+    TIMED_OUT = k.EV_TIMED_OUT
+    """The robot reached its tick limit with its plan unfinished."""
+    TIE = k.EV_TIE
+    """A decision came within 1e-9 of its threshold (first one per robot; see :attr:`Batch.tie_count`)."""
+    WORLD_EDITED = k.EV_WORLD_EDITED
+    """A scheduled edit was applied before this tick (robot -1)."""
+
+
+class Outcome(IntEnum):
+    """How a robot's episode ended."""
+
+    RUNNING = k.OUT_RUNNING
+    """Not ended yet."""
+    DONE = k.OUT_DONE
+    """Its plan is finished."""
+    CRASHED = k.OUT_CRASHED
+    """It crashed into a wall."""
+    TIMED_OUT = k.OUT_TIMED_OUT
+    """It reached its tick limit."""
+
+
+class TieKind(IntEnum):
+    """Which decision a tie was about."""
+
+    WHISKER = k.TIE_WHISKER
+    """The whisker passed within 1e-9 of a wall."""
+    CRASH = k.TIE_CRASH
+    """The move passed within 1e-9 of a wall."""
+    STEER = k.TIE_STEER
+    """The goal's bearing was within 1e-9 of the straight-ahead threshold (or of the back)."""
+    ARRIVE = k.TIE_ARRIVE
+    """The distance to the goal was within 1e-9 of the arrival threshold."""
+
+
+_NOTHING = EventKind(0)
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSpec:
+    """One robot of a batch: its plan, world, start pose and numbers."""
+
+    plan: tuple[str, ...]
+    world: int = 0
+    """Index into the batch's worlds."""
+    start: Pose | None = None
+    """``None`` starts at the world's start pose."""
+    body: BodyConfig = field(default_factory=BodyConfig)
+    middle: MiddleConfig = field(default_factory=MiddleConfig)
+    max_ticks: int = 5000
+    """The tick at which an unfinished robot times out."""
+
+
+class Event(NamedTuple):
+    """One event, as :class:`Events` yields them."""
+
+    tick: int
+    robot: int
+    """The robot's index; -1 for a world edit."""
+    kind: EventKind
+    location: str | None = None
+    """The location reached or given up on."""
+    tie: TieKind | None = None
+
+
+@dataclass(frozen=True)
+class Events:
+    """Events in tick order (robot order within a tick), as parallel arrays."""
+
+    tick: I64
+    robot: I64
+    kind: I64
+    code: I64
+    """The location's index for arrivals and give-ups, the :class:`TieKind` for ties, else -1."""
+    names: tuple[str, ...]
+    """Location names by index."""
+
+    def __len__(self) -> int:
+        """How many events."""
+        return len(self.tick)
+
+    def __iter__(self) -> Iterator[Event]:
+        """Each event as an :class:`Event`."""
+        for t, r, kind, code in zip(
+            self.tick.tolist(), self.robot.tolist(), self.kind.tolist(), self.code.tolist(), strict=True
+        ):
+            ek = EventKind(kind)
+            loc = self.names[code] if ek in (EventKind.ARRIVED | EventKind.GAVE_UP) else None
+            yield Event(t, r, ek, loc, TieKind(code) if ek is EventKind.TIE else None)
+
+    def of(self, kind: EventKind) -> Events:
+        """Only the events of ``kind`` (which may combine several)."""
+        keep = (self.kind & int(kind)) != 0
+        return Events(self.tick[keep], self.robot[keep], self.kind[keep], self.code[keep], self.names)
+
+    @staticmethod
+    def concat(parts: Sequence[Events], names: tuple[str, ...]) -> Events:
+        """Join event lists that follow each other in time."""
+        if not parts:
+            e = np.zeros(0, dtype=np.int64)
+            return Events(e, e, e, e, names)
+        return Events(
+            np.concatenate([p.tick for p in parts]),
+            np.concatenate([p.robot for p in parts]),
+            np.concatenate([p.kind for p in parts]),
+            np.concatenate([p.code for p in parts]),
+            names,
+        )
+
+
+@dataclass
+class _WorldIndex:
+    world: World
+    version: int = -1
+    wall_table: object = None
+    starts: I64 = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
+    rows: F64 = field(default_factory=lambda: np.zeros((0, k.N_WALL)))
+    grid: tuple[float, float, float, int, int] = (0.0, 0.0, 1.0, 0, 0)
+    names: dict[str, int] = field(default_factory=dict)
+    """Location name -> global index; append-only, so plans' indices stay valid."""
+
+
+def _grid_shape(segs: F64, reach: float) -> tuple[float, float, float, int, int]:
+    if segs.shape[0] == 0:
+        return 0.0, 0.0, 1.0, 0, 0
+    lox = float(min(segs[:, 0].min(), segs[:, 2].min())) - reach
+    hix = float(max(segs[:, 0].max(), segs[:, 2].max())) + reach
+    loy = float(min(segs[:, 1].min(), segs[:, 3].min())) - reach
+    hiy = float(max(segs[:, 1].max(), segs[:, 3].max())) + reach
+    cell = reach
+    if (hix - lox) * (hiy - loy) / (cell * cell) > _MAX_CELLS:
+        cell = math.sqrt((hix - lox) * (hiy - loy) / _MAX_CELLS)
+    ox, oy = lox - cell, loy - cell
+    return ox, oy, cell, int((hix - ox) / cell) + 2, int((hiy - oy) / cell) + 2
+
+
+def wall_index(world: World, longest: float) -> tuple[tuple[float, float, float, int, int], I64, F64]:
+    """The world's walls by grid cell, for segments no longer than ``longest`` from a cell's points.
+
+    Returns the grid (origin x, origin y, cell size, columns, rows), each
+    cell's first row and the wall rows (see :func:`_kernel.build_grid`).
+    """
+    rows = world.wall_table.rows
+    segs = np.asarray([r[:4] for r in rows], dtype=np.float64).reshape(len(rows), 4)
+    # The same margin as the single-robot body: missing a wall is never an option.
+    reach = longest * 1.01 + 1e-6
+    grid = _grid_shape(segs, reach)
+    ox, oy, cell, nx, ny = grid
+    if not nx:
+        return grid, np.zeros(1, dtype=np.int64), np.zeros((0, k.N_WALL))
+    starts, walls = k.build_grid(segs, reach, cell, ox, oy, nx, ny)
+    return grid, starts, walls
+
+
+class Batch:
+    """N delivery robots, each with its own plan, start pose, numbers and world, stepped together.
+
+    Every tick runs the delivery robot's three layers for every robot that is
+    still going, exactly as :func:`situated.delivery.delivery_robot` under a
+    :class:`situated.Runner` would (all layers at period 1): the same
+    commands, the same positions, and a robot stops at the tick the runner's
+    ``plan_finished`` would stop it. Worlds may be edited between calls to
+    :meth:`run` (or by :meth:`schedule`); robots see the edit at the next tick.
+    """
+
+    def __init__(self, worlds: World | Sequence[World], robots: Sequence[RobotSpec]) -> None:
+        """Prepare ``robots`` in ``worlds``, all at tick 0."""
+        self.worlds = (worlds,) if isinstance(worlds, World) else tuple(worlds)
+        if not self.worlds:
+            raise SituatedError("a batch needs at least one world")
+        self._index = [_WorldIndex(w) for w in self.worlds]
+        self._names: list[str] = []
+        self._loc_xy = np.zeros((0, 2))
+        self._loc_ok = np.zeros(0, dtype=np.bool_)
+        n = len(robots)
+        self.n = n
+        self.tick = 0
+        self._fpar = np.zeros((n, k.N_FPARAM))
+        self._ipar = np.zeros((n, k.N_IPARAM), dtype=np.int64)
+        self._fst = np.zeros((n, k.N_FSTATE))
+        self._ist = np.zeros((n, k.N_ISTATE), dtype=np.int64)
+        plan_ids: dict[tuple[int, tuple[str, ...]], int] = {}
+        flat: list[int] = []
+        for i, spec in enumerate(robots):
+            self._set_robot(i, spec, plan_ids, flat)
+        self._plans = np.asarray(flat, dtype=np.int64) if flat else np.zeros(1, dtype=np.int64)
+        self._cap = int(self._ipar[:, k.PLAN_LEN].max(initial=0)) + 3
+        groups, self._ipar[:, k.GROUP] = np.unique(
+            self._fpar[:, [k.SPEED, k.WANGLE, k.WLEN]], axis=0, return_inverse=True
+        )
+        self._table = k.vector_table(np.ascontiguousarray(groups))
+        self._schedule: list[tuple[int, int, Callable[[Batch], None]]] = []
+        self._seq = 0
+        self.commands: I8 = np.zeros((n, 0), dtype=np.int8)
+        self._sync(force=True)
+
+    @classmethod
+    def replicate(  # noqa: PLR0913 - each keyword is a per-batch default a user may set
+        cls,
+        world: World,
+        plan: Sequence[str],
+        n: int,
+        *,
+        starts: npt.ArrayLike | None = None,
+        body: BodyConfig | None = None,
+        middle: MiddleConfig | None = None,
+        max_ticks: int = 5000,
+    ) -> Batch:
+        """``n`` robots with one plan in one world; ``starts`` is an optional (n, 3) array of poses."""
+        plan = tuple(plan)
+        b = body if body is not None else BodyConfig()
+        m = middle if middle is not None else MiddleConfig()
+        poses: list[Pose | None] = [None] * n
+        if starts is not None:
+            arr = np.asarray(starts, dtype=np.float64).reshape(n, 3)
+            poses = [Pose(float(x), float(y), float(h)) for x, y, h in arr.tolist()]
+        return cls(world, [RobotSpec(plan, 0, p, b, m, max_ticks) for p in poses])
+
+    # -- set-up ----------------------------------------------------------------
+
+    def _location_index(self, w: int, name: str) -> int:
+        idx = self._index[w]
+        g = idx.names.get(name)
+        if g is None:
+            g = idx.names[name] = len(self._names)
+            self._names.append(name)
+        return g
+
+    def _set_robot(
+        self, i: int, spec: RobotSpec, plan_ids: dict[tuple[int, tuple[str, ...]], int], flat: list[int]
+    ) -> None:
+        if not 0 <= spec.world < len(self.worlds):
+            raise SituatedError(f"robot {i}: world {spec.world} is not one of the batch's {len(self.worlds)}")
+        world = self.worlds[spec.world]
+        plan = world.check_plan(spec.plan)
+        if spec.max_ticks < 1:
+            raise SituatedError(f"robot {i}: max_ticks: expected a positive number of ticks")
+        key = (spec.world, plan)
+        off = plan_ids.get(key)
+        if off is None:
+            off = plan_ids[key] = len(flat)
+            flat.extend(self._location_index(spec.world, name) for name in plan)
+        b, m = spec.body, spec.middle
+        self._fpar[i] = (
+            b.speed,
+            b.turn,
+            b.whisker_angle,
+            b.whisker_length,
+            m.straight_within,
+            m.arrive_within,
+        )
+        give_up = 0 if m.give_up_after is None else m.give_up_after
+        self._ipar[i] = (give_up, spec.max_ticks, off, len(plan), spec.world, 0)
+        start = spec.start if spec.start is not None else world.start
+        fs = self._fst[i]
+        fs[k.X], fs[k.Y], fs[k.H] = start.x, start.y, start.heading
+        fs[k.VEC_H] = fs[k.ALT_H] = math.nan  # no vectors computed yet
+        ist = self._ist[i]
+        ist[k.ACTIVE] = 1
+        ist[k.GOAL] = -1
+        ist[k.LAST_CMD] = k.CMD_NONE
+
+    def _sync(self, *, force: bool = False) -> None:
+        """Bring the kernel's copy of every world up to date with its edits."""
+        grids_changed = force
+        locs_changed = force
+        for w, idx in enumerate(self._index):
+            world = idx.world
+            if world.version == idx.version and not force:
+                continue
+            if world.wall_table is not idx.wall_table or force:
+                self._build_grid(w, idx)
+                grids_changed = True
+            for name in world.locations:
+                self._location_index(w, name)
+            idx.version = world.version
+            locs_changed = True
+        if locs_changed:
+            xy = np.zeros((max(1, len(self._names)), 2))
+            ok = np.zeros(max(1, len(self._names)), dtype=np.bool_)
+            for idx in self._index:
+                for name, g in idx.names.items():
+                    p = idx.world.locations.get(name)
+                    if p is not None:
+                        xy[g] = (p.x, p.y)
+                        ok[g] = True
+            self._loc_xy, self._loc_ok = xy, ok
+            self._check_plans()
+        if grids_changed:
+            self._join_grids()
+
+    def _build_grid(self, w: int, idx: _WorldIndex) -> None:
+        idx.wall_table = idx.world.wall_table
+        mine = self._ipar[:, k.WORLD] == w
+        fp = self._fpar[mine]
+        longest = float(np.maximum(fp[:, k.SPEED], fp[:, k.WLEN]).max(initial=1.0))
+        idx.grid, idx.starts, idx.rows = wall_index(idx.world, longest)
+
+    def _join_grids(self) -> None:
+        nw = len(self._index)
+        self._gf = np.zeros((nw, 3))
+        self._gi = np.zeros((nw, 3), dtype=np.int64)
+        starts: list[I64] = []
+        rows: list[F64] = []
+        cells = 0
+        row_off = 0
+        for w, idx in enumerate(self._index):
+            ox, oy, cell, nx, ny = idx.grid
+            self._gf[w] = (ox, oy, cell)
+            self._gi[w] = (nx, ny, cells)
+            starts.append(idx.starts[:-1] + row_off)
+            rows.append(idx.rows)
+            cells += nx * ny
+            row_off += idx.rows.shape[0]
+        starts.append(np.asarray([row_off], dtype=np.int64))
+        self._cell_start = np.concatenate(starts)
+        self._walls = np.ascontiguousarray(np.concatenate(rows)) if row_off else np.zeros((1, k.N_WALL))
+
+    def _check_plans(self) -> None:
+        """Every location still ahead of a running robot must still exist, as the top layer requires."""
+        missing = ~self._loc_ok[self._plans]
+        if not missing.any():
+            return
+        active = np.nonzero(self._ist[:, k.ACTIVE])[0]
+        for i in active.tolist():
+            off, plen = int(self._ipar[i, k.PLAN_OFF]), int(self._ipar[i, k.PLAN_LEN])
+            first = off + max(0, int(self._ist[i, k.TODO]) - 1) if self._ist[i, k.GOAL] >= 0 else off
+            for j in range(first, off + plen):
+                if missing[j]:
+                    name = self._names[int(self._plans[j])]
+                    raise SituatedError(f"robot {i}: location {name!r} in the plan is no longer in the world")
+
+    # -- running ---------------------------------------------------------------
+
+    def schedule(self, tick: int, edit: Callable[[Batch], None]) -> None:
+        """Call ``edit(batch)`` just before tick ``tick``; robots see its changes at ``tick``."""
+        if tick <= self.tick:
+            raise SituatedError(f"cannot schedule an edit for tick {tick}: the batch is at tick {self.tick}")
+        heapq.heappush(self._schedule, (tick, self._seq, edit))
+        self._seq += 1
+
+    def run(self, ticks: int, *, stop_on: EventKind = _NOTHING, record_commands: bool = False) -> Events:
+        """Run up to ``ticks`` ticks; return their events.
+
+        The call returns early after a tick with an event in ``stop_on`` (every
+        robot is then at that tick), or when no robot is still going.
+        With ``record_commands``, :attr:`commands` holds each robot's command at
+        each tick run (-1 where it did not run), one column per tick.
+        """
+        if ticks < 0:
+            raise SituatedError(f"ticks must not be negative, got {ticks}")
+        parts: list[Events] = []
+        logs: list[I8] = []
+        remaining = ticks
+        while remaining > 0:
+            edited = self._apply_edits()
+            if edited:
+                parts.append(edited)
+            if not self._ist[:, k.ACTIVE].any():
+                break
+            limit = remaining
+            if self._schedule:
+                limit = min(limit, self._schedule[0][0] - 1 - self.tick)
+            ran, events, log = self._run_chunk(limit, int(stop_on), record=record_commands)
+            parts.append(events)
+            if record_commands:
+                logs.append(log)
+            remaining -= ran
+            if ran < limit or (events.kind & int(stop_on)).any():
+                break
+        if record_commands:
+            self.commands = np.concatenate(logs, axis=1) if logs else np.zeros((self.n, 0), dtype=np.int8)
+        return Events.concat(parts, tuple(self._names))
+
+    def run_until_done(self, *, stop_on: EventKind = _NOTHING, chunk: int = 10_000) -> Events:
+        """Run until every robot has finished, crashed or timed out (or a ``stop_on`` event)."""
+        parts: list[Events] = []
+        while self._ist[:, k.ACTIVE].any():
+            events = self.run(chunk, stop_on=stop_on)
+            parts.append(events)
+            if (events.kind & int(stop_on)).any():
+                break
+        return Events.concat(parts, tuple(self._names))
+
+    def _apply_edits(self) -> Events | None:
+        ticks: list[int] = []
+        while self._schedule and self._schedule[0][0] == self.tick + 1:
+            _, _, edit = heapq.heappop(self._schedule)
+            edit(self)
+            ticks.append(self.tick + 1)
+        self._sync()
+        if not ticks:
+            return None
+        t = np.asarray(ticks, dtype=np.int64)
+        minus = np.full(len(ticks), -1, dtype=np.int64)
+        return Events(t, minus, np.full(len(ticks), k.EV_WORLD_EDITED, dtype=np.int64), minus, ())
+
+    def _kernel(self, t_end: int, mask: int, record: bool) -> tuple[npt.NDArray[np.int64], I64, I8]:
+        ev = np.zeros((self.n, self._cap, 3), dtype=np.int64)
+        ev_count = np.zeros(self.n, dtype=np.int64)
+        log = np.full((self.n, t_end - self.tick if record else 0), k.CMD_NONE, dtype=np.int8)
+        k.run_robots(
+            self.tick,
+            t_end,
+            mask,
+            self._fst,
+            self._ist,
+            self._fpar,
+            self._ipar,
+            self._plans,
+            self._loc_xy,
+            self._gf,
+            self._gi,
+            self._cell_start,
+            self._walls,
+            self._table,
+            ev,
+            ev_count,
+            log,
+        )
+        return ev, ev_count, log
+
+    def _run_chunk(self, limit: int, mask: int, *, record: bool) -> tuple[int, Events, I8]:
+        t0 = self.tick
+        if mask:
+            saved = (self._fst.copy(), self._ist.copy())
+        ev, ev_count, log = self._kernel(t0 + limit, mask, record)
+        ran = limit
+        if mask:
+            stops = self._ist[:, k.STOP_TICK]
+            stopped = stops[stops > 0]
+            first = int(stopped.min()) if stopped.size else t0 + limit
+            if first < t0 + limit:
+                # Some robots ran past the first stop: replay everyone up to it.
+                self._fst[:], self._ist[:] = saved
+                ev, ev_count, log = self._kernel(first, 0, record)
+                ran = first - t0
+        self.tick = t0 + ran
+        return ran, self._gather(ev, ev_count), log
+
+    def _gather(self, ev: I64, ev_count: I64) -> Events:
+        have = np.arange(ev.shape[1])[None, :] < ev_count[:, None]
+        robots = np.nonzero(have)[0].astype(np.int64)
+        rows = ev[have]
+        order = np.lexsort((robots, rows[:, 0]))
+        return Events(
+            rows[order, 0].copy(),
+            robots[order],
+            rows[order, 1].copy(),
+            rows[order, 2].copy(),
+            tuple(self._names),
+        )
+
+    # -- state -----------------------------------------------------------------
+
+    @property
+    def x(self) -> F64:
+        """Each robot's x coordinate (a copy)."""
+        return self._fst[:, k.X].copy()
+
+    @property
+    def y(self) -> F64:
+        """Each robot's y coordinate (a copy)."""
+        return self._fst[:, k.Y].copy()
+
+    @property
+    def heading(self) -> F64:
+        """Each robot's compass heading in degrees, in [0, 360) (a copy)."""
+        return self._fst[:, k.H].copy()
+
+    @property
+    def crashed(self) -> Bools:
+        """Which robots have crashed."""
+        crashed: Bools = self._ist[:, k.CRASHED] != 0
+        return crashed
+
+    @property
+    def active(self) -> Bools:
+        """Which robots are still going."""
+        active: Bools = self._ist[:, k.ACTIVE] != 0
+        return active
+
+    @property
+    def outcome(self) -> I64:
+        """Each robot's :class:`Outcome` code."""
+        return self._ist[:, k.OUTCOME].copy()
+
+    @property
+    def end_tick(self) -> I64:
+        """The tick each robot's episode ended at (0 while it runs): the runner's tick count."""
+        return self._ist[:, k.END_TICK].copy()
+
+    @property
+    def arrivals(self) -> I64:
+        """How many locations each robot has reached."""
+        return self._ist[:, k.ARRIVALS].copy()
+
+    @property
+    def moves(self) -> I64:
+        """How many ticks each robot moved (did not crash or stand crashed)."""
+        return self._ist[:, k.MOVES].copy()
+
+    @property
+    def path_length(self) -> F64:
+        """Distance each robot travelled."""
+        return self._ist[:, k.MOVES] * self._fpar[:, k.SPEED]
+
+    @property
+    def whisker_ticks(self) -> I64:
+        """Ticks at which each robot's whisker was on."""
+        return self._ist[:, k.WHISKER_TICKS].copy()
+
+    @property
+    def last_command(self) -> I64:
+        """Each robot's latest command code (an index into :data:`COMMANDS`, -1 before its first tick)."""
+        return self._ist[:, k.LAST_CMD].copy()
+
+    @property
+    def tie_tick(self) -> I64:
+        """The tick of each robot's first tie (0 if none)."""
+        return self._ist[:, k.TIE_TICK].copy()
+
+    @property
+    def tie_count(self) -> I64:
+        """How many tied decisions each robot has met."""
+        return self._ist[:, k.TIE_COUNT].copy()
+
+    @property
+    def location_names(self) -> tuple[str, ...]:
+        """Location names by the index events use."""
+        return tuple(self._names)
+
+    def __repr__(self) -> str:
+        """Size, tick and how many are still going."""
+        going = int(self._ist[:, k.ACTIVE].sum())
+        return f"Batch({self.n} robots, {len(self.worlds)} worlds, tick {self.tick}, {going} going)"

@@ -1,0 +1,624 @@
+"""The compiled kernels of the batched engine (numba).
+
+Every float operation here is the one :mod:`situated.delivery` performs, in the
+same order, so a robot stepped here takes the single-robot engine's commands
+and reaches its positions bit for bit (CPython and numba both call the C
+library's ``cos``, ``sin`` and ``atan2``; numba does not contract ``a*b - c*d``
+into fused multiply-adds unless asked to with ``fastmath``, which is never used).
+
+Robots do not sense each other, so each robot is stepped through all the
+ticks of a call before the next one (robot-major order): its state stays in
+registers, and the two cores split the robots between them with ``prange``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+import numba
+import numpy as np
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    # Numba's own work queue: OpenMP's measured two to three times slower on these machines.
+    numba.config.THREADING_LAYER = "workqueue"  # type: ignore[attr-defined]
+
+EPS = 1e-9
+"""How close to a threshold a decision must be to count as a tie."""
+_EPS2 = EPS * EPS
+_D2R = math.pi / 180.0  # CPython's math.radians multiplies by this constant
+_R2D = 180.0 / math.pi  # and math.degrees by this one
+
+# Columns of the per-robot float state.
+X, Y, H, PGX, PGY, MVX, MVY, WVX, WVY, VEC_H, ALT_H, ALT_MVX, ALT_MVY, ALT_WVX, ALT_WVY = range(15)
+N_FSTATE = 16  # padded to 128 bytes a robot
+# Columns of the per-robot integer state.
+(
+    CRASHED,
+    ACTIVE,
+    HAS_PREV,
+    LEG,
+    TODO,
+    GOAL,
+    MOVES,
+    WHISKER_TICKS,
+    OUTCOME,
+    END_TICK,
+    LAST_CMD,
+    TIE_TICK,
+    TIE_KIND,
+    TIE_COUNT,
+    STOP_TICK,
+    ARRIVALS,
+) = range(16)
+N_ISTATE = 16
+# Columns of the per-robot float parameters.
+SPEED, TURN, WANGLE, WLEN, WITHIN, ARRIVE = range(6)
+N_FPARAM = 6
+# Columns of the per-robot integer parameters.
+GIVE_UP, MAX_TICKS, PLAN_OFF, PLAN_LEN, WORLD, GROUP = range(6)
+N_IPARAM = 6
+# Columns of a wall row in the grid's cells.
+N_WALL = 9  # cx, cy, dx, dy, minx, maxx, miny, maxy, length
+# Per-world grid parameters (float) and offsets (int).
+G_OX, G_OY, G_CELL = range(3)
+G_NX, G_NY, G_OFF = range(3)
+
+# Commands, as the kernel writes them.
+CMD_NONE, CMD_LEFT, CMD_STRAIGHT, CMD_RIGHT = -1, 0, 1, 2
+# Event kinds: bit flags, so a caller can ask to stop on several.
+EV_ARRIVED, EV_GAVE_UP, EV_CRASHED, EV_DONE, EV_TIMED_OUT, EV_TIE, EV_WORLD_EDITED = (1, 2, 4, 8, 16, 32, 64)
+# Outcomes.
+OUT_RUNNING, OUT_DONE, OUT_CRASHED, OUT_TIMED_OUT = range(4)
+# What a tie was about.
+TIE_WHISKER, TIE_CRASH, TIE_STEER, TIE_ARRIVE = range(1, 5)
+
+
+def _jit(fn: F) -> F:
+    return cast("F", numba.njit(cache=True, nogil=True)(fn))
+
+
+def _pjit(fn: F) -> F:
+    return cast("F", numba.njit(cache=True, nogil=True, parallel=True)(fn))
+
+
+@_jit
+def _within(ax: float, ay: float, bx: float, by: float, px: float, py: float) -> bool:  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.geometry
+    return min(ax, bx) <= px <= max(ax, bx) and min(ay, by) <= py <= max(ay, by)
+
+
+@_jit
+def _dist2(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.geometry
+    vx = bx - ax
+    vy = by - ay
+    length2 = vx * vx + vy * vy
+    u = 0.0 if length2 == 0 else max(0.0, min(1.0, ((px - ax) * vx + (py - ay) * vy) / length2))
+    ex = px - (ax + u * vx)
+    ey = py - (ay + u * vy)
+    return ex * ex + ey * ey
+
+
+@_jit
+def hits(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.geometry
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    lab: float,
+    walls: np.ndarray,
+    lo: int,
+    hi: int,
+) -> tuple[bool, bool]:
+    """Whether segment AB (of length ``lab``) touches a wall in ``walls[lo:hi]``, and whether that is a tie.
+
+    A tie is an answer that moving either segment by 1e-9 could change: the
+    segments pass within 1e-9 of each other without a robust crossing.
+    """
+    lox, hix = (ax, bx) if ax <= bx else (bx, ax)
+    loy, hiy = (ay, by) if ay <= by else (by, ay)
+    hit = False
+    fragile = False
+    tab = EPS * lab
+    for k in range(lo, hi):
+        minx = walls[k, 4]
+        maxx = walls[k, 5]
+        miny = walls[k, 6]
+        maxy = walls[k, 7]
+        if maxx < lox - EPS or minx > hix + EPS or maxy < loy - EPS or miny > hiy + EPS:
+            continue
+        cx = walls[k, 0]
+        cy = walls[k, 1]
+        dx = walls[k, 2]
+        dy = walls[k, 3]
+        tcd = EPS * walls[k, 8]
+        d1 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+        d2 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+        d3 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        d4 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+        weak = False
+        if abs(d1) <= tcd or abs(d2) <= tcd or abs(d3) <= tab or abs(d4) <= tab:
+            weak = (
+                min(
+                    _dist2(ax, ay, cx, cy, dx, dy),
+                    _dist2(bx, by, cx, cy, dx, dy),
+                    _dist2(cx, cy, ax, ay, bx, by),
+                    _dist2(dx, dy, ax, ay, bx, by),
+                )
+                < _EPS2
+            )
+        fragile = fragile or weak
+        # The core's exact decision, operation for operation.
+        if maxx < lox or minx > hix or maxy < loy or miny > hiy:
+            continue
+        if (d1 > 0 and d2 > 0) or (d1 < 0 and d2 < 0):
+            continue
+        if (d3 > 0 and d4 > 0) or (d3 < 0 and d4 < 0):
+            continue
+        this = (d1 != 0 and d2 != 0 and d3 != 0 and d4 != 0) or (
+            (d1 == 0 and _within(cx, cy, dx, dy, ax, ay))
+            or (d2 == 0 and _within(cx, cy, dx, dy, bx, by))
+            or (d3 == 0 and _within(ax, ay, bx, by, cx, cy))
+            or (d4 == 0 and _within(ax, ay, bx, by, dx, dy))
+        )
+        if this:
+            if not weak:
+                return True, False
+            hit = True
+    return hit, fragile
+
+
+@_jit
+def cell_range(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.geometry
+    x: float,
+    y: float,
+    w: int,
+    gf: np.ndarray,
+    gi: np.ndarray,
+    cell_start: np.ndarray,
+) -> tuple[int, int]:
+    """The slice of the grid's wall rows for the cell of world ``w`` holding (x, y)."""
+    cell = gf[w, G_CELL]
+    fi = math.floor((x - gf[w, G_OX]) / cell)
+    fj = math.floor((y - gf[w, G_OY]) / cell)
+    nx = gi[w, G_NX]
+    ny = gi[w, G_NY]
+    if fi < 0 or fj < 0 or fi >= nx or fj >= ny:
+        return 0, 0
+    c = gi[w, G_OFF] + int(fi) * ny + int(fj)
+    return cell_start[c], cell_start[c + 1]
+
+
+@_jit
+def mod360(a: float) -> float:
+    """Python's ``a % 360.0``, bit for bit, without the C library's ``fmod`` in the common ranges.
+
+    For ``a`` in [360, 720] the subtraction is exact (Sterbenz's lemma), and
+    for ``a`` in [-360, 0) Python's own rule is ``fmod(a, 360) + 360`` with
+    ``fmod(a, 360) == a``.
+    """
+    if 0.0 <= a < 360.0:
+        return a
+    if 360.0 <= a < 720.0:
+        return a - 360.0
+    if -360.0 < a < 0.0:
+        return a + 360.0
+    return a % 360.0
+
+
+@_jit
+def normalize(h: float) -> float:
+    """The core's ``normalize_heading``."""
+    r = mod360(h)
+    return 0.0 if r >= 360.0 else r
+
+
+@_jit
+def vectors(h: float, speed: float, wangle: float, wlen: float) -> tuple[float, float, float, float]:
+    """The body's move and whisker vectors at heading ``h``, as ``DeliveryBody`` computes them."""
+    move = h * _D2R
+    wh = (h - wangle) * _D2R
+    return speed * math.cos(move), speed * math.sin(move), wlen * math.cos(wh), wlen * math.sin(wh)
+
+
+@_jit
+def vector_table(params: np.ndarray) -> np.ndarray:
+    """Move and whisker vectors at every whole-degree heading, for each (speed, whisker angle, length)."""
+    out = np.empty((params.shape[0], 360, 4))
+    for g in range(params.shape[0]):
+        for d in range(360):
+            v = vectors(float(d), params[g, 0], params[g, 1], params[g, 2])
+            out[g, d, 0] = v[0]
+            out[g, d, 1] = v[1]
+            out[g, d, 2] = v[2]
+            out[g, d, 3] = v[3]
+    return out
+
+
+@_jit
+def _vectors_at(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.geometry
+    h: float, table: np.ndarray, grp: int, speed: float, wangle: float, wlen: float
+) -> tuple[float, float, float, float]:
+    # Headings are usually whole degrees (a whole start heading turned by whole degrees).
+    if 0.0 <= h < 360.0:
+        d = int(h)
+        if d == h:
+            return table[grp, d, 0], table[grp, d, 1], table[grp, d, 2], table[grp, d, 3]
+    return vectors(h, speed, wangle, wlen)
+
+
+@_jit
+def _event(ev: np.ndarray, ev_count: np.ndarray, i: int, t: int, kind: int, loc: int) -> None:  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.geometry
+    k = ev_count[i]
+    if k < ev.shape[1]:
+        ev[i, k, 0] = t
+        ev[i, k, 1] = kind
+        ev[i, k, 2] = loc
+        ev_count[i] = k + 1
+
+
+@_jit
+def _tie(ist: np.ndarray, ev: np.ndarray, ev_count: np.ndarray, i: int, t: int, kind: int) -> None:  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.geometry
+    if ist[i, TIE_COUNT] == 0:
+        ist[i, TIE_TICK] = t
+        ist[i, TIE_KIND] = kind
+        _event(ev, ev_count, i, t, EV_TIE, kind)
+    ist[i, TIE_COUNT] += 1
+
+
+@_pjit
+def run_robots(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop of the batched engine, kept in one piece
+    t0: int,
+    t_end: int,
+    stop_mask: int,
+    fst: np.ndarray,
+    ist: np.ndarray,
+    fpar: np.ndarray,
+    ipar: np.ndarray,
+    plans: np.ndarray,
+    loc_xy: np.ndarray,
+    gf: np.ndarray,
+    gi: np.ndarray,
+    cell_start: np.ndarray,
+    walls: np.ndarray,
+    table: np.ndarray,
+    ev: np.ndarray,
+    ev_count: np.ndarray,
+    cmd_log: np.ndarray,
+) -> None:
+    """Step every active robot through ticks ``t0 + 1`` to ``t_end``, the three layers each tick.
+
+    A robot stops early after a tick with an event in ``stop_mask``
+    (``ist[i, STOP_TICK]`` says when), when its plan is finished, when it has
+    crashed, or at its tick limit. ``cmd_log``, when it has a column per tick,
+    receives every command.
+    """
+    n = fst.shape[0]
+    log = cmd_log.shape[1] >= t_end - t0
+    for i in numba.prange(n):
+        if ist[i, ACTIVE] == 0:
+            continue
+        x = fst[i, X]
+        y = fst[i, Y]
+        h = fst[i, H]
+        pgx = fst[i, PGX]
+        pgy = fst[i, PGY]
+        mvx = fst[i, MVX]
+        mvy = fst[i, MVY]
+        wvx = fst[i, WVX]
+        wvy = fst[i, WVY]
+        vec_h = fst[i, VEC_H]
+        alt_h = fst[i, ALT_H]
+        alt_mvx = fst[i, ALT_MVX]
+        alt_mvy = fst[i, ALT_MVY]
+        alt_wvx = fst[i, ALT_WVX]
+        alt_wvy = fst[i, ALT_WVY]
+        crashed = ist[i, CRASHED] != 0
+        has_prev = ist[i, HAS_PREV] != 0
+        leg = ist[i, LEG]
+        todo = ist[i, TODO]
+        goal = ist[i, GOAL]
+        moves = ist[i, MOVES]
+        wticks = ist[i, WHISKER_TICKS]
+        arrivals = ist[i, ARRIVALS]
+        speed = fpar[i, SPEED]
+        turn = fpar[i, TURN]
+        wangle = fpar[i, WANGLE]
+        wlen = fpar[i, WLEN]
+        within = fpar[i, WITHIN]
+        arrive = fpar[i, ARRIVE]
+        give_up = ipar[i, GIVE_UP]
+        max_ticks = ipar[i, MAX_TICKS]
+        poff = ipar[i, PLAN_OFF]
+        plen = ipar[i, PLAN_LEN]
+        w = ipar[i, WORLD]
+        grp = ipar[i, GROUP]
+        ist[i, STOP_TICK] = 0
+        for t in range(t0 + 1, t_end + 1):
+            kinds = 0
+            # (1) The body senses: the whisker, at the current pose.
+            if h != vec_h:
+                mvx, mvy, wvx, wvy = _vectors_at(h, table, grp, speed, wangle, wlen)
+                vec_h = h
+            lo, hi = cell_range(x, y, w, gf, gi, cell_start)
+            whisker = False
+            if hi > lo:
+                whisker, weak = hits(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
+                if weak:
+                    _tie(ist, ev, ev_count, i, t, TIE_WHISKER)
+                    kinds |= EV_TIE
+            if whisker:
+                wticks += 1
+            # (2) The middle layer perceives, against the previous goal.
+            arrived = False
+            gave_up = False
+            if has_prev:
+                dx = x - pgx
+                dy = y - pgy
+                dist = math.sqrt(dx * dx + dy * dy)
+                arrived = dist < arrive
+                if abs(dist - arrive) <= EPS:
+                    _tie(ist, ev, ev_count, i, t, TIE_ARRIVE)
+                    kinds |= EV_TIE
+                gave_up = give_up > 0 and leg >= give_up
+            # (3) The top layer perceives and steps.
+            finished = False
+            if arrived or gave_up:
+                if arrived:
+                    arrivals += 1
+                    kinds |= EV_ARRIVED
+                    _event(ev, ev_count, i, t, EV_ARRIVED, plans[poff + todo - 1])
+                else:
+                    kinds |= EV_GAVE_UP
+                    _event(ev, ev_count, i, t, EV_GAVE_UP, plans[poff + todo - 1])
+                finished = todo >= plen or crashed
+                if todo < plen:
+                    goal = plans[poff + todo]
+                    todo += 1
+            elif crashed:
+                finished = True
+            elif goal < 0:
+                if todo < plen:
+                    goal = plans[poff + todo]
+                    todo += 1
+                else:
+                    finished = True
+            # (4) The middle layer steps: remember the goal, choose the steering.
+            have = goal >= 0
+            gx = 0.0
+            gy = 0.0
+            if have:
+                gx = loc_xy[goal, 0]
+                gy = loc_xy[goal, 1]
+            if have == has_prev and (not have or (gx == pgx and gy == pgy)):
+                leg += 1
+            else:
+                has_prev = have
+                pgx = gx
+                pgy = gy
+                leg = 1
+            if whisker:
+                cmd = CMD_LEFT
+            elif not have:
+                cmd = CMD_STRAIGHT
+            else:
+                d = mod360(math.atan2(gy - y, gx - x) * _R2D - h + 540.0) - 180.0
+                if abs(d - within) <= EPS or abs(d + within) <= EPS or d < -180.0 + EPS or d > 180.0 - EPS:
+                    _tie(ist, ev, ev_count, i, t, TIE_STEER)
+                    kinds |= EV_TIE
+                if d > within:
+                    cmd = CMD_LEFT
+                elif d < -within:
+                    cmd = CMD_RIGHT
+                else:
+                    cmd = CMD_STRAIGHT
+            if log:
+                cmd_log[i, t - t0 - 1] = cmd
+            # (5) The body acts: turn, then move unless the move touches a wall.
+            if not crashed:
+                nh = h
+                if cmd == CMD_LEFT:
+                    nh = h + turn
+                    if nh >= 360.0:
+                        nh = normalize(nh)
+                elif cmd == CMD_RIGHT:
+                    nh = h - turn
+                    if nh < 0.0:
+                        nh = normalize(nh)
+                if nh != vec_h:
+                    # Steering often swings between two headings: keep the other one's vectors.
+                    if nh == alt_h:
+                        alt_h, vec_h = vec_h, alt_h
+                        mvx, alt_mvx = alt_mvx, mvx
+                        mvy, alt_mvy = alt_mvy, mvy
+                        wvx, alt_wvx = alt_wvx, wvx
+                        wvy, alt_wvy = alt_wvy, wvy
+                    else:
+                        alt_h, alt_mvx, alt_mvy, alt_wvx, alt_wvy = vec_h, mvx, mvy, wvx, wvy
+                        mvx, mvy, wvx, wvy = _vectors_at(nh, table, grp, speed, wangle, wlen)
+                        vec_h = nh
+                nx = x + mvx
+                ny = y + mvy
+                hit = False
+                if hi > lo:
+                    hit, weak = hits(x, y, nx, ny, speed, walls, lo, hi)
+                    if weak:
+                        _tie(ist, ev, ev_count, i, t, TIE_CRASH)
+                        kinds |= EV_TIE
+                if hit:
+                    crashed = True
+                else:
+                    x = nx
+                    y = ny
+                    h = nh
+                    moves += 1
+            ist[i, LAST_CMD] = cmd
+            if finished:
+                kinds |= EV_CRASHED if crashed else EV_DONE
+                _event(ev, ev_count, i, t, EV_CRASHED if crashed else EV_DONE, -1)
+                ist[i, OUTCOME] = OUT_CRASHED if crashed else OUT_DONE
+                ist[i, END_TICK] = t
+                ist[i, ACTIVE] = 0
+            elif t >= max_ticks:
+                kinds |= EV_TIMED_OUT
+                _event(ev, ev_count, i, t, EV_TIMED_OUT, -1)
+                ist[i, OUTCOME] = OUT_TIMED_OUT
+                ist[i, END_TICK] = t
+                ist[i, ACTIVE] = 0
+            if kinds & stop_mask:
+                ist[i, STOP_TICK] = t
+                break
+            if ist[i, ACTIVE] == 0:
+                break
+        fst[i, X] = x
+        fst[i, Y] = y
+        fst[i, H] = h
+        fst[i, PGX] = pgx
+        fst[i, PGY] = pgy
+        fst[i, MVX] = mvx
+        fst[i, MVY] = mvy
+        fst[i, WVX] = wvx
+        fst[i, WVY] = wvy
+        fst[i, VEC_H] = vec_h
+        fst[i, ALT_H] = alt_h
+        fst[i, ALT_MVX] = alt_mvx
+        fst[i, ALT_MVY] = alt_mvy
+        fst[i, ALT_WVX] = alt_wvx
+        fst[i, ALT_WVY] = alt_wvy
+        ist[i, CRASHED] = crashed
+        ist[i, HAS_PREV] = has_prev
+        ist[i, LEG] = leg
+        ist[i, TODO] = todo
+        ist[i, GOAL] = goal
+        ist[i, MOVES] = moves
+        ist[i, WHISKER_TICKS] = wticks
+        ist[i, ARRIVALS] = arrivals
+
+
+@_jit
+def _grid_pass(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
+    segs: np.ndarray,
+    reach: float,
+    cell: float,
+    ox: float,
+    oy: float,
+    ny: int,
+    nx: int,
+    counts: np.ndarray,
+    rows: np.ndarray,
+) -> None:
+    """Count the (cell, wall) pairs into ``counts[c + 1]``, or, when ``rows`` has room, write them."""
+    slack = reach + cell * 0.7072 + 1e-6
+    slack2 = slack * slack
+    write = rows.shape[0] > 0
+    for k in range(segs.shape[0]):
+        cx, cy, dx, dy = segs[k, 0], segs[k, 1], segs[k, 2], segs[k, 3]
+        i0 = max(0, math.floor((min(cx, dx) - reach - ox) / cell))
+        i1 = min(nx - 1, math.floor((max(cx, dx) + reach - ox) / cell))
+        j0 = max(0, math.floor((min(cy, dy) - reach - oy) / cell))
+        j1 = min(ny - 1, math.floor((max(cy, dy) + reach - oy) / cell))
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                if _dist2(ox + (i + 0.5) * cell, oy + (j + 0.5) * cell, cx, cy, dx, dy) > slack2:
+                    continue
+                c = i * ny + j
+                if not write:
+                    counts[c + 1] += 1
+                    continue
+                r = counts[c]
+                counts[c] = r + 1
+                rows[r, 0] = cx
+                rows[r, 1] = cy
+                rows[r, 2] = dx
+                rows[r, 3] = dy
+                rows[r, 4] = min(cx, dx)
+                rows[r, 5] = max(cx, dx)
+                rows[r, 6] = min(cy, dy)
+                rows[r, 7] = max(cy, dy)
+                rows[r, 8] = math.sqrt((dx - cx) * (dx - cx) + (dy - cy) * (dy - cy))
+
+
+def build_grid(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
+    segs: np.ndarray,
+    reach: float,
+    cell: float,
+    ox: float,
+    oy: float,
+    nx: int,
+    ny: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Index walls ``segs`` (rows cx, cy, dx, dy) by grid cell: every wall that may be within ``reach``.
+
+    A point of a cell is within reach of a wall only if the cell's centre is
+    within reach plus half the cell's diagonal (with a margin for rounding).
+    Returns ``cell_start`` (``nx * ny + 1`` offsets) and the wall rows, one per
+    (cell, wall) pair, each with its bounding box and length.
+    """
+    counts = np.zeros(nx * ny + 1, dtype=np.int64)
+    _grid_pass(segs, reach, cell, ox, oy, ny, nx, counts, np.empty((0, N_WALL)))
+    starts = np.cumsum(counts)
+    rows = np.empty((int(starts[-1]), N_WALL), dtype=np.float64)
+    fill = starts.copy()
+    if rows.shape[0]:
+        _grid_pass(segs, reach, cell, ox, oy, ny, nx, fill, rows)
+    return starts, rows
+
+
+@_pjit
+def step_bodies(  # noqa: PLR0913, PLR0917 - plain arrays in
+    actions: np.ndarray,
+    pose: np.ndarray,
+    crashed: np.ndarray,
+    whisker: np.ndarray,
+    cfg: np.ndarray,
+    gf: np.ndarray,
+    gi: np.ndarray,
+    cell_start: np.ndarray,
+    walls: np.ndarray,
+) -> None:
+    """One tick of N bodies steered by ``actions`` (0 left, 1 straight, 2 right; -1 stand), then sense.
+
+    ``pose`` rows are x, y, heading; ``cfg`` is speed, turn, whisker angle,
+    whisker length. Like ``DeliveryBody.act`` then ``sense``.
+    """
+    speed, turn, wangle, wlen = cfg[0], cfg[1], cfg[2], cfg[3]
+    for i in numba.prange(pose.shape[0]):
+        x = pose[i, 0]
+        y = pose[i, 1]
+        h = pose[i, 2]
+        a = actions[i]
+        if a >= 0 and not crashed[i]:
+            nh = h
+            if a == CMD_LEFT:
+                nh = h + turn
+                if nh >= 360.0:
+                    nh = normalize(nh)
+            elif a == CMD_RIGHT:
+                nh = h - turn
+                if nh < 0.0:
+                    nh = normalize(nh)
+            mvx, mvy, _, _ = vectors(nh, speed, wangle, wlen)
+            nx = x + mvx
+            ny = y + mvy
+            lo, hi = cell_range(x, y, 0, gf, gi, cell_start)
+            hit = False
+            if hi > lo:
+                hit, _ = hits(x, y, nx, ny, speed, walls, lo, hi)
+            if hit:
+                crashed[i] = True
+            else:
+                x = nx
+                y = ny
+                h = nh
+                pose[i, 0] = x
+                pose[i, 1] = y
+                pose[i, 2] = h
+        _, _, wvx, wvy = vectors(h, speed, wangle, wlen)
+        lo, hi = cell_range(x, y, 0, gf, gi, cell_start)
+        on = False
+        if hi > lo:
+            on, _ = hits(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
+        whisker[i] = on

@@ -1,0 +1,101 @@
+"""The Gymnasium and PettingZoo environments."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test
+
+import situated.gym  # noqa: F401 - registers the environments
+from situated.gym import DeliveryEnv, DeliveryGoalEnv, DeliveryParallelEnv, DeliveryVectorEnv
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+@pytest.mark.parametrize("env_id", ["situated/Delivery-v0", "situated/DeliveryGoal-v0"])
+@pytest.mark.parametrize("world", [None, "default"])
+def test_check_env_passes(env_id, world):
+    """Both registered environments pass Gymnasium's checker, on generated and shipped worlds."""
+    check_env(gym.make(env_id, world=world).unwrapped)
+
+
+def test_reset_seed_reproduces_the_episode():
+    """The same seed draws the same world and goal, and the same actions give the same observations."""
+    a, b = DeliveryEnv(), DeliveryEnv()
+    oa, _ = a.reset(seed=7)
+    ob, _ = b.reset(seed=7)
+    assert (oa == ob).all() and len(a.world.walls) == len(b.world.walls)
+    for action in [0, 1, 2, 1, 1, 0]:
+        assert (a.step(action)[0] == b.step(action)[0]).all()
+
+
+def test_rgb_array_render_is_an_image():
+    """rgb_array rendering gives an RGB uint8 image with something drawn on it."""
+    env = DeliveryEnv("default", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert (
+        frame is not None and frame.shape == (256, 256, 3) and frame.dtype == np.uint8 and (frame < 255).any()
+    )
+
+
+def test_goal_env_reaches_a_goal_given_as_action():
+    """Sending the task's goal as the action lets the middle layer take the robot there."""
+    env = DeliveryGoalEnv("default", max_steps=200)
+    env.reset(seed=1)
+    goal = np.array([env.goal.x, env.goal.y], dtype=np.float32)
+    for _ in range(200):
+        _, _, terminated, truncated, info = env.step(goal)
+        if terminated or truncated:
+            break
+    assert info["arrived"]
+
+
+def test_vector_env_matches_single_env():
+    """The native vector env gives the single env's observations for the same goal and actions."""
+    vec = DeliveryVectorEnv(3, "default")
+    vec.reset(seed=0)
+    single = DeliveryEnv("default")
+    single.reset(seed=0)
+    single.goal = type(single.goal)(*vec._goal[1])
+    single._dist = float(np.hypot(*(vec._goal[1] - vec._pose[1, :2])))
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        actions = rng.integers(0, 3, size=3)
+        obs, reward, term, _, _ = vec.step(actions)
+        sobs, sreward, sterm, _, _ = single.step(actions[1])
+        assert np.allclose(obs[1], sobs, atol=1e-5) and abs(reward[1] - sreward) < 1e-6 and term[1] == sterm
+        if sterm:
+            break
+
+
+def test_vector_env_from_make_vec():
+    """make_vec with the vector entry point builds the native env, which autoresets at the next step."""
+    vec = gym.make_vec(
+        "situated/Delivery-v0", num_envs=2, vectorization_mode="vector_entry_point", max_steps=5
+    )
+    obs, _ = vec.reset(seed=0)
+    assert obs.shape == (2, 6)
+    for _ in range(5):
+        _, _, _, truncated, _ = vec.step(np.ones(2, dtype=np.int64))
+    assert truncated.all()
+    _, reward, _, _, _ = vec.step(np.ones(2, dtype=np.int64))
+    assert (reward == 0).all()
+
+
+def test_parallel_env_passes_api_test():
+    """The PettingZoo env passes parallel_api_test."""
+    parallel_api_test(DeliveryParallelEnv(3), num_cycles=100)
+
+
+def test_whisker_feels_another_robot():
+    """A robot standing in front of another's whisker turns that whisker on."""
+    env = DeliveryParallelEnv(2)
+    env.reset(seed=0)
+    ahead = env._bodies["robot_1"]
+    behind = env._bodies["robot_0"]
+    ahead.x, ahead.y = behind.x + 2.5, behind.y + 3.0
+    assert env._obs("robot_0")[0] == 1.0
+    ahead.x, ahead.y = behind.x - 20, behind.y
+    assert env._obs("robot_0")[0] == 0.0
