@@ -8,7 +8,9 @@ layers, in the same process, and prints medians over repeats:
 * µs per tick of the body alone, replaying the same steering;
 * µs per tick of the two controller layers, the whole run less the body.
 
-Building the engines (parsing and compiling the programs) is timed apart.
+Building the engines (parsing and compiling the programs) is timed apart;
+each whole run starts with a reset, which builds fresh engines from the
+cached, already checked programs.
 
     python benchmarks/bench_rules.py [--repeats 7]
 """
@@ -65,11 +67,20 @@ def main() -> None:
             body.act(command)
         return len(script)
 
+    resets = []
+    for _ in range(args.repeats):
+        runner = Runner(rules_top)
+        start = time.perf_counter()
+        runner.reset()
+        resets.append((time.perf_counter() - start) * 1e3)
+    reset_ms = statistics.median(resets)
+
     rules = per_tick(whole(rules_top), args.repeats)
     python = per_tick(whole(python_top), args.repeats)
     body = per_tick(body_alone, args.repeats)
     print(f"default plan, {len(script)} ticks, median of {args.repeats} runs")
     print(f"  building the rule engines: {build_ms:.0f} ms (once)")
+    print(f"  a reset (fresh engines):   {reset_ms:.1f} ms, in every whole run below")
     print(f"  whole run, rule layers:    {rules:8.1f} us/tick")
     print(f"  whole run, Python layers:  {python:8.1f} us/tick")
     print(f"  body alone:                {body:8.1f} us/tick")

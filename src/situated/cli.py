@@ -104,7 +104,10 @@ class LazyGroup(click.Group):
 
 
 #: Subcommands that live beside the modules they drive.
-LAZY_COMMANDS: dict[str, str] = {"sweep": "situated.sweep.cli:sweep"}
+LAZY_COMMANDS: dict[str, str] = {
+    "sweep": "situated.sweep.cli:sweep",
+    "experiment": "situated.experiments.cli:experiment",
+}
 #: The extra that brings each lazy command's dependencies.
 LAZY_EXTRAS: dict[str, str] = {"sweep": "sweep"}
 

@@ -19,7 +19,7 @@ from typing import Any, Generic, TypeVar
 from situated.body import Body, VirtualBody
 from situated.controller import Controller
 
-__all__ = ["Layer", "LayerController", "LayerPercept"]
+__all__ = ["Layer", "LayerController", "LayerPercept", "check_latency"]
 
 S = TypeVar("S")
 PB = TypeVar("PB")  # percept from below
@@ -28,20 +28,43 @@ PA = TypeVar("PA")  # percept to above
 CA = TypeVar("CA")  # command from above
 
 
+def check_latency(latency: object) -> None:
+    """Raise ``ValueError`` unless ``latency`` is a non-negative whole number of ticks."""
+    if isinstance(latency, bool) or not isinstance(latency, int) or latency < 0:
+        raise ValueError(f"a layer's latency must be a non-negative whole number of ticks, got {latency!r}")
+
+
 class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
     """A controller in a hierarchy, and a virtual body for the layer above it.
 
     Subclasses give :meth:`initial_state`, :meth:`perceive`, :meth:`command` and
     :meth:`transition`. They may override :meth:`step` to compute the last two
     together, and :meth:`merge` to keep events for a slower layer above.
+
+    A layer can take time to decide: its ``latency`` is the number of base
+    ticks between the percept it acts on and the moment its command takes
+    effect below. Meanwhile the previous effective command holds (at first,
+    :meth:`initial_command`), and the commands decided in between queue up.
     """
 
-    def __init__(self, below: VirtualBody[PB, CB], *, period: int = 1, name: str | None = None) -> None:
-        """Stack this layer on ``below``; it runs every ``period`` base ticks."""
+    #: Base ticks from the percept a command is decided on to the tick the command takes effect.
+    latency: int = 0
+
+    def __init__(
+        self,
+        below: VirtualBody[PB, CB],
+        *,
+        period: int = 1,
+        latency: int = 0,
+        name: str | None = None,
+    ) -> None:
+        """Stack this layer on ``below``, running every ``period`` ticks, its commands ``latency`` late."""
         if isinstance(period, bool) or not isinstance(period, int) or period < 1:
             raise ValueError(f"a layer's period must be a positive whole number of ticks, got {period!r}")
+        check_latency(latency)
         self.below = below
         self.period = period
+        self.latency = latency
         if name is not None:
             self.name = name
         elif "name" not in type(self).__dict__:
@@ -64,6 +87,13 @@ class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
     @abstractmethod
     def transition(self, state: S, percept: PB, command: CA) -> S:
         """σ: the next belief state."""
+
+    def initial_command(self) -> CB | None:
+        """What the layer below receives before this layer's first command takes effect.
+
+        It matters only when ``latency`` is above 0; the default is ``None``.
+        """
+        return None
 
     def step(self, state: S, percept: PB, command: CA) -> tuple[CB, S]:
         """The command to the layer below and the next state, together."""

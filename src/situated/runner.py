@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import functools
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any, Generic, TypeVar
 
 from situated.body import Body, VirtualBody
-from situated.layer import Layer
+from situated.layer import Layer, check_latency
 from situated.trace import FIRST_TICK, Trace
 
 __all__ = ["Boundary", "RunResult", "Runner", "StopReason", "levels_of"]
@@ -73,6 +74,7 @@ class Runner(Generic[R]):
 
     ``R`` is the type of the top layer's report (its percept for the runner).
     ``command`` is the command the runner gives the top layer every tick.
+    Each layer's ``latency`` is read here, when the runner is built.
     """
 
     def __init__(self, top: VirtualBody[R, Any], *, record: bool = True, command: object = None) -> None:
@@ -89,6 +91,13 @@ class Runner(Generic[R]):
                     f" the {below.period} of {below.name!r} below it"
                 )
             below = layer
+        for layer in self.layers:
+            try:
+                check_latency(layer.latency)
+            except ValueError as err:
+                raise ValueError(f"layer {layer.name!r}: {err}") from None
+        self._latencies = tuple(layer.latency for layer in self.layers)
+        self._delayed = any(self._latencies)
         self._cycle = self.layers[-1].period if self.layers else 1
         # How many layers (counted from the bottom) run at each phase of the cycle.
         self._running = tuple(
@@ -110,7 +119,12 @@ class Runner(Generic[R]):
         self.report: R | None = None
         self._inbox: list[Any] = [None] * (n + 1)
         self._seen: list[Any] = [None] * n
-        self._held: list[Any] = [*([None] * n), self.command]
+        self._held: list[Any] = [
+            *(layer.initial_command() if layer.latency else None for layer in self.layers),
+            self.command,
+        ]
+        # Per layer, the commands decided but not yet in effect: (tick they take effect, command).
+        self._queues: tuple[deque[tuple[int, Any]], ...] = tuple(deque() for _ in self.layers)
         lower = [self.body, *self.layers]
         upper = [layer.name for layer in self.layers] + ["runner"]
         self.boundaries = tuple(
@@ -135,11 +149,11 @@ class Runner(Generic[R]):
         self.run(1)
         return self.report
 
-    def run(self, max_ticks: int, until: Callable[[R], bool] | None = None) -> RunResult[R]:  # noqa: C901, PLR0915 - the tick loop is inlined for speed
+    def run(self, max_ticks: int, until: Callable[[R], bool] | None = None) -> RunResult[R]:  # noqa: C901, PLR0912, PLR0915 - the tick loop is inlined for speed
         """Run up to ``max_ticks`` ticks, stopping early after a tick at which ``until(report)`` holds."""
         if max_ticks < 0:
             raise ValueError(f"max_ticks must not be negative, got {max_ticks}")
-        if self._cycle == 1 and self._unroll:
+        if self._cycle == 1 and self._unroll and not self._delayed:
             return self._run_every_tick(max_ticks, until)
         layers = self.layers
         n_layers = len(layers)
@@ -150,6 +164,7 @@ class Runner(Generic[R]):
         act = self.body.act
         inbox, seen, held = self._inbox, self._seen, self._held
         running, cycle = self._running, self._cycle
+        delayed, latencies, queues = self._delayed, self._latencies, self._queues
         record = self.record
         pts = [b.percepts.data.append for b in self.boundaries]
         cts = [b.commands.data.append for b in self.boundaries if b.commands is not None]
@@ -176,11 +191,28 @@ class Runner(Generic[R]):
             else:
                 report = p
             # Commands flow down; a layer that does not run keeps its last command.
-            c = held[n]
-            for i in range(n - 1, -1, -1):
-                layer = layers[i]
-                c, layer.state = steps[i](layer.state, seen[i], c)
-                held[i] = c
+            if delayed:
+                # Commands decided `latency` ticks ago take effect now; the rest wait in the queue,
+                # and what was in effect holds meanwhile.
+                for q, i in zip(queues, range(n_layers), strict=True):
+                    while q and q[0][0] <= t:
+                        held[i] = q.popleft()[1]
+                c = held[n]
+                for i in range(n - 1, -1, -1):
+                    layer = layers[i]
+                    c, layer.state = steps[i](layer.state, seen[i], c)
+                    latency = latencies[i]
+                    if latency:
+                        queues[i].append((t + latency, c))
+                        c = held[i]
+                    else:
+                        held[i] = c
+            else:
+                c = held[n]
+                for i in range(n - 1, -1, -1):
+                    layer = layers[i]
+                    c, layer.state = steps[i](layer.state, seen[i], c)
+                    held[i] = c
             act(held[0])
             if record:
                 for i in range(n):

@@ -25,7 +25,7 @@ from collections.abc import Callable
 from typing import Any
 
 from situated.rules._runtime import Ref
-from situated.rules.terms import Atom, Compound, Term, Var
+from situated.rules.terms import Atom, Compound, Term, Var, variables
 
 __all__ = ["ArithError", "compile_comparison", "compile_expr", "evaluate", "function_names"]
 
@@ -314,6 +314,43 @@ class _Builder:
         return namespace["arithmetic"]  # type: ignore[no-any-return]
 
 
+# The functions are pure (they read only the environment they are given), so
+# one is shared by every engine compiling the same expression with the same
+# slots: a rule layer builds a fresh engine on every reset.
+_CACHE_SIZE = 1024
+_FUNCTIONS: dict[tuple[Any, ...], Callable[[Env], Any]] = {}
+
+
+def _cached(key: tuple[Any, ...], make: Callable[[], Callable[[Env], Any]]) -> Callable[[Env], Any]:
+    fn = _FUNCTIONS.get(key)
+    if fn is None:
+        fn = make()
+        if len(_FUNCTIONS) >= _CACHE_SIZE:
+            _FUNCTIONS.clear()
+        _FUNCTIONS[key] = fn
+    return fn
+
+
+def _typed(term: Term) -> Any:
+    """A key for ``term`` that tells ``1`` from ``1.0`` (they are equal, and hash alike)."""
+    if isinstance(term, Compound):
+        return (term.functor, *(_typed(a) for a in term.args))
+    if isinstance(term, Atom | Var):
+        return (type(term), term.name)
+    return (type(term), term)
+
+
+def _slots(
+    terms: tuple[Term, ...], slot_of: Callable[[Var], int | None]
+) -> tuple[tuple[str, int | None], ...]:
+    seen: dict[str, int | None] = {}
+    for t in terms:
+        for v in variables(t):
+            if v.name not in seen:
+                seen[v.name] = slot_of(v)
+    return tuple(seen.items())
+
+
 def compile_expr(term: Term, slot_of: Callable[[Var], int | None]) -> Expr:
     """A function evaluating ``term`` in a clause's environment.
 
@@ -321,18 +358,26 @@ def compile_expr(term: Term, slot_of: Callable[[Var], int | None]) -> Expr:
     Unknown functions raise :class:`ArithError` here, at load time; at run
     time the function raises ArithError, ArithmeticError or ValueError.
     """
-    b = _Builder(slot_of)
-    return b.function(b.expr(term))
+
+    def make() -> Expr:
+        b = _Builder(slot_of)
+        return b.function(b.expr(term))
+
+    return _cached(("is", _typed(term), _slots((term,), slot_of)), make)
 
 
 def compile_comparison(
     op: str, left: Term, right: Term, slot_of: Callable[[Var], int | None]
 ) -> Callable[[Env], bool]:
     """A function comparing the values of ``left`` and ``right`` with ``op`` (``<``, ``=:=``, ...)."""
-    b = _Builder(slot_of)
-    a = b.expr(left)
-    c = b.expr(right)
-    return b.function(ast.Compare(a, [_CMP_OPS[op]], [c]))
+
+    def make() -> Callable[[Env], bool]:
+        b = _Builder(slot_of)
+        a = b.expr(left)
+        c = b.expr(right)
+        return b.function(ast.Compare(a, [_CMP_OPS[op]], [c]))
+
+    return _cached((op, _typed(left), _typed(right), _slots((left, right), slot_of)), make)
 
 
 def is_expression_functor(term: Compound) -> bool:

@@ -54,6 +54,7 @@ Det: TypeAlias = Callable[[Env], bool]
 Gen: TypeAlias = Callable[[Env, int], Any]  # returns a Result
 Matcher: TypeAlias = Callable[[Any, Env], bool]
 Runner: TypeAlias = Callable[[tuple[Any, ...], int], Any]  # returns a Result
+Guard: TypeAlias = Callable[[tuple[Any, ...]], bool]  # False: the clause cannot succeed on these arguments
 Compiled: TypeAlias = tuple[str, Any]  # ("det", Det) or ("gen", Gen)
 Builtin: TypeAlias = Callable[["ClauseCompiler", Call, "Status"], Compiled]
 
@@ -124,8 +125,9 @@ class Pred:
         self.name = name
         self.arity = arity
         self.indicator = f"{format_term(Atom(name))}/{arity}"
-        # (first-argument key or None for a variable, runner), in program order
-        self.runners: list[tuple[Any, Runner]] = []
+        # (first-argument key or None for a variable, runner, guard or None), in program order;
+        # the runner does not test the guard itself
+        self.runners: list[tuple[Any, Runner, Guard | None]] = []
         self.static_facts: list[tuple[Any, ...]] = []
         self.facts: list[tuple[Any, ...]] = []
         self.fact_index: dict[Any, list[tuple[Any, ...]]] = {}
@@ -216,17 +218,17 @@ def finalize(p: Pred, m: Machine) -> None:  # noqa: C901, PLR0915 - a compiler o
     """Build ``p.solve`` from its runners and facts."""
     trail = m.trail
     unify_all = _unifier(p.arity, trail)
-    runners = [r for _, r in p.runners]
+    runners = [(g, r) for _, r, g in p.runners]
     facts = p.facts
     fact_index = p.fact_index
     external = p.external
 
     # First-argument index of the clauses: for each key, the clauses that may match.
-    clause_index: dict[Any, list[Runner]] = {}
-    for k, _ in p.runners:
+    clause_index: dict[Any, list[tuple[Guard | None, Runner]]] = {}
+    for k, _, _ in p.runners:
         if k is not None and k not in clause_index:
-            clause_index[k] = [r for k2, r in p.runners if k2 is None or k2 == k]
-    var_first = [r for k, r in p.runners if k is None]
+            clause_index[k] = [(g, r) for k2, r, g in p.runners if k2 is None or k2 == k]
+    var_first = [(g, r) for k, r, g in p.runners if k is None]
     use_index = p.arity > 0 and len(runners) > 1 and bool(clause_index)
 
     def fact_candidates(args: tuple[Any, ...]) -> list[tuple[Any, ...]]:
@@ -272,8 +274,30 @@ def finalize(p: Pred, m: Machine) -> None:  # noqa: C901, PLR0915 - a compiler o
         if facts:
             yield from facts_from(fact_candidates(args), args)
 
-    def solve_rules(args: tuple[Any, ...], depth: int) -> Any:
-        if depth > m.max_depth:
+    max_depth = m.max_depth  # fixed when the engine is built
+    if len(runners) == 1 and external is None:
+        ((only_guard, only_run),) = runners
+
+        def solve_one(args: tuple[Any, ...], depth: int) -> Any:
+            # The usual predicate: one clause. As solve_rules, with nothing to choose.
+            if depth > max_depth:
+                raise too_deep(m, p)
+            m.budget -= 1
+            if m.budget < 0:
+                raise too_long(m, p)
+            if facts:
+                if only_guard is not None and not only_guard(args):
+                    return many([], args, depth + 1)
+                return many([only_run], args, depth + 1)
+            if only_guard is not None and not only_guard(args):
+                return False
+            return only_run(args, depth + 1)
+
+        p.solve = solve_one
+        return
+
+    def solve_rules(args: tuple[Any, ...], depth: int) -> Any:  # noqa: C901 - the hot path, inlined
+        if depth > max_depth:
             raise too_deep(m, p)
         m.budget -= 1
         if m.budget < 0:
@@ -285,9 +309,20 @@ def finalize(p: Pred, m: Machine) -> None:  # noqa: C901, PLR0915 - a compiler o
             a0 = deref(args[0])
             if type(a0) is not Ref:
                 candidates = clause_index.get(index_key(a0), var_first)
-        if len(candidates) == 1 and not facts:
-            return candidates[0](args, depth + 1)
-        return many(candidates, args, depth + 1)
+        if len(candidates) == 1:
+            guard, run = candidates[0]
+            if guard is not None and not guard(args):
+                return many([], args, depth + 1) if facts else False
+            return run(args, depth + 1) if not facts else many([run], args, depth + 1)
+        # Clauses whose first goal finds no fact cannot succeed: they are left
+        # out before any runs (facts do not change while a query is solved).
+        live = [run for guard, run in candidates if guard is None or guard(args)]
+        if not facts:
+            if not live:
+                return False
+            if len(live) == 1:
+                return live[0](args, depth + 1)
+        return many(live, args, depth + 1)
 
     p.solve = solve_rules
 
@@ -339,7 +374,11 @@ class ClauseCompiler:
         self.builtins = builtins
         self.slots: dict[str, int] = {}
         self.template: list[Any] = []
-        self.context = f"in rule {format_term(clause.head)} at line {clause.line}"
+
+    @property
+    def context(self) -> str:
+        """Where an error happened: the rule and its line (made only for an error)."""
+        return f"in rule {format_term(self.clause.head)} at line {self.clause.line}"
 
     # slots
 
@@ -492,7 +531,15 @@ class ClauseCompiler:
                 return None
             s = self.slot(name)
             if name in st.known:
-                return lambda v, env: unify(env[s], v, trail)
+
+                def known(v: Any, env: Env) -> bool:
+                    a = env[s]
+                    ta = type(a)
+                    if ta is str or ta is int or ta is float:  # unify's own test on constants
+                        return a is v or (ta is type(v) and a == v)
+                    return unify(a, v, trail)
+
+                return known
             if name in st.maybe:
                 st.known.add(name)
                 st.maybe.discard(name)
@@ -528,10 +575,10 @@ class ClauseCompiler:
 
             return match2
 
+        args_match = _all_match(active)
+
         def match(v: Any, env: Env) -> bool:
-            if type(v) is not tuple or len(v) != n or v[0] != f:
-                return False
-            return all(mt(v[i], env) for i, mt in active)
+            return type(v) is tuple and len(v) == n and v[0] == f and args_match(v, env)
 
         return match
 
@@ -728,7 +775,10 @@ class ClauseCompiler:
             mark = len(trail)
             solutions: list[tuple[Any, ...]] = []
             try:
-                for _ in each(pred.solve(tuple(call_args), depth)):
+                r = pred.solve(tuple(call_args), depth)
+                if r is False:  # the usual case of a test that fails: no iterator to make
+                    return solutions
+                for _ in each(r):
                     sol = tuple(resolve(r) for r in outs)
                     if not all(is_ground(v) for v in sol):
                         return _PLAIN
@@ -883,14 +933,14 @@ def _struct_matcher(
     trail: list[Ref],
 ) -> Matcher:
     n = len(subs) + 1
-    active = [(i + 1, mt) for i, mt in enumerate(subs) if mt is not None]
+    args_match = _all_match([(i + 1, mt) for i, mt in enumerate(subs) if mt is not None])
 
     def match(a: Any, env: Env) -> bool:
+        if type(a) is tuple:  # the usual case, a value from a fact or a fluent: no Ref to follow
+            return len(a) == n and a[0] == f and args_match(a, env)
         a = deref(a)
         if type(a) is tuple:
-            if len(a) != n or a[0] != f:
-                return False
-            return all(mt(a[i], env) for i, mt in active)
+            return len(a) == n and a[0] == f and args_match(a, env)
         if type(a) is Ref:
             for s in new_slots:
                 env[s] = Ref()
@@ -911,6 +961,9 @@ def _all_match(active: list[tuple[int, Matcher]]) -> Callable[[tuple[Any, ...], 
     if len(active) == 2:
         (i0, m0), (i1, m1) = active
         return lambda args, env: m0(args[i0], env) and m1(args[i1], env)
+    if len(active) == 3:
+        (i0, m0), (i1, m1), (i2, m2) = active
+        return lambda args, env: m0(args[i0], env) and m1(args[i1], env) and m2(args[i2], env)
     return lambda args, env: all(mt(args[i], env) for i, mt in active)
 
 
@@ -920,8 +973,11 @@ def _match_all(matchers: list[Matcher | None]) -> Callable[[tuple[Any, ...], Env
 
 def compile_clause(
     clause: Clause, preds: dict[str, Pred], m: Machine, builtins: dict[str, Builtin]
-) -> tuple[Any, Runner]:
-    """(first-argument key, runner) of ``clause``: ``runner(args, depth)`` is a Result."""
+) -> tuple[Any, Runner, Guard | None]:
+    """(first-argument key, runner, guard) of ``clause``: ``runner(args, depth)`` is a Result.
+
+    When there is a guard, the runner may be called only on arguments the guard accepts.
+    """
     cc = ClauseCompiler(clause, preds, m, builtins)
     key, head = cc.compile_head()
     st = Status(set(cc.slots), set(), top=True)
@@ -931,7 +987,12 @@ def compile_clause(
     template = cc.template
     n_head = len(clause.head.args) if isinstance(clause.head, Compound) else 0
     pad = template[n_head:]
+    return key, _runner(head, body, template, pad), _first_goal_guard(clause, preds, builtins)
 
+
+def _runner(
+    head: Callable[[tuple[Any, ...], Env], bool] | None, body: Gen | None, template: Env, pad: Env
+) -> Runner:
     if head is None:
         if body is None:
 
@@ -939,13 +1000,13 @@ def compile_clause(
                 del args, depth
                 return True
 
-            return key, fact
+            return fact
         run_body = body
 
         def run_simple(args: tuple[Any, ...], depth: int) -> Any:
             return run_body([*args, *pad], depth)
 
-        return key, run_simple
+        return run_simple
 
     match_head = head
     if body is None:
@@ -954,14 +1015,64 @@ def compile_clause(
             del depth
             return match_head(args, template.copy())
 
-        return key, run_fact
+        return run_fact
     run = body
 
     def run_clause(args: tuple[Any, ...], depth: int) -> Any:
         env = template.copy()
         return run(env, depth) if match_head(args, env) else False
 
-    return key, run_clause
+    return run_clause
+
+
+def _first_goal(goal: Goal) -> Goal:
+    while isinstance(goal, Conj) and goal.goals:
+        goal = goal.goals[0]
+    return goal
+
+
+def _first_goal_guard(clause: Clause, preds: dict[str, Pred], builtins: dict[str, Builtin]) -> Guard | None:
+    """A quick test that the clause can succeed, from its first goal, if that looks up facts.
+
+    A clause whose body starts with a call to a predicate made only of facts
+    (an input such as ``arrived(T)``) fails when no fact can match the call's
+    first argument. Nothing before that goal can bind, fail or raise (head
+    matching cannot raise), so failing at once is exactly what solving would
+    do, without making the clause's environment.
+    """
+    first = _first_goal(clause.body)
+    if not isinstance(first, Call) or isinstance(first.term, Var):
+        return None
+    ind = first.indicator
+    pred = preds.get(ind)
+    if ind in builtins or pred is None or not pred.fact_only or pred.external is not None:
+        return None
+    facts, index = pred.facts, pred.fact_index
+    call_args = first.term.args if isinstance(first.term, Compound) else ()
+    head_args = clause.head.args if isinstance(clause.head, Compound) else ()
+    if call_args:
+        a0 = call_args[0]
+        if not _has_vars(a0):
+            static = index_key(from_surface(a0))
+            return lambda args: static in index  # noqa: ARG005 - every guard takes the call's arguments
+        position = next(
+            (i for i, h in enumerate(head_args) if isinstance(a0, Var) and a0.name != "_" and h == a0), None
+        )
+        if position is not None:
+            k = position
+
+            def keyed(args: tuple[Any, ...]) -> bool:
+                a = args[k]
+                if type(a) is int:  # the usual case, the time: index_key's own key
+                    return (False, a) in index
+                if type(a) is Ref:
+                    a = deref(a)
+                    if type(a) is Ref:
+                        return bool(facts)
+                return index_key(a) in index
+
+            return keyed
+    return lambda args: bool(facts)  # noqa: ARG005 - every guard takes the call's arguments
 
 
 def ground_fact(clause: Clause) -> tuple[Any, ...] | None:

@@ -27,6 +27,7 @@ from typing import Any
 
 from situated.rules._builtins import BUILTINS
 from situated.rules._compile import (
+    Guard,
     Machine,
     Pred,
     Runner,
@@ -98,7 +99,7 @@ class Engine:
     ) -> None:
         """Check and compile ``program``, then derive time 0."""
         externals = dict(externals or {})
-        diagnostics = check_program(program, externals)
+        diagnostics = _checked(program, externals)
         for d in program.declared(DeclKind.EXTERNAL):
             if d.indicator not in externals:
                 message = f"external {d.indicator} is declared but not supplied to the engine"
@@ -116,7 +117,8 @@ class Engine:
         self._inputs_by_name: dict[tuple[str, int], Pred] = {}
         self._input_list: list[Pred] = []
         self.input_fluents = frozenset(d.name for d in program.declared(DeclKind.INPUT) if d.arity is None)
-        self._assign: list[tuple[Clause, Runner]] = []
+        # (clause, runner, guard, the tick it is for when its head fixes one)
+        self._assign: list[tuple[Clause, Runner, Guard | None, int | None]] = []
         self._derived_keys: list[Any] = []
         self._derived_version = -1
         self._queries: dict[str, Query] = {}
@@ -169,7 +171,8 @@ class Engine:
         for p, c in rules:
             p.runners.append(compile_clause(c, self._preds, self._m, BUILTINS))
         for c in groups.get("assign/3", []):
-            self._assign.append((c, compile_clause(c, self._preds, self._m, BUILTINS)[1]))
+            _, runner, guard = compile_clause(c, self._preds, self._m, BUILTINS)
+            self._assign.append((c, runner, guard, _fixed_time(c)))
         for p in self._preds.values():
             finalize(p, self._m)
 
@@ -206,7 +209,7 @@ class Engine:
         if p is None:
             indicator = f"{name}/{len(args)}"
             raise ValueError(f"{indicator} is not declared as an input (add ':- input {indicator}.')")
-        fact = tuple([_input_value(a) for a in args])
+        fact = tuple([a if type(a) is str or type(a) is int else _input_value(a) for a in args])
         if self._derived_keys:
             self._invalidate()
         else:
@@ -234,7 +237,7 @@ class Engine:
 
     # -- deriving ------------------------------------------------------------
 
-    def derive_assignments(self) -> list[tuple[object, object]]:  # noqa: C901 - a compiler of specialised closures branches on every case
+    def derive_assignments(self) -> list[tuple[object, object]]:  # noqa: C901, PLR0912 - the hot path, inlined
         """Derive and store this tick's assignments (step 2); the new ones, as Python values.
 
         Nothing is done again until the inputs change.
@@ -248,7 +251,13 @@ class Engine:
         made: list[tuple[Any, Any]] = []
         trail = m.trail
         m.budget = m.max_steps
-        for clause, runner in self._assign:
+        probe = (Ref(), Ref(), t)  # what a guard sees: the fluent and value are unbound
+        for clause, runner, guard, fixed in self._assign:
+            # Skipped clauses are those whose head or first goal would fail at once.
+            if fixed is not None and fixed != t:
+                continue
+            if guard is not None and not guard(probe):
+                continue
             fluent, value = Ref(), Ref()
             mark = len(trail)
             try:
@@ -285,7 +294,13 @@ class Engine:
             cached = self._queries.get(goal)
             if cached is not None:
                 return cached
-            query = Query(self, parse_query(goal, "<query>"))
+            parsed = _QUERY_GOALS.get(goal)
+            if parsed is None:
+                parsed = parse_query(goal, "<query>")
+                if len(_QUERY_GOALS) >= _CACHE_SIZE:
+                    _QUERY_GOALS.clear()
+                _QUERY_GOALS[goal] = parsed
+            query = Query(self, parsed)
             self._queries[goal] = query
             return query
         return Query(self, goal)
@@ -337,6 +352,44 @@ class Engine:
         p.runners.append(compile_clause(clause, self._preds, self._m, BUILTINS))
         finalize(p, self._m)
         return p
+
+
+# A rule layer builds a fresh engine on every reset, from the same program and
+# the same query texts: checking the program and parsing the queries are done
+# once. Programs are immutable; the cache holds the program itself, so an id is
+# never mistaken for another program's.
+_CACHE_SIZE = 64
+_CHECKS: dict[int, tuple[Program, frozenset[str], tuple[Diagnostic, ...]]] = {}
+_QUERY_GOALS: dict[str, Goal] = {}
+
+
+def _checked(program: Program, externals: Mapping[str, External]) -> list[Diagnostic]:
+    names = frozenset(externals)
+    hit = _CHECKS.get(id(program))
+    if hit is not None and hit[0] is program and hit[1] == names:
+        return list(hit[2])
+    diagnostics = check_program(program, externals)
+    if len(_CHECKS) >= _CACHE_SIZE:
+        _CHECKS.clear()
+    _CHECKS[id(program)] = (program, names, tuple(diagnostics))
+    return diagnostics
+
+
+_NEVER = -1  # no tick is negative
+
+
+def _fixed_time(clause: Clause) -> int | None:
+    """The only tick an ``assign`` clause can hold at, when its head's time is not a variable.
+
+    The time is always an integer when assignments are derived, so a head
+    whose time is anything else but a variable or an integer never holds.
+    """
+    time = clause.head.args[2] if isinstance(clause.head, Compound) and len(clause.head.args) == 3 else None
+    if time is None or isinstance(time, Var):
+        return None
+    if type(time) is int:
+        return time
+    return _NEVER
 
 
 def _show(t: Any) -> Any:
@@ -413,8 +466,21 @@ class Query:
         self.variables: tuple[str, ...] = tuple(names)
         self._shown = tuple(i for i, n in enumerate(names) if not n.startswith("_"))
         self._pred = engine._compile_query(goal, self.variables)  # noqa: SLF001 - the engine's own helper
-        self._last_key: Any = None
-        self._last: list[dict[str, object]] = []
+        self._solve = self._pred.solve
+        # A goal that is one call with distinct variables, such as steer(D, T),
+        # calls the predicate directly: the same call the query's clause makes.
+        self._direct = _direct_target(engine, goal, self.variables)
+        m = engine._m  # noqa: SLF001 - the query is the engine's own helper
+        if m.max_steps < 1 or m.max_depth < 0:
+            self._direct = None  # the query's own predicate would stop at once: let it say so
+        # For the names last bound: for each variable of the goal, the name
+        # binding it, or None for a fresh variable.
+        self._plan_names: set[str] | None = None
+        self._plan_now: tuple[str | None, ...] = ()
+        self._last_version = -1
+        self._last_mode = -1
+        self._last_bindings: dict[str, object] = {}
+        self._last: Any = None
 
     def __repr__(self) -> str:
         """The goal."""
@@ -422,57 +488,84 @@ class Query:
 
     def all(self, **bindings: object) -> list[dict[str, object]]:
         """Every answer, in order."""
-        return list(self._answers(bindings, first=False))
+        return list(self._answers(bindings, _ALL))
 
     def first(self, **bindings: object) -> dict[str, object] | None:
         """The first answer, or ``None`` if there is none."""
-        answers = self._answers(bindings, first=True)
+        answers = self._answers(bindings, _FIRST)
         return dict(answers[0]) if answers else None
 
     def holds(self, **bindings: object) -> bool:
         """Whether the goal has an answer."""
-        return bool(self._answers(bindings, first=True))
+        return self._answers(bindings, _HOLDS) is True
 
-    def _answers(self, bindings: dict[str, object], *, first: bool) -> list[dict[str, object]]:  # noqa: C901 - a compiler of specialised closures branches on every case
+    def _plan(self, bindings: dict[str, object]) -> tuple[str | None, ...]:
+        names = self.variables
+        unknown = sorted(set(bindings) - set(names))
+        if unknown:
+            raise ValueError(f"{', '.join(unknown)}: not variables of {self.text}")
+        self._plan_names = set(bindings)
+        self._plan_now = tuple(n if n in bindings else None for n in names)
+        return self._plan_now
+
+    def _answers(self, bindings: dict[str, object], mode: int) -> Any:
         engine = self.engine
         m = engine._m  # noqa: SLF001 - the query is the engine's own helper
         if engine._derived_version != m.version:  # noqa: SLF001
             engine.derive_assignments()
         # One answer is cached: asking again before the inputs change costs nothing.
-        key = (m.version, first, *bindings.items())
-        if key == self._last_key:
+        if m.version == self._last_version and mode == self._last_mode and bindings == self._last_bindings:
             return self._last
-        names = self.variables
-        args: list[Any] = []
-        for n in names:
-            if n in bindings:
-                args.append(from_python(bindings[n]))
-            else:
-                args.append(Ref())
-        if len(bindings) > len(args) or any(n not in names for n in bindings):
-            unknown = sorted(set(bindings) - set(names))
-            raise ValueError(f"{', '.join(unknown)}: not variables of {self.text}")
-        shown = self._shown
-        out: list[dict[str, object]] = []
+        # The names bound decide which arguments are fresh variables, not their order.
+        plan = self._plan_now if bindings.keys() == self._plan_names else self._plan(bindings)
+        args = tuple(
+            [Ref() if n is None else (v if type(v := bindings[n]) is int else from_python(v)) for n in plan]
+        )
         trail = m.trail
         mark = len(trail)
         m.budget = m.max_steps
+        out: Any
         try:
-            r = self._pred.solve(tuple(args), 0)
-            if r is True:
-                out.append({names[i]: to_python(args[i]) for i in shown})
-            elif r is not False:
-                for _ in r:
+            if self._direct is not None:
+                # What the query's own predicate does first: one step, at depth 0.
+                m.budget -= 1
+                r = self._direct.solve(args, 1)
+            else:
+                r = self._solve(args, 0)
+            if mode == _HOLDS:
+                out = r if r is True or r is False else next(r, False) is None
+            elif r is False:
+                out = []
+            else:
+                names, shown = self.variables, self._shown
+                out = []
+                for _ in each(r):
                     out.append({names[i]: to_python(args[i]) for i in shown})
-                    if first:
+                    if mode == _FIRST:
                         break
         except RecursionError as e:
             raise _recursion_error("<query>", 1, 1, e) from None
         finally:
-            undo(trail, mark)
-        self._last_key = key
+            if len(trail) > mark:
+                undo(trail, mark)
+        self._last_version = m.version
+        self._last_mode = mode
+        self._last_bindings = bindings
         self._last = out
         return out
+
+
+_ALL, _FIRST, _HOLDS = 0, 1, 2
+
+
+def _direct_target(engine: Engine, goal: Goal, names: tuple[str, ...]) -> Pred | None:
+    """The predicate a query calls, when its goal is just that call on its variables in order."""
+    if not isinstance(goal, Call) or not isinstance(goal.term, Compound) or goal.indicator in BUILTINS:
+        return None
+    args = goal.term.args
+    if tuple(a.name if isinstance(a, Var) else None for a in args) != names or "_" in names:
+        return None
+    return engine._preds.get(goal.indicator)  # noqa: SLF001 - the query is the engine's own helper
 
 
 @dataclass(frozen=True, slots=True)

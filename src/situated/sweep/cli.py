@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import contextlib
+import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import click
@@ -56,14 +57,15 @@ def sweep(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.
         if ray_address is None
         else ray_pool(None if ray_address == "local" else ray_address)
     )
-    with (
-        click.progressbar(
-            length=len(episodes), label="episodes", file=click.get_text_stream("stderr")
-        ) as bar,
-        contextlib.closing(pool),  # type: ignore[type-var]
-    ):
-        submit = next(pool)
-        run_episodes(episodes, out, submit=submit, chunk=chunk, progress=bar.update)
+    submit = next(pool)
+    try:
+        with click.progressbar(length=len(episodes), label="episodes", file=sys.stderr) as bar:
+            advance: Callable[[int], None] = bar.update
+            run_episodes(episodes, out, submit=submit, chunk=chunk, progress=advance)
+    finally:
+        close = getattr(pool, "close", None)  # the pools are generators: closing shuts them down
+        if close is not None:
+            close()
     rows = write_results(out, episodes)
     errors = 0
     import pyarrow.parquet as pq

@@ -1,0 +1,92 @@
+"""Running many episodes of the delivery task, in worker processes, and summarising them."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from situated.delivery import PlanReport, plan_finished
+from situated.runner import Runner
+from situated.tables import Scalar
+from situated.world import World
+
+__all__ = [
+    "GENERATED_PLAN",
+    "Outcome",
+    "generated_world",
+    "mean",
+    "outcome_of",
+    "run_all",
+    "run_until_done",
+    "workers_default",
+]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+#: The plan every generated world is given: its three locations in order.
+GENERATED_PLAN = ("g0", "g1", "g2")
+
+
+def generated_world(seed: int) -> World:
+    """A generated arena (four boxes, three locations ``g0``..``g2``), the same for the same seed."""
+    from situated.batch.worlds import random_world
+
+    return random_world(seed)
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """How one episode ended."""
+
+    success: bool
+    """Every location of the plan was reached, without a crash."""
+    crashed: bool
+    reached: int
+    """Locations reached."""
+    ticks: int
+
+    def row(self) -> dict[str, Scalar]:
+        """The outcome as table columns."""
+        return {
+            "success": self.success,
+            "crashed": self.crashed,
+            "reached": self.reached,
+            "ticks": self.ticks,
+        }
+
+
+def outcome_of(runner: Runner[PlanReport], plan_length: int) -> Outcome:
+    """Read an episode's outcome off the top boundary's reports."""
+    reports = runner.boundaries[-1].percepts.data
+    reached = sum(1 for r in reports if r.arrived is not None)
+    crashed = bool(runner.body.sense().crashed)
+    return Outcome(reached == plan_length and not crashed, crashed, reached, runner.tick)
+
+
+def run_until_done(runner: Runner[PlanReport], steps: int) -> None:
+    """Run to the end of the plan, a crash, or ``steps`` ticks."""
+    runner.run(steps, plan_finished)
+
+
+def workers_default() -> int:
+    """Two worker processes where there are two cores (these machines have two)."""
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def run_all(task: Callable[[T], R], jobs: Sequence[T], workers: int) -> list[R]:
+    """``task`` on every job, in order; in ``workers`` processes when more than one."""
+    if workers <= 1 or len(jobs) < 2:
+        return [task(j) for j in jobs]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(task, jobs, chunksize=max(1, len(jobs) // (8 * workers))))
+
+
+def mean(values: Iterable[Any]) -> float:
+    """The mean of ``values`` (booleans count as 0 and 1); NaN for none."""
+    xs = [float(v) for v in values]
+    return sum(xs) / len(xs) if xs else math.nan

@@ -1,0 +1,90 @@
+"""The engine's shortcuts (skipped clauses, direct queries, shared code) change no answer or error."""
+
+from __future__ import annotations
+
+import pytest
+
+from situated.rules import Engine, RuleRuntimeError, parse_program
+
+GUARDED = """
+:- input on/1, mode/2.
+p(T, a) <- on(T).
+p(T, b) <- mode(fast, T) ∧ X is T * 2 ∧ X > 0.
+p(T, c) <- mode(slow, T).
+bad(T) <- on(T) ∧ X is Y + 1 ∧ X > Y.
+assign(seen, T, T) <- on(T).
+assign(f, start, 0).
+assign(f, two, 2).
+"""
+
+
+def test_clauses_whose_first_fact_is_absent_give_the_same_answers():
+    """Clauses starting with an input fact are tried exactly when a fact can match, in program order."""
+    e = Engine(parse_program(GUARDED))
+    e.begin_tick(1)
+    assert e.query("p(T, W)", T=1) == []
+    e.add_fact("mode", ("fast", 1))
+    assert [a["W"] for a in e.query("p(T, W)", T=1)] == ["b"]
+    e.add_fact("on", (1,))
+    e.add_fact("mode", ("slow", 1))
+    assert [a["W"] for a in e.query("p(T, W)", T=1)] == ["a", "b", "c"]
+    assert e.query("p(T, W)", T=2) == []
+    assert e.query("p(1, W), W \\= a") == [{"W": "b"}, {"W": "c"}]
+
+
+def test_a_skipped_clause_raises_nothing_and_a_tried_one_still_raises():
+    """The arithmetic error after an absent first fact is never reached; with the fact it is raised."""
+    e = Engine(parse_program(GUARDED))
+    e.begin_tick(1)
+    assert not e.compile_query("bad(T)").holds(T=1)
+    e.add_fact("on", (1,))
+    with pytest.raises(RuleRuntimeError, match="arithmetic error"):
+        e.compile_query("bad(T)").holds(T=1)
+
+
+def test_assignments_with_a_fixed_time_and_guarded_assignments():
+    """An assign clause with a time in its head holds only then; a guarded one only with its fact."""
+    e = Engine(parse_program(GUARDED))
+    assert e.fluents.latest("f") == "start"
+    e.begin_tick(1)
+    assert e.derive_assignments() == []
+    e.begin_tick(2)
+    e.add_fact("on", (2,))
+    assert e.derive_assignments() == [("seen", 2), ("f", "two")]
+    e.begin_tick(3)
+    assert [a["V"] for a in e.query("val(f, V, T)", T=3)] == ["two"]
+
+
+def test_direct_queries_keep_the_depth_and_step_limits():
+    """A query that is one call stops at the same limits, naming the same predicate."""
+    program = parse_program("p(X) <- q(X).\nq(1).")
+    assert Engine(program).query("p(X)") == [{"X": 1}]
+    with pytest.raises(RuleRuntimeError, match="recursion deeper than 0 calls in p/1"):
+        Engine(program, max_depth=0).query("p(X)")
+    with pytest.raises(RuleRuntimeError, match="more than 1 calls in one query, the last to p/1"):
+        Engine(program, max_steps=1).query("p(X)")
+    with pytest.raises(RuleRuntimeError, match=r"more than 0 calls in one query, the last to '\$query'/1"):
+        Engine(program, max_steps=0).query("p(X)")
+
+
+def test_shared_arithmetic_tells_integers_from_floats():
+    """Engines share compiled arithmetic, yet 1 + 1 stays an integer and 1.0 + 1 a float."""
+    e = Engine(parse_program("i(X) <- X is 1 + 1.\nf(X) <- X is 1.0 + 1."))
+    assert e.query("i(X)") == [{"X": 2}]
+    (answer,) = e.query("f(X)")
+    assert type(answer["X"]) is float
+    again = Engine(parse_program("f(X) <- X is 1.0 + 1.\ni(X) <- X is 1 + 1."))
+    assert type(again.query("i(X)")[0]["X"]) is int
+
+
+def test_fresh_engines_from_one_program_are_independent():
+    """A second engine built from the same program (as a reset does) starts from time 0 again."""
+    program = parse_program(":- input on/1.\nassign(n, 0, 0).\nassign(n, T, T) <- on(T).")
+    first = Engine(program)
+    first.begin_tick(1)
+    first.add_fact("on", (1,))
+    first.derive_assignments()
+    second = Engine(program)
+    assert first.fluents.latest("n") == 1
+    assert second.fluents.latest("n") == 0
+    assert second.diagnostics == first.diagnostics
