@@ -105,11 +105,12 @@ class LazyGroup(click.Group):
 
 #: Subcommands that live beside the modules they drive.
 LAZY_COMMANDS: dict[str, str] = {
+    "serve": "situated.web.cli:serve",
     "sweep": "situated.sweep.cli:sweep",
     "experiment": "situated.experiments.cli:experiment",
 }
 #: The extra that brings each lazy command's dependencies.
-LAZY_EXTRAS: dict[str, str] = {"sweep": "sweep"}
+LAZY_EXTRAS: dict[str, str] = {"serve": "web", "sweep": "sweep"}
 
 
 @click.group(cls=LazyGroup, lazy=LAZY_COMMANDS, context_settings={"help_option_names": ["-h", "--help"]})

@@ -1,0 +1,16 @@
+"""A live viewer and editor in the browser: ``situated serve`` (needs ``pip install 'situated[web]'``).
+
+:class:`Session` runs the simulation and answers the pages' messages;
+:func:`create_app` serves it with Starlette. Layers can say how their belief
+state is shown in their panel with a ``describe_state`` method (see
+:mod:`situated.web.describe`).
+"""
+
+from situated.web.describe import DescribesState as DescribesState
+from situated.web.describe import describe_state as describe_state
+from situated.web.describe import format_value as format_value
+from situated.web.server import create_app as create_app
+from situated.web.session import Session as Session
+from situated.web.session import Status as Status
+
+__all__ = ["DescribesState", "Session", "Status", "create_app", "describe_state", "format_value"]

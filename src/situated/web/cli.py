@@ -1,0 +1,132 @@
+"""``situated serve``: watch and edit the delivery robot's world in the browser."""
+
+from __future__ import annotations
+
+import contextlib
+import ipaddress
+import math
+import socket
+
+import click
+
+from situated.errors import SituatedError
+from situated.scenario import load_scenario
+
+__all__ = ["serve"]
+
+
+def _plan(text: str | None) -> tuple[str, ...] | None:
+    if text is None:
+        return None
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise SituatedError("--plan: expected comma-separated location names, e.g. o109,storage")
+    return names
+
+
+def _finite(_ctx: click.Context, _param: click.Parameter, value: float) -> float:
+    # FloatRange lets NaN through: every comparison with it is false.
+    if not math.isfinite(value):
+        raise click.BadParameter(f"expected a finite number of ticks per second, got {value}")
+    return value
+
+
+def _is_loopback(host: str) -> bool:
+    with contextlib.suppress(ValueError):
+        return ipaddress.ip_address(host).is_loopback
+    return host == "localhost"
+
+
+def _listen(host: str, port: int) -> socket.socket:
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as err:
+        raise SituatedError(f"--host: cannot resolve {host!r}: {err.strerror}") from None
+    family, kind, proto, _, address = infos[0]
+    sock = socket.socket(family, kind, proto)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind(address)
+        sock.listen(128)  # before the address is printed: a browser opened at once is queued, not refused
+    except OSError as err:
+        sock.close()
+        raise SituatedError(f"cannot listen on {host}:{port}: {err.strerror}") from None
+    sock.set_inheritable(True)
+    return sock
+
+
+@click.command()
+@click.argument("world", default="default", metavar="[WORLD]")
+@click.option("--plan", help="Comma-separated location names; the world's own plan by default.")
+@click.option(
+    "--host",
+    default="127.0.0.1",
+    show_default=True,
+    help="Address to listen on. Anyone who can reach it can edit the simulation.",
+)
+@click.option(
+    "--port", type=click.IntRange(0, 65535), default=8765, show_default=True, help="0 picks a free port."
+)
+@click.option(
+    "--speed",
+    type=click.FloatRange(min=0, min_open=True, max=1e6),
+    callback=_finite,
+    default=30.0,
+    show_default=True,
+    help="Ticks per second to start at.",
+)
+@click.option("--play", is_flag=True, help="Start running at once instead of paused.")
+@click.option(
+    "--history",
+    type=click.IntRange(min=1000),
+    default=200_000,
+    show_default=True,
+    help="Ticks of traces kept for the timelines and exports.",
+)
+def serve(world: str, plan: str | None, host: str, port: int, speed: float, play: bool, history: int) -> None:  # noqa: PLR0913, PLR0917 - one parameter per option
+    """Serve a live viewer and editor for the delivery robot in WORLD (a YAML file, default, trap).
+
+    Open the printed address in a browser; stop with Ctrl-C.
+    """
+    try:
+        import uvicorn
+
+        from situated.web.server import create_app
+        from situated.web.session import Session, Status
+    except ModuleNotFoundError as err:
+        raise click.ClickException(
+            f"'situated serve' needs {err.name}: pip install 'situated[web]'"
+        ) from None
+
+    scenario = load_scenario(world)
+    names = _plan(plan)
+    if names is not None:
+        for name in names:
+            if name not in scenario.world.locations:
+                known = ", ".join(sorted(scenario.world.locations)) or "none"
+                raise SituatedError(f"--plan: unknown location {name!r} (the world has: {known})")
+    session = Session(scenario, names, speed=speed, history=history)
+    if play:
+        session.status = Status.PLAYING
+    sock = _listen(host, port)
+    bound = sock.getsockname()[1]
+    shown = f"[{host}]" if ":" in host else host
+    click.echo(f"situated: serving {scenario.source} at http://{shown}:{bound}/ (Ctrl-C to stop)")
+    if not _is_loopback(host):
+        click.echo(f"situated: warning: anyone who can reach {host} can watch and edit this simulation")
+    config = uvicorn.Config(
+        create_app(session),
+        log_level="warning",
+        ws_max_size=1024 * 1024,  # the app answers anything over its own limit with an error
+        ws_per_message_deflate=False,  # compressing frames would take time from the simulation
+        timeout_graceful_shutdown=2,
+        lifespan="on",
+    )
+    server = uvicorn.Server(config)
+    try:
+        server.run(sockets=[sock])
+    except KeyboardInterrupt:
+        pass  # uvicorn has shut down cleanly and passes the Ctrl-C on
+    finally:
+        sock.close()
+    click.echo("situated: stopped")

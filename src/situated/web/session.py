@@ -1,0 +1,555 @@
+"""The simulation the server runs, and what each watching page is sent.
+
+One :class:`Session` holds the world, the robot and its :class:`~situated.Runner`.
+Its loop (:meth:`Session.run`) runs in the server's event loop: at a set speed it
+runs the ticks that are due, and at full speed it runs batches of ticks for a
+few milliseconds at a time before letting the server answer its pages.
+
+Pages are :class:`Watcher` objects. The loop never waits for one: it only
+marks a watcher's next frame as due. Each watcher's sender takes the *latest*
+state when it is ready, so a slow page gets fewer frames (each carrying every
+path point since its last one), and never holds the simulation back.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+import contextlib
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+from situated.delivery import (
+    BodyPercept,
+    DeliveryBody,
+    MiddleLayer,
+    PlanReport,
+    TopLayer,
+    TopState,
+    delivery_robot,
+    plan_finished,
+)
+from situated.errors import SituatedError
+from situated.runner import Runner, StopReason
+from situated.scenario import Scenario
+from situated.trace import Trace
+from situated.web import protocol as msg
+from situated.web.describe import describe_body, describe_state, format_value
+from situated.world import World
+
+__all__ = ["Session", "Status", "Watcher"]
+
+#: Speed a session starts at, in ticks per second.
+NORMAL_SPEED = 30.0
+#: At full speed, how long the loop runs ticks before letting the server answer pages.
+SLICE_SECONDS = 0.03
+#: Ticks per call to the runner at full speed.
+BATCH_TICKS = 1000
+#: Most frames per second sent to one page.
+MAX_FPS = 60.0
+#: Most frames per second sent to one page at full speed, when every frame costs the simulation time.
+MAX_FPS_FULL_SPEED = 20.0
+#: Most path points in one frame; more are thinned, keeping whisker and crash marks.
+MAX_FRAME_POINTS = 2000
+#: Most replies (errors, timelines) waiting for one page; older ones are dropped.
+OUTBOX_SIZE = 64
+
+
+class Status(Enum):
+    """Whether the simulation runs, and why not."""
+
+    PLAYING = "playing"
+    """Ticks run at the chosen speed."""
+    PAUSED = "paused"
+    """Stopped by the user, or not started."""
+    FINISHED = "finished"
+    """The plan is done: its last location was reached or given up on."""
+    CRASHED = "crashed"
+    """The robot crashed into a wall; reset to go on."""
+    FAILED = "failed"
+    """A tick raised an error (shown to every page); edit the world or reset."""
+
+
+class Watcher:
+    """One page watching the session: its next frame is due when ``wake`` is set."""
+
+    def __init__(self, number: int) -> None:
+        """A new page has seen nothing yet."""
+        self.number = number
+        self.wake = asyncio.Event()
+        self.wake.set()  # its first frame is due at once
+        self.frame_due = True
+        self.outbox: collections.deque[dict[str, Any]] = collections.deque(maxlen=OUTBOX_SIZE)
+        self.epoch = -1  # the run (since the last reset) its path belongs to
+        self.path_tick = 0  # the last tick whose path point it has
+        self.world_version = -1
+
+    def post(self, message: dict[str, Any]) -> None:
+        """Queue a reply; the oldest is dropped if the page is too far behind."""
+        self.outbox.append(message)
+        self.wake.set()
+
+    def notify(self) -> None:
+        """Mark a frame as due."""
+        self.frame_due = True
+        self.wake.set()
+
+
+@dataclass(frozen=True, slots=True)
+class LevelView:
+    """Where one level's traces are: the boundary below it and the one above."""
+
+    name: str
+    level: Any
+    below: int | None
+    """Index of the boundary between this level and the one below (``None`` for the body)."""
+    above: int
+    """Index of the boundary between this level and the one above."""
+
+
+def _last(trace: Trace[Any] | None) -> object:
+    if trace is None or not trace.data:
+        return None
+    return trace.data[-1]
+
+
+def _drop_before(trace: Trace[Any], tick: int) -> None:
+    """Forget the values recorded before ``tick``, keeping the same list (the runner appends to it)."""
+    k = (tick - trace.start + trace.period - 1) // trace.period
+    if k > 0:
+        k = min(k, len(trace.data))
+        del trace.data[:k]
+        trace.start += k * trace.period
+
+
+class Session:
+    """A delivery robot running in a world that pages watch and edit."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        plan: Sequence[str] | None = None,
+        *,
+        speed: float | None = NORMAL_SPEED,
+        history: int = 200_000,
+    ) -> None:
+        """Build the robot for ``scenario`` following ``plan`` (the scenario's own by default).
+
+        ``history`` is how many recent ticks of traces are kept for the
+        timelines and the exports; older ticks are forgotten so a long run at
+        full speed does not fill the memory.
+        """
+        self.scenario = scenario
+        self.world: World = scenario.world
+        self.plan = self.world.check_plan(scenario.plan if plan is None else plan)
+        self.top: TopLayer = delivery_robot(self.world, self.plan, body=scenario.body, middle=scenario.middle)
+        self.runner: Runner[PlanReport] = Runner(self.top)
+        self.history = history
+        self.speed = speed
+        self.status = Status.PAUSED
+        self.message = ""
+        self.epoch = 0
+        self.edits = 0  # belief-state edits, which the world's version does not count
+        self.watchers: set[Watcher] = set()
+        self._numbers = 0
+        self._changed = asyncio.Event()
+        self._tps = 0.0  # ticks per second measured over the last second
+        self._tps_mark = (time.perf_counter(), 0)
+        self._ticks_run = 0
+        self._cache: dict[str, tuple[object, Any]] = {}
+        body = self.runner.body
+        names = [body.name, *(layer.name for layer in self.runner.layers)]
+        self.levels = tuple(
+            LevelView(name, level, None if i == 0 else i - 1, i)
+            for i, (name, level) in enumerate(zip(names, (body, *self.runner.layers), strict=True))
+        )
+
+    # -- watchers --------------------------------------------------------------
+
+    def attach(self) -> Watcher:
+        """A new page starts watching."""
+        self._numbers += 1
+        w = Watcher(self._numbers)
+        self.watchers.add(w)
+        return w
+
+    def detach(self, watcher: Watcher) -> None:
+        """A page went away."""
+        self.watchers.discard(watcher)
+
+    def _notify_all(self) -> None:
+        for w in self.watchers:
+            w.notify()
+
+    def _broadcast(self, message: dict[str, Any]) -> None:
+        for w in self.watchers:
+            w.post(message)
+
+    # -- running ---------------------------------------------------------------
+
+    @property
+    def playing(self) -> bool:
+        """Whether ticks are running."""
+        return self.status is Status.PLAYING
+
+    def advance(self, ticks: int) -> int:
+        """Run up to ``ticks`` ticks now; stop early when the plan is finished or the robot crashed."""
+        runner = self.runner
+        try:
+            result = runner.run(ticks, plan_finished)
+        except SituatedError as err:
+            self._stop(Status.FAILED, str(err))
+            self._broadcast({"type": "error", "message": f"tick {runner.tick + 1}: {err}"})
+            return 0
+        self._ticks_run += result.ticks
+        if result.reason is StopReason.UNTIL:
+            report = result.report
+            crashed = report is not None and report.crashed
+            self._stop(
+                Status.CRASHED if crashed else Status.FINISHED,
+                f"crashed at tick {runner.tick}" if crashed else f"plan finished at tick {runner.tick}",
+            )
+        self._forget_old_ticks()
+        return result.ticks
+
+    def _stop(self, status: Status, message: str) -> None:
+        self.status = status
+        self.message = message
+
+    def _forget_old_ticks(self) -> None:
+        body_trace = self.runner.boundaries[0].percepts
+        # Trimming in chunks keeps the cost of moving the list negligible.
+        if len(body_trace.data) * body_trace.period > self.history + max(1000, self.history // 10):
+            cutoff = self.runner.tick - self.history + 1
+            for b in self.runner.boundaries:
+                _drop_before(b.percepts, cutoff)
+                if b.commands is not None:
+                    _drop_before(b.commands, cutoff)
+
+    async def run(self) -> None:
+        """The simulation loop; it runs until cancelled (when the server stops)."""
+        loop = asyncio.get_running_loop()
+        owed = 0.0
+        last = loop.time()
+        while True:
+            if not self.playing:
+                self._changed.clear()
+                await self._changed.wait()
+                owed, last = 0.0, loop.time()
+                continue
+            speed = self.speed
+            if speed is None:
+                end = loop.time() + SLICE_SECONDS
+                while self.playing and loop.time() < end:
+                    self.advance(BATCH_TICKS)
+                self._notify_all()
+                await asyncio.sleep(0)
+                last = loop.time()
+                continue
+            now = loop.time()
+            owed += (now - last) * speed
+            last = now
+            due = int(owed)
+            if due:
+                owed -= due
+                most = max(1, math.ceil(speed * SLICE_SECONDS))
+                if due > most:  # the machine cannot keep up: run late rather than pile up
+                    due, owed = most, 0.0
+                self.advance(due)
+                self._notify_all()
+            wait = min(max((1.0 - owed) / speed, 0.001), 0.05)
+            self._changed.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._changed.wait(), wait)
+
+    # -- messages --------------------------------------------------------------
+
+    def parse(self, text: str | bytes) -> msg.Message:
+        """Validate a message from a page against the live world; :class:`ProtocolError` if bad."""
+        return msg.parse_message(text, self.world, [v.name for v in self.levels])
+
+    def handle(self, m: msg.Message) -> dict[str, Any] | None:  # noqa: C901, PLR0912 - one branch per message type
+        """Carry out a validated message; return a reply for the sender only, if there is one.
+
+        Raises :class:`SituatedError` when the message cannot be carried out now.
+        """
+        w = self.world
+        reply: dict[str, Any] | None = None
+        if isinstance(m, msg.Play):
+            self._stop(Status.PLAYING, "")
+        elif isinstance(m, msg.Pause):
+            if self.playing:
+                self._stop(Status.PAUSED, "")
+        elif isinstance(m, msg.Step):
+            self._stop(Status.PAUSED, "")
+            self.advance(m.ticks)
+        elif isinstance(m, msg.Reset):
+            self.reset()
+        elif isinstance(m, msg.Speed):
+            self.speed = m.ticks_per_second
+        elif isinstance(m, msg.AddWall):
+            w.add_wall(m.start, m.end)
+        elif isinstance(m, msg.MoveWall):
+            w.move_wall(m.id, m.start, m.end)
+        elif isinstance(m, msg.RemoveWall):
+            w.remove_wall(m.id)
+        elif isinstance(m, msg.AddLocation | msg.MoveLocation):
+            w.set_location(m.name, m.at)
+        elif isinstance(m, msg.RemoveLocation):
+            if m.name in self.plan_list():
+                raise SituatedError(f"location {m.name!r} is in the plan; take it out of the plan first")
+            w.remove_location(m.name)
+        elif isinstance(m, msg.PlanInsert | msg.PlanRemove | msg.PlanMove):
+            self._edit_plan(m)
+        elif isinstance(m, msg.Timeline):
+            reply = self.timeline(m.level, m.first_row, m.count)
+        self._changed.set()
+        self._notify_all()
+        return reply
+
+    def reset(self) -> None:
+        """Back to tick 0 with the starting plan; world edits are kept, traces are cleared."""
+        # Locations deleted since the start are left out of the plan.
+        self.top.plan = tuple(name for name in self.plan if name in self.world.locations)
+        self.runner.reset()
+        self.epoch += 1
+        self._stop(Status.PAUSED, "")
+
+    # -- the plan: the top layer's belief state ----------------------------------
+
+    def plan_list(self) -> list[str]:
+        """The plan as the editor shows it: the current goal (if any) first, then ``to_do``."""
+        state = self.top.state
+        return ([state.goal] if state.goal is not None else []) + list(state.to_do)
+
+    def _edit_plan(self, m: msg.PlanInsert | msg.PlanRemove | msg.PlanMove) -> None:
+        names = self.plan_list()
+        if isinstance(m, msg.PlanInsert):
+            if len(names) >= msg.MAX_PLAN:
+                raise SituatedError(f"a plan has at most {msg.MAX_PLAN} entries")
+            index = len(names) if m.index is None else m.index
+            if index > len(names):
+                raise SituatedError(f"index: the plan has {len(names)} entries, got {index}")
+            names.insert(index, m.name)
+        else:
+            if m.index >= len(names) or names[m.index] != m.name:
+                raise SituatedError(
+                    f"the plan changed meanwhile: entry {m.index} is not {m.name!r} (the plan is now"
+                    f" {', '.join(names) or 'empty'})"
+                )
+            name = names.pop(m.index)
+            if isinstance(m, msg.PlanMove):
+                if m.to > len(names):
+                    raise SituatedError(f"to: the plan has {len(names) + 1} entries, got {m.to}")
+                names.insert(m.to, name)
+        self.set_plan(names)
+
+    def set_plan(self, names: Sequence[str]) -> None:
+        """Make ``names`` the plan: the first is the current goal, the rest ``to_do``.
+
+        This edits the top layer's belief state. Before the first tick there
+        is no current goal yet, so all of ``names`` is ``to_do``. When the goal
+        changes, the middle layer's remembered goal is cleared too, so that
+        being near the old goal is not taken for arriving at the new one.
+        """
+        self.world.check_plan(names)
+        top = self.top
+        old = top.state
+        if old.goal is None:
+            new = TopState(tuple(names), None)
+        elif names:
+            new = TopState(tuple(names[1:]), names[0])
+        else:
+            new = TopState((), None)
+        if new.goal != old.goal and isinstance(top.below, MiddleLayer):
+            top.below.state = top.below.initial_state()
+        top.state = new
+        self.edits += 1
+        if self.status is Status.FINISHED:
+            self._stop(Status.PAUSED, "")
+
+    # -- what pages are sent -------------------------------------------------------
+
+    def hello(self) -> dict[str, Any]:
+        """Sent once to a new page: what does not change while the server runs."""
+        return {
+            "type": "hello",
+            "source": self.scenario.source,
+            "hierarchy": repr(self.top),
+            "levels": [{"name": v.name, "period": v.level.period} for v in self.levels],
+            "limits": {
+                "max_message_bytes": msg.MAX_MESSAGE_BYTES,
+                "max_step_ticks": msg.MAX_STEP_TICKS,
+                "max_timeline_rows": msg.MAX_TIMELINE_ROWS,
+            },
+            "speed": self.speed,
+            "normal_speed": NORMAL_SPEED,
+        }
+
+    def world_json(self) -> dict[str, Any]:
+        """The world's walls, locations and start pose."""
+        w = self.world
+        return {
+            "version": w.version,
+            "walls": [
+                {"id": k, "start": [s.start.x, s.start.y], "end": [s.end.x, s.end.y]}
+                for k, s in w.walls.items()
+            ],
+            "locations": [{"name": k, "at": [p.x, p.y]} for k, p in w.locations.items()],
+            "start": {"x": w.start.x, "y": w.start.y, "heading": w.start.heading},
+        }
+
+    def _cached(self, key: str, stamp: object, make: Any) -> Any:
+        hit = self._cache.get(key)
+        if hit is not None and hit[0] == stamp:
+            return hit[1]
+        value = make()
+        self._cache[key] = (stamp, value)
+        return value
+
+    def ticks_per_second(self) -> float:
+        """Ticks run per second, measured over about the last second."""
+        now = time.perf_counter()
+        then, ticks = self._tps_mark
+        if now - then >= 1.0:
+            self._tps = (self._ticks_run - ticks) / (now - then)
+            self._tps_mark = (now, self._ticks_run)
+        return self._tps
+
+    def frame(self, watcher: Watcher) -> dict[str, Any]:
+        """Everything that changed for ``watcher`` since its last frame."""
+        runner = self.runner
+        stamp = (self.epoch, runner.tick, self.world.version, self.edits, self.status, self.speed)
+        out: dict[str, Any] = self._cached("frame", stamp, self._frame_common)
+        out = dict(out)
+        if watcher.world_version != self.world.version:
+            out["world"] = self._cached("world", self.world.version, self.world_json)
+            watcher.world_version = self.world.version
+        reset = watcher.epoch != self.epoch
+        if reset:
+            watcher.epoch = self.epoch
+            watcher.path_tick = 0
+        points, watcher.path_tick = self._path_since(watcher.path_tick)
+        out["path"] = {"reset": reset, "points": points}
+        out["tps"] = round(self.ticks_per_second())
+        return out
+
+    def _frame_common(self) -> dict[str, Any]:
+        body = self.runner.body
+        assert isinstance(body, DeliveryBody)  # noqa: S101 - the session builds a delivery robot
+        p = body.sense()
+        cfg = body.config
+        angle = math.radians(body.heading - cfg.whisker_angle)
+        state = self.top.state
+        plan = self.plan_list()
+        goal = None
+        if state.goal is not None and state.goal in self.world.locations:
+            g = self.world.locations[state.goal]
+            goal = {"name": state.goal, "at": [g.x, g.y]}
+        return {
+            "type": "frame",
+            "tick": self.runner.tick,
+            "status": self.status.value,
+            "message": self.message,
+            "speed": self.speed,
+            "robot": {
+                "x": body.x,
+                "y": body.y,
+                "heading": body.heading,
+                "whisker": p.whisker,
+                "crashed": p.crashed,
+                "whisker_end": [
+                    body.x + cfg.whisker_length * math.cos(angle),
+                    body.y + cfg.whisker_length * math.sin(angle),
+                ],
+            },
+            "goal": goal,
+            # A plan can be long (a world file may list thousands of legs); pages see its head.
+            "plan": plan[: msg.MAX_PLAN],
+            "plan_length": len(plan),
+            "plan_started": state.goal is not None,
+            "levels": self.level_panels(),
+        }
+
+    def _path_since(self, tick: int) -> tuple[list[float | int], int]:
+        """Flat ``[x, y, flags, ...]`` for the path points after ``tick``; flags 1 = whisker, 2 = crashed."""
+        trace: Trace[BodyPercept] = self.runner.boundaries[0].percepts
+        data, period = trace.data, trace.period
+        first = max(0, (tick - trace.start) // period + 1)
+        n = len(data) - first
+        out: list[float | int] = []
+        if n <= 0:
+            return out, tick
+        last_tick = trace.start + (len(data) - 1) * period
+        stride = max(1, math.ceil(n / MAX_FRAME_POINTS))
+        if stride == 1:
+            for p in data[first:]:
+                out += (round(p[0], 3), round(p[1], 3), p[3] + 2 * p[4])
+            return out, last_tick
+        # Thinned: one point per bucket, flagged if any point in its bucket had the whisker on.
+        for i in range(first, len(data), stride):
+            chunk = data[i : i + stride]
+            p = chunk[-1]
+            whisker = any(q[3] for q in chunk)
+            out += (round(p[0], 3), round(p[1], 3), whisker + 2 * p[4])
+        return out, last_tick
+
+    def level_panels(self) -> list[dict[str, Any]]:
+        """For each level, bottom first: its latest traffic across both boundaries and its belief state."""
+        bs = self.runner.boundaries
+        panels = []
+        for v in self.levels:
+            above = bs[v.above]
+            below = bs[v.below] if v.below is not None else None
+            state = describe_body(v.level) if below is None else describe_state(v.level, v.level.state)
+            panels.append(
+                {
+                    "name": v.name,
+                    "percept_below": None if below is None else format_value(_last(below.percepts)),
+                    "command_below": None if below is None else format_value(_last(below.commands)),
+                    "percept_up": format_value(_last(above.percepts)),
+                    "command_above": format_value(_last(above.commands)),
+                    "state": state,
+                }
+            )
+        return panels
+
+    def timeline(self, level: str, first_row: int, count: int) -> dict[str, Any]:
+        """Rows of a level's traces, one per tick it ran; see :class:`~situated.web.protocol.Timeline`."""
+        v = next(v for v in self.levels if v.name == level)
+        bs = self.runner.boundaries
+        above = bs[v.above]
+        below = bs[v.below] if v.below is not None else None
+        rows_of: Trace[Any] = below.percepts if below is not None else above.percepts
+        ticks = rows_of.ticks[first_row : first_row + count]
+        columns = [
+            "tick",
+            "percept from below",
+            "command sent below",
+            "command from above",
+            "percept sent up",
+        ]
+        rows = [
+            [
+                t,
+                "" if below is None else format_value(below.percepts.get(t)),
+                "" if below is None or below.commands is None else format_value(below.commands.get(t)),
+                "" if above.commands is None else format_value(above.commands.get(t)),
+                format_value(above.percepts.get(t)) if t in above.percepts else "",
+            ]
+            for t in ticks
+        ]
+        return {
+            "type": "timeline",
+            "level": level,
+            "first_row": first_row,
+            "total_rows": len(rows_of),
+            "first_tick": rows_of.start,
+            "period": rows_of.period,
+            "columns": columns,
+            "rows": rows,
+        }

@@ -1,0 +1,190 @@
+"""The page in a real browser: Playwright drives Debian's Chromium against a live server on 127.0.0.1."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+from livetools import CHROMIUM, CHROMIUM_ARGS, live_server
+from webtools import open_world, session_for
+
+from situated.web import Session
+
+if not CHROMIUM.exists():
+    pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium)", allow_module_level=True)
+sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+
+#: Longest wait for anything to show on the page, in milliseconds.
+WAIT_MS = 15_000
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    """One Chromium for the module; never downloaded, always the system's."""
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+class Page:
+    """A browser tab on the viewer, with the console's errors and every URL it asked for."""
+
+    def __init__(self, browser: Any, url: str) -> None:
+        self.page = browser.new_page(viewport={"width": 1300, "height": 800})
+        self.errors: list[str] = []
+        self.requests: list[str] = []
+        self.page.on("console", lambda m: self.errors.append(m.text) if m.type == "error" else None)
+        self.page.on("pageerror", lambda e: self.errors.append(str(e)))
+        self.page.on("request", lambda r: self.requests.append(r.url))
+        self.page.goto(url)
+        self.wait("window.situated && window.situated.state.frame && window.situated.state.world")
+        # The same camera for every test, so that every point the tests click is on the canvas.
+        self.js("window.situated.view.fit([-40, -40, 110, 60])")
+
+    def wait(self, condition: str) -> None:
+        self.page.wait_for_function(f"() => {condition}", timeout=WAIT_MS)
+
+    def js(self, expression: str) -> Any:
+        return self.page.evaluate(f"() => {expression}")
+
+    def screen(self, x: float, y: float) -> tuple[float, float]:
+        """Page pixels of world point (x, y)."""
+        sx, sy, left, top = self.js(
+            f"[...window.situated.view.toScreen({x}, {y}),"
+            " document.querySelector('#world').getBoundingClientRect().left,"
+            " document.querySelector('#world').getBoundingClientRect().top]"
+        )
+        return sx + left, sy + top
+
+    def drag(self, start: tuple[float, float], end: tuple[float, float]) -> None:
+        mouse = self.page.mouse
+        mouse.move(*self.screen(*start))
+        mouse.down()
+        mouse.move(*self.screen(*end), steps=10)
+        mouse.up()
+
+    def click_world(self, x: float, y: float) -> None:
+        self.page.mouse.click(*self.screen(x, y))
+
+
+@pytest.fixture
+def serve() -> Iterator[Any]:
+    """Start a live server for a session; every server started is stopped after the test."""
+    with_servers: list[Any] = []
+
+    def start(session: Session) -> str:
+        cm = live_server(session)
+        with_servers.append(cm)
+        url: str = cm.__enter__()
+        return url
+
+    yield start
+    for cm in reversed(with_servers):
+        cm.__exit__(None, None, None)
+
+
+def test_page_loads_offline_without_console_errors(browser, serve):
+    """The page loads with no console errors, asks only its own server, and shows a panel per level."""
+    url = serve(session_for())
+    tab = Page(browser, url)
+    tab.wait("document.querySelectorAll('.level').length === 3")
+    tab.wait("document.querySelectorAll('#plan li').length === 4")
+    assert tab.js("window.situated.state.world.locations.length") == 4
+    assert tab.errors == []
+    assert all(u.startswith((url, "data:")) for u in tab.requests), tab.requests
+    tab.page.close()
+
+
+def test_play_moves_the_robot(browser, serve):
+    """Pressing play makes the robot drive: the tick advances and the robot leaves the start."""
+    tab = Page(browser, serve(session_for(speed=60)))
+    start = tab.js("[window.situated.state.frame.robot.x, window.situated.state.frame.robot.y]")
+    tab.page.click("#play")
+    tab.wait("window.situated.state.frame.tick > 10")
+    robot = tab.js("window.situated.state.frame.robot")
+    assert math.hypot(robot["x"] - start[0], robot["y"] - start[1]) > 5
+    assert tab.js("window.situated.state.path.n") > 10
+    assert tab.errors == []
+    tab.page.close()
+
+
+def test_dragging_the_goal_turns_the_robot(browser, serve):
+    """Dragging the location the robot heads for, while it runs, makes it turn towards the new place."""
+    session = session_for(open_world(), speed=10)
+    tab = Page(browser, serve(session))
+    tab.page.click("#play")
+    tab.wait("window.situated.state.frame.tick >= 3")
+    assert tab.js("window.situated.state.frame.goal.name") == "a"
+    assert tab.js("window.situated.state.frame.robot.heading") == 0
+    tab.drag((60, 0), (5, 45))  # from due east of the robot to north of it
+    tab.wait("window.situated.state.frame.goal.at[1] > 40")
+    tab.wait(
+        "window.situated.state.frame.robot.heading >= 54 && window.situated.state.frame.robot.heading <= 126"
+    )
+    assert session.world.location("a").y > 40
+    assert tab.errors == []
+    tab.page.close()
+
+
+def test_a_wall_drawn_across_the_path_makes_the_whisker_fire(browser, serve):
+    """Drawing a wall across the robot's path while it runs is felt by its whisker."""
+    session = session_for(open_world(locations={"a": [100, 0]}), speed=10)
+    tab = Page(browser, serve(session))
+    tab.page.click("#play")
+    tab.wait("window.situated.state.frame.tick >= 2")
+    tab.page.check("input[name=tool][value=wall]")
+    tab.drag((60, -20), (60, 20))  # the robot gets there after about 6 seconds
+    tab.wait("window.situated.state.world.walls.length === 1")
+    tab.wait(
+        "(() => { const p = window.situated.state.path;"
+        " for (let i = 0; i < p.n; i++) if (p.flags[i] & 1) return true; return false; })()"
+    )
+    whiskers = [p.whisker for p in session.runner.boundaries[0].percepts.data]
+    assert any(whiskers)
+    (wall,) = session.world.walls.values()
+    assert abs(wall.start.x - 60) < 1
+    assert abs(wall.end.x - 60) < 1
+    assert tab.errors == []
+    tab.page.close()
+
+
+def test_a_new_location_put_in_the_plan_is_visited(browser, serve):
+    """A location added by clicking, then added to the plan, is where the robot goes next."""
+    session = session_for(open_world(locations={"a": [30, 0]}), speed=60)
+    tab = Page(browser, serve(session))
+    tab.page.check("input[name=tool][value=location]")
+    tab.page.fill("#new-name", "b")
+    tab.click_world(0, 30)
+    tab.wait("window.situated.state.world.locations.some((l) => l.name === 'b')")
+    tab.page.select_option("#plan select", "b")
+    tab.page.click("#plan button.add")
+    tab.wait('JSON.stringify(window.situated.state.frame.plan) === \'["a","b"]\'')
+    tab.page.click("#play")
+    tab.wait("window.situated.state.frame.status === 'finished'")
+    arrived = [r.arrived for r in session.runner.boundaries[-1].percepts.data if r.arrived]
+    assert arrived == ["a", "b"]
+    b = session.world.location("b")
+    body = session.runner.body
+    assert math.hypot(body.x - b.x, body.y - b.y) < 3  # type: ignore[attr-defined]
+    assert tab.errors == []
+    tab.page.close()
+
+
+def test_two_tabs_see_the_same_edit(browser, serve):
+    """A location added and one dragged in one tab show in another tab watching the same simulation."""
+    url = serve(session_for())
+    one, two = Page(browser, url), Page(browser, url)
+    one.page.check("input[name=tool][value=location]")
+    one.page.fill("#new-name", "dock")
+    one.click_world(40, 40)
+    two.wait("window.situated.state.world.locations.some((l) => l.name === 'dock')")
+    one.page.check("input[name=tool][value=move]")
+    one.drag((50, 10), (50, 30))
+    two.wait("window.situated.state.world.locations.find((l) => l.name === 'o103').at[1] > 25")
+    assert two.page.locator("#plan select option[value=dock]").count() == 1
+    assert one.errors == two.errors == []
+    one.page.close()
+    two.page.close()

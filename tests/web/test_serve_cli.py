@@ -1,0 +1,69 @@
+"""`situated serve`: its one-line errors, and a clean stop on Ctrl-C."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import urllib.request
+
+import pytest
+from click.testing import CliRunner
+
+from situated.errors import SituatedError
+from situated.web.cli import serve
+
+#: Longest wait for the server to start or stop, in seconds.
+LIMIT = 30
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["no-such-world.yaml"], "no such world file"),
+        (["--plan", "o109,attic"], "unknown location 'attic'"),
+        (["--plan", ","], "--plan"),
+    ],
+)
+def test_bad_input_is_a_one_line_error(args, expected):
+    """A missing world or an unknown plan location is reported in one line, before anything listens."""
+    result = CliRunner().invoke(serve, args)
+    assert isinstance(result.exception, SituatedError)
+    assert expected in str(result.exception)
+    assert "\n" not in str(result.exception)
+
+
+def test_bad_options_exit_with_status_2():
+    """Options out of range are usage errors (exit status 2)."""
+    result = CliRunner().invoke(serve, ["--port", "70000"])
+    assert result.exit_code == 2
+    result = CliRunner().invoke(serve, ["--speed", "nan"])
+    assert result.exit_code == 2
+
+
+def test_ctrl_c_stops_the_server_cleanly():
+    """The server prints its 127.0.0.1 address, serves the page, and exits 0 without a traceback on SIGINT."""
+    code = (
+        "import sys; from situated.web.cli import serve; serve.main(sys.argv[1:], prog_name='situated serve')"
+    )
+    with subprocess.Popen(  # noqa: S603 - our own interpreter and fixed arguments
+        [sys.executable, "-c", code, "--port", "0", "--play"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    ) as proc:
+        try:
+            assert proc.stdout is not None
+            line = proc.stdout.readline()
+            assert "http://127.0.0.1:" in line
+            url = line.split(" at ")[1].split()[0]
+            with urllib.request.urlopen(url, timeout=LIMIT) as page:  # noqa: S310 - our own server on 127.0.0.1
+                assert b"situated" in page.read()
+            proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=LIMIT)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == 0
+    assert "Traceback" not in err
+    assert "stopped" in out
