@@ -83,7 +83,7 @@ def each(r: Any) -> Iterator[None]:
 class Machine:
     """The mutable state every compiled closure of one engine shares."""
 
-    __slots__ = ("budget", "max_depth", "max_steps", "store", "tick", "trail", "version")
+    __slots__ = ("budget", "derived", "max_depth", "max_steps", "store", "tick", "trail", "version")
 
     def __init__(self, store: FluentStore, max_depth: int, max_steps: int) -> None:
         """A machine with an empty trail at tick 0."""
@@ -94,6 +94,7 @@ class Machine:
         self.budget = max_steps
         self.tick = 0
         self.version = 0
+        self.derived = -1  # the version this tick's assignments were derived at
 
 
 class Pred:

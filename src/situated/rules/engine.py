@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from situated.rules._builtins import BUILTINS
+from situated.rules._codegen import CodeGen, NeedsDerivation, Space
 from situated.rules._compile import (
     Guard,
     Machine,
@@ -87,6 +88,11 @@ class Engine:
     ``max_depth`` bounds the nesting of predicate calls and ``max_steps`` the
     calls made by one query or one derivation; past either, solving stops with
     a :class:`~situated.rules.errors.RuleRuntimeError` naming the predicate.
+
+    With ``codegen`` (the default), queries and assignments whose modes the
+    code generator handles run as generated Python functions (see
+    :mod:`situated.rules._codegen`); without it, everything runs on the
+    compiled closures, the reference the generated code is tested against.
     """
 
     def __init__(
@@ -96,6 +102,7 @@ class Engine:
         *,
         max_depth: int = 200,
         max_steps: int = 1_000_000,
+        codegen: bool = True,
     ) -> None:
         """Check and compile ``program``, then derive time 0."""
         externals = dict(externals or {})
@@ -117,12 +124,15 @@ class Engine:
         self._inputs_by_name: dict[tuple[str, int], Pred] = {}
         self._input_list: list[Pred] = []
         self.input_fluents = frozenset(d.name for d in program.declared(DeclKind.INPUT) if d.arity is None)
-        # (clause, runner, guard, the tick it is for when its head fixes one)
-        self._assign: list[tuple[Clause, Runner, Guard | None, int | None]] = []
+        # (clause, the tick it is for when its head fixes one, generated code or None)
+        self._assign: list[tuple[Clause, int | None, Callable[..., Any] | None]] = []
+        # The closures, built when first needed: (runner, guard) of each assign clause.
+        self._closures: list[tuple[Runner, Guard | None]] | None = None
+        self._rules: list[tuple[Pred, Clause]] = []
+        self._space: Space | None = None
         self._derived_keys: list[Any] = []
-        self._derived_version = -1
         self._queries: dict[str, Query] = {}
-        self._build(program, externals)
+        self._build(program, externals, codegen=codegen)
         self.derive_assignments()
         del m
 
@@ -135,7 +145,7 @@ class Engine:
             p = self._preds[indicator] = Pred(name, int(arity))
         return p
 
-    def _build(self, program: Program, externals: dict[str, External]) -> None:  # noqa: C901, PLR0912 - a compiler of specialised closures branches on every case
+    def _build(self, program: Program, externals: dict[str, External], *, codegen: bool) -> None:  # noqa: C901, PLR0912 - a compiler of specialised closures branches on every case
         groups: dict[str, list[Clause]] = {}
         for c in program.clauses:
             groups.setdefault(c.indicator, []).append(c)
@@ -168,13 +178,31 @@ class Engine:
                 rules.extend((p, c) for c in clauses)
                 p.has_rules = True
         mark_recursion(groups, self._preds)
-        for p, c in rules:
+        self._rules = rules
+        gen = None
+        if codegen:
+            gen = _codegen_for(program, externals, self._preds, groups, set(self._inputs))
+            self._space = Space(gen, self._preds, self._m, self.fluents.table())
+        for i, c in enumerate(groups.get("assign/3", [])):
+            fast = self._space.function(("d", i)) if self._space is not None else None
+            self._assign.append((c, _fixed_time(c), fast))
+        # The closures raise the program's compile-time errors: built at once the
+        # first time, and after that (a reset's fresh engine) only if needed.
+        if gen is None or not gen.closures_ok:
+            self._build_closures()
+            if gen is not None:
+                gen.closures_ok = True
+
+    def _build_closures(self) -> None:
+        for p, c in self._rules:
             p.runners.append(compile_clause(c, self._preds, self._m, BUILTINS))
-        for c in groups.get("assign/3", []):
+        closures = []
+        for c, _, _ in self._assign:
             _, runner, guard = compile_clause(c, self._preds, self._m, BUILTINS)
-            self._assign.append((c, runner, guard, _fixed_time(c)))
+            closures.append((runner, guard))
         for p in self._preds.values():
             finalize(p, self._m)
+        self._closures = closures
 
     # -- ticks and inputs ----------------------------------------------------
 
@@ -189,7 +217,7 @@ class Engine:
         if type(tick) is not int or tick <= m.tick:
             raise ValueError(f"tick {tick!r} must be an integer after the current tick {m.tick}")
         # The previous tick's assignments become history, derived if nobody asked yet.
-        if self._derived_version != m.version:
+        if m.derived != m.version:
             self.derive_assignments()
         if self._derived_keys:
             self._derived_keys = []
@@ -237,25 +265,54 @@ class Engine:
 
     # -- deriving ------------------------------------------------------------
 
-    def derive_assignments(self) -> list[tuple[object, object]]:  # noqa: C901, PLR0912 - the hot path, inlined
+    def derive_assignments(self) -> list[tuple[object, object]]:
         """Derive and store this tick's assignments (step 2); the new ones, as Python values.
 
         Nothing is done again until the inputs change.
         """
         m = self._m
-        if self._derived_version == m.version:
+        if m.derived == m.version:
             return []
         if self._derived_keys:
             self._invalidate()
+        before = m.derived
+        m.derived = m.version  # what the clauses read (inputs, history) is all there
+        try:
+            made = self._derive(m)
+        except BaseException:
+            m.derived = before
+            raise
+        t = m.tick
+        new: list[tuple[object, object]] = []
+        for f, v in made:
+            if self.fluents.add(f, v, t):
+                self._derived_keys.append(f)
+                new.append((to_python(f), to_python(v)))
+        if new:
+            m.version += 1  # the fluents changed: tables and answers made before are stale
+        m.derived = m.version
+        return new
+
+    def _derive(self, m: Machine) -> list[tuple[Any, Any]]:  # noqa: C901 - the hot path, inlined
         t = m.tick
         made: list[tuple[Any, Any]] = []
         trail = m.trail
         m.budget = m.max_steps
         probe = (Ref(), Ref(), t)  # what a guard sees: the fluent and value are unbound
-        for clause, runner, guard, fixed in self._assign:
+        for i, (clause, fixed, fast) in enumerate(self._assign):
             # Skipped clauses are those whose head or first goal would fail at once.
             if fixed is not None and fixed != t:
                 continue
+            if fast is not None:
+                try:
+                    fast(t, 0, made)
+                except RecursionError as e:
+                    raise _recursion_error(clause.source, clause.line, clause.column, e) from None
+                continue
+            if self._closures is None:
+                self._build_closures()
+            assert self._closures is not None  # noqa: S101 - just built
+            runner, guard = self._closures[i]
             if guard is not None and not guard(probe):
                 continue
             fluent, value = Ref(), Ref()
@@ -276,15 +333,7 @@ class Engine:
                 raise _recursion_error(clause.source, clause.line, clause.column, e) from None
             finally:
                 undo(trail, mark)
-        new: list[tuple[object, object]] = []
-        for f, v in made:
-            if self.fluents.add(f, v, t):
-                self._derived_keys.append(f)
-                new.append((to_python(f), to_python(v)))
-        if new:
-            m.version += 1  # the fluents changed: tables and answers made before are stale
-        self._derived_version = m.version
-        return new
+        return made
 
     # -- queries -------------------------------------------------------------
 
@@ -334,7 +383,7 @@ class Engine:
         """Changes whenever an input or the tick does: answers cached under it are current."""
         return self._m.version
 
-    def _compile_query(self, goal: Goal, names: tuple[str, ...]) -> Pred:
+    def _check_query(self, goal: Goal) -> None:
         for call in _calls(goal):
             term = call.term
             ind = call.indicator
@@ -344,6 +393,10 @@ class Engine:
                 message = f"undefined predicate {ind} in the query"
                 diag = Diagnostic("error", "<query>", call.line, call.column, message, "undefined-predicate")
                 raise UndefinedPredicateError([diag])
+
+    def _compile_query(self, goal: Goal, names: tuple[str, ...]) -> Pred:
+        if self._closures is None:
+            self._build_closures()
         head = Compound("$query", tuple(Var(n) for n in names)) if names else Atom("$query")
         clause = Clause(head, goal, "<query>", 1, 1)
         p = Pred("$query", len(names))
@@ -360,6 +413,28 @@ class Engine:
 # never mistaken for another program's.
 _CACHE_SIZE = 64
 _CHECKS: dict[int, tuple[Program, frozenset[str], tuple[Diagnostic, ...]]] = {}
+_CODEGENS: dict[int, tuple[Program, frozenset[str], CodeGen]] = {}
+
+
+def _codegen_for(
+    program: Program,
+    externals: Mapping[str, External],
+    preds: dict[str, Pred],
+    groups: dict[str, list[Clause]],
+    inputs: set[str],
+) -> CodeGen:
+    """The program's generated code, shared by the engines built from it."""
+    names = frozenset(externals)
+    hit = _CODEGENS.get(id(program))
+    if hit is not None and hit[0] is program and hit[1] == names:
+        return hit[2]
+    gen = CodeGen(preds, groups, inputs)
+    if len(_CODEGENS) >= _CACHE_SIZE:
+        _CODEGENS.clear()
+    _CODEGENS[id(program)] = (program, names, gen)
+    return gen
+
+
 _QUERY_GOALS: dict[str, Goal] = {}
 
 
@@ -465,8 +540,10 @@ class Query:
                     names.append(v.name)
         self.variables: tuple[str, ...] = tuple(names)
         self._shown = tuple(i for i, n in enumerate(names) if not n.startswith("_"))
-        self._pred = engine._compile_query(goal, self.variables)  # noqa: SLF001 - the engine's own helper
-        self._solve = self._pred.solve
+        engine._check_query(goal)  # noqa: SLF001 - the engine's own helper
+        self._solve: Runner | None = None  # the closures, compiled when first needed
+        if engine._space is None or not _simple(goal):  # noqa: SLF001
+            self._closures()  # they raise the goal's compile-time errors
         # A goal that is one call with distinct variables, such as steer(D, T),
         # calls the predicate directly: the same call the query's clause makes.
         self._direct = _direct_target(engine, goal, self.variables)
@@ -481,6 +558,14 @@ class Query:
         self._last_mode = -1
         self._last_bindings: dict[str, object] = {}
         self._last: Any = None
+        # Generated code, for the names last bound: (names, bound in order, [holds, first, all]).
+        space = engine._space  # noqa: SLF001 - the query is the engine's own helper
+        self._space = space if m.max_steps >= 1 and m.max_depth >= 0 else None
+        self._fast_names: Any = None
+        self._fast_order: tuple[str, ...] = ()
+        self._one: str | None = None
+        self._fast: list[Any] = [None, None, None]
+        self._shown_names = tuple(names[i] for i in self._shown)
 
     def __repr__(self) -> str:
         """The goal."""
@@ -488,16 +573,81 @@ class Query:
 
     def all(self, **bindings: object) -> list[dict[str, object]]:
         """Every answer, in order."""
-        return list(self._answers(bindings, _ALL))
+        out = self._quick(bindings, _ALL)
+        return list(self._answers(bindings, _ALL) if out is _UNSUITED else out)
 
     def first(self, **bindings: object) -> dict[str, object] | None:
         """The first answer, or ``None`` if there is none."""
-        answers = self._answers(bindings, _FIRST)
-        return dict(answers[0]) if answers else None
+        out = self._quick(bindings, _FIRST)
+        if out is _UNSUITED:
+            answers = self._answers(bindings, _FIRST)
+            return dict(answers[0]) if answers else None
+        return None if out is None else dict(out)
 
     def holds(self, **bindings: object) -> bool:
         """Whether the goal has an answer."""
-        return self._answers(bindings, _HOLDS) is True
+        out = self._quick(bindings, _HOLDS)
+        if out is _UNSUITED:
+            return self._answers(bindings, _HOLDS) is True
+        return out is True
+
+    def _closures(self) -> Runner:
+        """The goal compiled to closures (the reference), when first needed."""
+        p = self.engine._compile_query(self.goal, self.variables)  # noqa: SLF001 - the engine's own helper
+        self._solve = p.solve
+        return p.solve
+
+    def _quick(self, bindings: dict[str, object], mode: int) -> Any:  # noqa: C901, PLR0912 - the hot path, inlined
+        """The answers from the generated code, or ``_UNSUITED`` when it does not apply."""
+        fast = self._fast[mode] if bindings.keys() == self._fast_names else None
+        if fast is None:
+            fast = self._generated(bindings, mode)
+        if fast is _UNSUITED:
+            return _UNSUITED
+        m = self.engine._m  # noqa: SLF001 - the query is the engine's own helper
+        # One answer is cached: asking again before the inputs change costs nothing.
+        if m.version == self._last_version and mode == self._last_mode and bindings == self._last_bindings:
+            return self._last
+        one = self._one
+        if one is not None:
+            v = bindings[one]
+            if type(v) is not int and type(v) is not str and type(v) is not float:
+                v = from_python(v)
+                if not is_ground(v):
+                    return _UNSUITED
+            values: Any = (v,)
+        else:
+            values = []
+            for n in self._fast_order:
+                v = bindings[n]
+                if type(v) is not int and type(v) is not str and type(v) is not float:
+                    v = from_python(v)
+                    if not is_ground(v):
+                        return _UNSUITED
+                values.append(v)
+        # What the query's own predicate does first: one step, at depth 0.
+        m.budget = m.max_steps - 1
+        try:
+            try:
+                r = fast(*values, 1)
+            except NeedsDerivation:
+                self.engine.derive_assignments()
+                m.budget = m.max_steps - 1
+                r = fast(*values, 1)
+        except RecursionError as e:
+            raise _recursion_error("<query>", 1, 1, e) from None
+        if mode == _HOLDS:
+            out: Any = r
+        elif mode == _FIRST:
+            out = None if r is None else {n: _python(v) for n, v in zip(self._shown_names, r, strict=True)}
+        else:
+            names = self._shown_names
+            out = [{n: _python(v) for n, v in zip(names, row, strict=True)} for row in r]
+        self._last_version = m.version
+        self._last_mode = mode
+        self._last_bindings = bindings
+        self._last = out
+        return out
 
     def _plan(self, bindings: dict[str, object]) -> tuple[str | None, ...]:
         names = self.variables
@@ -511,13 +661,14 @@ class Query:
     def _answers(self, bindings: dict[str, object], mode: int) -> Any:
         engine = self.engine
         m = engine._m  # noqa: SLF001 - the query is the engine's own helper
-        if engine._derived_version != m.version:  # noqa: SLF001
+        if m.derived != m.version:
             engine.derive_assignments()
         # One answer is cached: asking again before the inputs change costs nothing.
         if m.version == self._last_version and mode == self._last_mode and bindings == self._last_bindings:
             return self._last
         # The names bound decide which arguments are fresh variables, not their order.
         plan = self._plan_now if bindings.keys() == self._plan_names else self._plan(bindings)
+        solve = self._solve if self._solve is not None else self._closures()
         args = tuple(
             [Ref() if n is None else (v if type(v := bindings[n]) is int else from_python(v)) for n in plan]
         )
@@ -531,7 +682,7 @@ class Query:
                 m.budget -= 1
                 r = self._direct.solve(args, 1)
             else:
-                r = self._solve(args, 0)
+                r = solve(args, 0)
             if mode == _HOLDS:
                 out = r if r is True or r is False else next(r, False) is None
             elif r is False:
@@ -554,8 +705,41 @@ class Query:
         self._last = out
         return out
 
+    def _generated(self, bindings: dict[str, object], mode: int) -> Any:
+        if self._space is None:
+            return _UNSUITED
+        if bindings.keys() != self._fast_names:
+            self._plan(bindings)  # checks the names
+            self._fast_names = set(bindings)
+            self._fast_order = tuple(n for n in self.variables if n in bindings)
+            self._one = self._fast_order[0] if len(self._fast_order) == 1 else None
+            self._fast = [None, None, None]
+        fast = self._fast[mode]
+        if fast is None:
+            key = ("q", self.goal, self.variables, frozenset(self._fast_order), _STYLES[mode])
+            fast = self._fast[mode] = self._space.function(key) or _UNSUITED
+        return fast
+
+
+def _python(v: Any) -> object:
+    """``to_python``, with the usual cases written out."""
+    tv = type(v)
+    if tv is float or tv is int or (tv is str and v != "[]"):
+        return v
+    return to_python(v)
+
+
+def _simple(goal: Goal) -> bool:
+    """Whether compiling ``goal`` to closures cannot raise: no arithmetic, no variable called."""
+    return all(not isinstance(c.term, Var) and c.indicator not in _ARITHMETIC for c in _calls(goal))
+
+
+_ARITHMETIC = frozenset({"is/2", "</2", ">/2", "=</2", ">=/2", "=:=/2", "=\\=/2"})
+
 
 _ALL, _FIRST, _HOLDS = 0, 1, 2
+_STYLES = ("all", "first", "holds")
+_UNSUITED: Any = object()  # no generated code for this query, or these bindings
 
 
 def _direct_target(engine: Engine, goal: Goal, names: tuple[str, ...]) -> Pred | None:
