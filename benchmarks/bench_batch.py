@@ -1,14 +1,30 @@
 """Robot-ticks per second of the batched engine: N robots in the default world, and 2 against 10,000 walls.
 
-Run: ``python benchmarks/bench_batch.py [--repeats 5]``. The kernel is compiled
-(or loaded from numba's cache) before anything is timed.
+Run: ``python benchmarks/bench_batch.py [--repeats 5]``.
+
+* The kernel is compiled (or loaded from numba's cache) and every batch is
+  built before its clock starts: the figures are stepping only.
+* A robot-tick is a tick at which a robot was still going: a robot that
+  finishes, crashes or times out stops counting at its last tick.
+* Each figure is the median over ``--repeats`` runs (half as many at N = 65,536).
+  Beside the wall-clock rate (the targets' measure) is the rate per CPU-second
+  the process got (both cores' time added up): on a machine that others are
+  using too, it says what the engine does with the time it is given.
+* The 10,000-wall world is a 50 x 50 office floor whose doors (14 of each
+  room's 20 units) let the delivery robot through; each robot tours 60
+  neighbouring rooms, so robots drive among walls for over 1,000 ticks
+  instead of crashing within a few dozen. Its runs alternate with the
+  two-wall runs, and the ratio is the median of the pairs' ratios, so a
+  change in the machine's load hits both sides alike.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -17,52 +33,80 @@ from situated.batch.worlds import office_floor
 from situated.scenario import load_scenario
 from situated.world import Pose, World
 
+TICKS = 1400
+ROOMS = 50
+STEPS = ((1, 0), (0, 1), (-1, 0), (0, -1))
 
-def rate(make: callable, ticks: int, repeats: int) -> float:  # type: ignore[valid-type]
-    rates = []
-    for _ in range(repeats):
-        batch = make()
-        start = time.perf_counter()
-        batch.run(ticks)
-        elapsed = time.perf_counter() - start
-        stepped = np.where(batch.end_tick > 0, batch.end_tick, batch.tick).sum()
-        rates.append(stepped / elapsed)
-    return statistics.median(rates)
+
+def rate(batch: Batch, ticks: int = TICKS) -> tuple[float, float]:
+    """Robot-ticks per second and per CPU-second of one ``run(ticks)`` call on a ready batch."""
+    start, cpu = time.perf_counter(), time.process_time()
+    batch.run(ticks)
+    elapsed, used = time.perf_counter() - start, time.process_time() - cpu
+    stepped = float(np.where(batch.end_tick > 0, batch.end_tick, batch.tick).sum())
+    return stepped / elapsed, stepped / max(used, 1e-9)
+
+
+def medians(rates: list[tuple[float, float]]) -> tuple[float, float]:
+    """The median of each column."""
+    return statistics.median(r for r, _ in rates), statistics.median(c for _, c in rates)
+
+
+def median_rate(make: Callable[[], Batch], repeats: int) -> tuple[float, float]:
+    """The median rates of ``repeats`` runs, each on a fresh batch."""
+    return medians([rate(make()) for _ in range(repeats)])
 
 
 def default_batch(n: int) -> Batch:
+    """``n`` robots doing the default plan five times over, from starts scattered round the world's start."""
     sc = load_scenario("default")
     rng = np.random.default_rng(n)
-    # Starts scattered round the world's start, whole-degree headings as in world files.
+    # Whole-degree headings, as in world files.
     starts = np.column_stack([rng.uniform(-5, 5, n), rng.uniform(-5, 5, n), rng.integers(0, 360, n)])
     return Batch.replicate(sc.world, sc.plan * 5, n, starts=starts)
 
 
-def floor_batch(world: World, n: int) -> Batch:
+def office_batch(world: World, n: int, legs: int = 60) -> Batch:
+    """``n`` robots, each touring ``legs`` neighbouring rooms of the office floor from a random room."""
     rng = np.random.default_rng(0)
-    names = sorted(world.locations)
     robots = []
     for _ in range(n):
-        p = world.locations[names[rng.integers(len(names))]]
-        plan = tuple(names[j] for j in rng.integers(len(names), size=5))
-        robots.append(RobotSpec(plan, start=Pose(p.x, p.y, float(rng.integers(0, 360)))))
+        i, j = (int(v) for v in rng.integers(0, ROOMS, 2))
+        start = world.locations[f"room-{i}-{j}"]
+        plan = []
+        for step in rng.integers(len(STEPS), size=legs).tolist():
+            di, dj = STEPS[step]
+            i, j = min(ROOMS - 1, max(0, i + di)), min(ROOMS - 1, max(0, j + dj))
+            plan.append(f"room-{i}-{j}")
+        robots.append(RobotSpec(tuple(plan), start=Pose(start.x, start.y, float(rng.integers(0, 360)))))
     return Batch(world, robots)
 
 
 def main() -> None:
+    """Print the figures."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
+    print(f"load average at start: {os.getloadavg()[0]:.2f}")
     default_batch(4).run(10)  # compile or load the kernel outside the timings
     for n in (1, 64, 4096, 65536):
-        r = rate(lambda n=n: default_batch(n), 1400, args.repeats if n < 65536 else max(1, args.repeats // 2))
-        print(f"default world, N = {n:>6,}: {r:>14,.0f} robot-ticks/s")
-    floor = office_floor(50, 50)
-    two = rate(lambda: default_batch(4096), 1400, args.repeats)
-    many = rate(lambda: floor_batch(floor, 4096), 1400, args.repeats)
-    print(f"2 walls, N = 4,096:      {two:>14,.0f} robot-ticks/s")
+        repeats = args.repeats if n < 65536 else max(1, args.repeats // 2)
+        r, c = median_rate(lambda n=n: default_batch(n), repeats)
+        print(f"default world (2 walls), N = {n:>6,}: {r:>13,.0f} robot-ticks/s ({c:,.0f} per CPU-s)")
+    floor = office_floor(ROOMS, ROOMS, door=14.0)
+    two: list[tuple[float, float]] = []
+    many: list[tuple[float, float]] = []
+    for _ in range(args.repeats):
+        two.append(rate(default_batch(4096)))
+        many.append(rate(office_batch(floor, 4096)))
+    ratio = statistics.median(m[0] / t[0] for m, t in zip(many, two, strict=True))
+    cpu_ratio = statistics.median(m[1] / t[1] for m, t in zip(many, two, strict=True))
+    (r2, c2), (rm, cm) = medians(two), medians(many)
+    print(f"2 walls (default world), N = 4,096: {r2:>12,.0f} robot-ticks/s ({c2:,.0f} per CPU-s)")
     label = f"{len(floor.walls):,} walls (office floor), N = 4,096:"
-    print(f"{label} {many:>14,.0f} robot-ticks/s ({many / two:.2f} of 2 walls)")
+    print(f"{label} {rm:>11,.0f} robot-ticks/s ({cm:,.0f} per CPU-s)")
+    print(f"10,000 walls / 2 walls: {ratio:.2f} (per CPU-s: {cpu_ratio:.2f})")
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

@@ -101,7 +101,14 @@ def test_generated_worlds_match(walls, locations, data):
     compare(world, specs, ticks=600)
 
 
-@pytest.mark.parametrize("make", [lambda: office_floor(4, 4, seed=2), lambda: maze(8, 8, seed=3)])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: office_floor(4, 4, seed=2),
+        lambda: office_floor(6, 6, door=14.0, seed=5),
+        lambda: maze(8, 8, seed=3),
+    ],
+)
 def test_generated_floors_match(make):
     """In an office floor and a maze, robots from every room match the single engine."""
     world = make()
@@ -190,3 +197,12 @@ def test_removed_location_is_an_error():
     with pytest.raises(SituatedError, match="o103"):
         batch.run(3)
     assert math.isfinite(batch.x[0])
+
+
+@pytest.mark.parametrize("offset", [-1e-4, -1e-6, -1e-8, 0.0, 1e-8, 1e-6, 1e-4])
+@pytest.mark.parametrize("bearing", [11.0, -11.0, 180.0])
+def test_goals_on_the_steering_thresholds_match(bearing, offset):
+    """Goals on, and a hair either side of, the straight-ahead and behind thresholds steer as in the core."""
+    angle = math.radians(90.0 + bearing + offset)
+    world = World((), {"g": Point(50 * math.cos(angle), 50 * math.sin(angle))}, Pose(0.0, 0.0, 90.0))
+    compare(world, [RobotSpec(("g",), max_ticks=200)], ticks=200)

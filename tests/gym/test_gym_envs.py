@@ -99,3 +99,45 @@ def test_whisker_feels_another_robot():
     assert env._obs("robot_0")[0] == 1.0
     ahead.x, ahead.y = behind.x - 20, behind.y
     assert env._obs("robot_0")[0] == 0.0
+
+
+def test_human_render_runs_headless():
+    """With matplotlib's off-screen backend, human rendering draws each frame into its figure, then closes."""
+    import matplotlib.pyplot as plt
+
+    plt.switch_backend("agg")
+    env = DeliveryEnv("default", render_mode="human")
+    env.reset(seed=0)
+    for action in [1, 1, 0]:
+        env.step(action)
+    assert env.render() is None
+    window = env._window
+    assert window is not None and window.figure_open
+    shown = np.asarray(plt.figure(window.title).axes[0].images[0].get_array())
+    assert (shown == env.frame()).all()
+    env.close()
+    assert not window.figure_open
+
+
+def test_rgb_array_frame_follows_the_robot():
+    """An rgb_array frame draws walls, goal and robot, and changes as the robot moves."""
+    env = DeliveryEnv("default", render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(10):
+        env.step(1)
+    later = env.render()
+    assert first is not None and later is not None
+    colours = {tuple(c) for c in first.reshape(-1, 3).tolist()}
+    assert {(40, 40, 40), (220, 120, 0), (30, 90, 220)} <= colours
+    assert (first != later).any()
+
+
+def test_vector_env_renders_a_frame_per_env():
+    """The native vector env's rgb_array render gives one image per sub-environment, as SyncVectorEnv does."""
+    vec = DeliveryVectorEnv(3, "default", render_mode="rgb_array")
+    vec.reset(seed=0)
+    vec.step(np.ones(3, dtype=np.int64))
+    frames = vec.render()
+    assert frames is not None and len(frames) == 3
+    assert all(f.shape == (256, 256, 3) and f.dtype == np.uint8 for f in frames)

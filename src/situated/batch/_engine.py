@@ -28,6 +28,8 @@ Bools = npt.NDArray[np.bool_]
 #: The steering commands by the codes in :attr:`Batch.commands` (-1 is no command).
 COMMANDS = (Steer.LEFT, Steer.STRAIGHT, Steer.RIGHT)
 _MAX_CELLS = 4_000_000  # per world; a sparse, huge world gets coarser cells instead
+_SORT_FROM = 256  # robots; fewer share little, and the sort would cost more than it saves
+_CELL_PER_REACH = 0.5  # cells half the whisker's reach: fewer candidates a query, and more empty cells
 
 
 class EventKind(IntFlag):
@@ -155,7 +157,7 @@ class _WorldIndex:
     world: World
     version: int = -1
     wall_table: object = None
-    starts: I64 = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
+    cells: I64 = field(default_factory=lambda: np.zeros((1, 2), dtype=np.int64))
     rows: F64 = field(default_factory=lambda: np.zeros((0, k.N_WALL)))
     grid: tuple[float, float, float, int, int] = (0.0, 0.0, 1.0, 0, 0)
     names: dict[str, int] = field(default_factory=dict)
@@ -169,29 +171,35 @@ def _grid_shape(segs: F64, reach: float) -> tuple[float, float, float, int, int]
     hix = float(max(segs[:, 0].max(), segs[:, 2].max())) + reach
     loy = float(min(segs[:, 1].min(), segs[:, 3].min())) - reach
     hiy = float(max(segs[:, 1].max(), segs[:, 3].max())) + reach
-    cell = reach
+    cell = reach * _CELL_PER_REACH
     if (hix - lox) * (hiy - loy) / (cell * cell) > _MAX_CELLS:
         cell = math.sqrt((hix - lox) * (hiy - loy) / _MAX_CELLS)
     ox, oy = lox - cell, loy - cell
     return ox, oy, cell, int((hix - ox) / cell) + 2, int((hiy - oy) / cell) + 2
 
 
-def wall_index(world: World, longest: float) -> tuple[tuple[float, float, float, int, int], I64, F64]:
-    """The world's walls by grid cell, for segments no longer than ``longest`` from a cell's points.
+def wall_index(
+    world: World, move: float, whisker: float
+) -> tuple[tuple[float, float, float, int, int], I64, F64]:
+    """The world's walls by grid cell, for moves up to ``move`` long and whiskers up to ``whisker``.
 
     Returns the grid (origin x, origin y, cell size, columns, rows), each
-    cell's first row and the wall rows (see :func:`_kernel.build_grid`).
+    cell's (first wall row, end of its near rows) and the wall rows (see
+    :func:`_kernel.build_grid`). A move is tested against its cell's near
+    rows only, a whisker against all of them; outside the grid there is no
+    wall within reach.
     """
     rows = world.wall_table.rows
     segs = np.asarray([r[:4] for r in rows], dtype=np.float64).reshape(len(rows), 4)
     # The same margin as the single-robot body: missing a wall is never an option.
-    reach = longest * 1.01 + 1e-6
+    near = move * 1.01 + 1e-6
+    reach = max(move, whisker) * 1.01 + 1e-6
     grid = _grid_shape(segs, reach)
     ox, oy, cell, nx, ny = grid
     if not nx:
-        return grid, np.zeros(1, dtype=np.int64), np.zeros((0, k.N_WALL))
-    starts, walls = k.build_grid(segs, reach, cell, ox, oy, nx, ny)
-    return grid, starts, walls
+        return grid, np.zeros((1, 2), dtype=np.int64), np.zeros((0, k.N_WALL))
+    cells, walls = k.build_grid(segs, reach, near, cell, ox, oy, nx, ny)
+    return grid, cells, walls
 
 
 class Batch:
@@ -335,14 +343,15 @@ class Batch:
         idx.wall_table = idx.world.wall_table
         mine = self._ipar[:, k.WORLD] == w
         fp = self._fpar[mine]
-        longest = float(np.maximum(fp[:, k.SPEED], fp[:, k.WLEN]).max(initial=1.0))
-        idx.grid, idx.starts, idx.rows = wall_index(idx.world, longest)
+        move = float(fp[:, k.SPEED].max(initial=1.0))
+        whisker = float(fp[:, k.WLEN].max(initial=1.0))
+        idx.grid, idx.cells, idx.rows = wall_index(idx.world, move, whisker)
 
     def _join_grids(self) -> None:
         nw = len(self._index)
         self._gf = np.zeros((nw, 3))
         self._gi = np.zeros((nw, 3), dtype=np.int64)
-        starts: list[I64] = []
+        cells_parts: list[I64] = []
         rows: list[F64] = []
         cells = 0
         row_off = 0
@@ -350,12 +359,12 @@ class Batch:
             ox, oy, cell, nx, ny = idx.grid
             self._gf[w] = (ox, oy, cell)
             self._gi[w] = (nx, ny, cells)
-            starts.append(idx.starts[:-1] + row_off)
+            cells_parts.append(idx.cells[:-1] + row_off)
             rows.append(idx.rows)
             cells += nx * ny
             row_off += idx.rows.shape[0]
-        starts.append(np.asarray([row_off], dtype=np.int64))
-        self._cell_start = np.concatenate(starts)
+        cells_parts.append(np.asarray([[row_off, row_off]], dtype=np.int64))
+        self._cells = np.ascontiguousarray(np.concatenate(cells_parts))
         self._walls = np.ascontiguousarray(np.concatenate(rows)) if row_off else np.zeros((1, k.N_WALL))
 
     def _check_plans(self) -> None:
@@ -453,14 +462,26 @@ class Batch:
             self._loc_xy,
             self._gf,
             self._gi,
-            self._cell_start,
+            self._cells,
             self._walls,
             self._table,
             ev,
             ev_count,
             log,
+            self._order(),
         )
         return ev, ev_count, log
+
+    def _order(self) -> I64:
+        """The robots by world and wall-grid cell, so that robots stepped one after the other share walls."""
+        if self.n < _SORT_FROM:
+            return np.arange(self.n, dtype=np.int64)
+        w = self._ipar[:, k.WORLD]
+        gf, gi = self._gf[w], self._gi[w]
+        col = np.clip((self._fst[:, k.X] - gf[:, k.G_OX]) // gf[:, k.G_CELL], -1, gi[:, k.G_NX])
+        row = np.clip((self._fst[:, k.Y] - gf[:, k.G_OY]) // gf[:, k.G_CELL], -1, gi[:, k.G_NY])
+        key = gi[:, k.G_OFF] + (col.astype(np.int64) + 1) * (gi[:, k.G_NY] + 2) + row.astype(np.int64)
+        return np.argsort(key, kind="stable").astype(np.int64)
 
     def _run_chunk(self, limit: int, mask: int, *, record: bool) -> tuple[int, Events, I8]:
         t0 = self.tick

@@ -78,8 +78,10 @@ OUT_RUNNING, OUT_DONE, OUT_CRASHED, OUT_TIMED_OUT = range(4)
 TIE_WHISKER, TIE_CRASH, TIE_STEER, TIE_ARRIVE = range(1, 5)
 
 
+# IEEE division (no zero checks, as parallel=True implies): every divisor here is non-zero or guarded,
+# so results are CPython's, and the checks' branches cost the serial kernels about half their speed.
 def _jit(fn: F) -> F:
-    return cast("F", numba.njit(cache=True, nogil=True)(fn))
+    return cast("F", numba.njit(cache=True, nogil=True, error_model="numpy")(fn))
 
 
 def _pjit(fn: F) -> F:
@@ -178,18 +180,21 @@ def cell_range(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situ
     w: int,
     gf: np.ndarray,
     gi: np.ndarray,
-    cell_start: np.ndarray,
-) -> tuple[int, int]:
-    """The slice of the grid's wall rows for the cell of world ``w`` holding (x, y)."""
+    cells: np.ndarray,
+) -> tuple[int, int, int]:
+    """World ``w``'s wall rows for the cell holding (x, y): ``lo:near`` for a move, ``lo:hi`` for a whisker.
+
+    Outside the grid there is no wall within reach: the range is empty.
+    """
     cell = gf[w, G_CELL]
     fi = math.floor((x - gf[w, G_OX]) / cell)
     fj = math.floor((y - gf[w, G_OY]) / cell)
     nx = gi[w, G_NX]
     ny = gi[w, G_NY]
     if fi < 0 or fj < 0 or fi >= nx or fj >= ny:
-        return 0, 0
+        return 0, 0, 0
     c = gi[w, G_OFF] + int(fi) * ny + int(fj)
-    return cell_start[c], cell_start[c + 1]
+    return cells[c, 0], cells[c, 1], cells[c + 1, 0]
 
 
 @_jit
@@ -282,23 +287,27 @@ def run_robots(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop
     loc_xy: np.ndarray,
     gf: np.ndarray,
     gi: np.ndarray,
-    cell_start: np.ndarray,
+    cells: np.ndarray,
     walls: np.ndarray,
     table: np.ndarray,
     ev: np.ndarray,
     ev_count: np.ndarray,
     cmd_log: np.ndarray,
+    order: np.ndarray,
 ) -> None:
     """Step every active robot through ticks ``t0 + 1`` to ``t_end``, the three layers each tick.
 
     A robot stops early after a tick with an event in ``stop_mask``
     (``ist[i, STOP_TICK]`` says when), when its plan is finished, when it has
     crashed, or at its tick limit. ``cmd_log``, when it has a column per tick,
-    receives every command.
+    receives every command. Robots are stepped in ``order`` (any permutation:
+    they do not see each other); robots near each other in it share the walls
+    in the cache.
     """
     n = fst.shape[0]
     log = cmd_log.shape[1] >= t_end - t0
-    for i in numba.prange(n):
+    for q in numba.prange(n):
+        i = order[q]
         if ist[i, ACTIVE] == 0:
             continue
         x = fst[i, X]
@@ -329,6 +338,10 @@ def run_robots(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop
         wangle = fpar[i, WANGLE]
         wlen = fpar[i, WLEN]
         within = fpar[i, WITHIN]
+        # For the steering's quick test (see below): the threshold's direction.
+        quick = speed > 0.0 and 0.0 < within < 180.0
+        cw = math.cos(within * _D2R)
+        sw = math.sin(within * _D2R)
         arrive = fpar[i, ARRIVE]
         give_up = ipar[i, GIVE_UP]
         max_ticks = ipar[i, MAX_TICKS]
@@ -343,7 +356,7 @@ def run_robots(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop
             if h != vec_h:
                 mvx, mvy, wvx, wvy = _vectors_at(h, table, grp, speed, wangle, wlen)
                 vec_h = h
-            lo, hi = cell_range(x, y, w, gf, gi, cell_start)
+            lo, near, hi = cell_range(x, y, w, gf, gi, cells)
             whisker = False
             if hi > lo:
                 whisker, weak = hits(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
@@ -405,16 +418,40 @@ def run_robots(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop
             elif not have:
                 cmd = CMD_STRAIGHT
             else:
-                d = mod360(math.atan2(gy - y, gx - x) * _R2D - h + 540.0) - 180.0
-                if abs(d - within) <= EPS or abs(d + within) <= EPS or d < -180.0 + EPS or d > 180.0 - EPS:
-                    _tie(ist, ev, ev_count, i, t, TIE_STEER)
-                    kinds |= EV_TIE
-                if d > within:
+                # The goal's direction against the heading (the move vector), by products:
+                # u and v are |g| cos and sin of the bearing, a and b sin(bearing -/+ within).
+                # Where they are 1e-7 clear of every threshold (thousands of times the
+                # 1e-9 that makes a tie, millions of times their rounding) they decide as
+                # atan2 would; only otherwise is the bearing computed, as the core does.
+                ex = gx - x
+                ey = gy - y
+                u = ex * mvx + ey * mvy
+                v = ey * mvx - ex * mvy
+                m = 1e-7 * (abs(u) + abs(v))
+                a = v * cw - u * sw
+                b = v * cw + u * sw
+                if quick and v > m and a > m:
                     cmd = CMD_LEFT
-                elif d < -within:
+                elif quick and v < -m and b < -m:
                     cmd = CMD_RIGHT
-                else:
+                elif quick and a < -m and b > m and (u > 0.0 or abs(v) > m):
                     cmd = CMD_STRAIGHT
+                else:
+                    d = mod360(math.atan2(ey, ex) * _R2D - h + 540.0) - 180.0
+                    if (
+                        abs(d - within) <= EPS
+                        or abs(d + within) <= EPS
+                        or d < -180.0 + EPS
+                        or d > 180.0 - EPS
+                    ):
+                        _tie(ist, ev, ev_count, i, t, TIE_STEER)
+                        kinds |= EV_TIE
+                    if d > within:
+                        cmd = CMD_LEFT
+                    elif d < -within:
+                        cmd = CMD_RIGHT
+                    else:
+                        cmd = CMD_STRAIGHT
             if log:
                 cmd_log[i, t - t0 - 1] = cmd
             # (5) The body acts: turn, then move unless the move touches a wall.
@@ -443,8 +480,8 @@ def run_robots(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop
                 nx = x + mvx
                 ny = y + mvy
                 hit = False
-                if hi > lo:
-                    hit, weak = hits(x, y, nx, ny, speed, walls, lo, hi)
+                if near > lo:
+                    hit, weak = hits(x, y, nx, ny, speed, walls, lo, near)
                     if weak:
                         _tie(ist, ev, ev_count, i, t, TIE_CRASH)
                         kinds |= EV_TIE
@@ -502,17 +539,24 @@ def run_robots(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop
 def _grid_pass(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     segs: np.ndarray,
     reach: float,
+    near: float,
     cell: float,
     ox: float,
     oy: float,
     ny: int,
     nx: int,
-    counts: np.ndarray,
+    fill: np.ndarray,
     rows: np.ndarray,
 ) -> None:
-    """Count the (cell, wall) pairs into ``counts[c + 1]``, or, when ``rows`` has room, write them."""
-    slack = reach + cell * 0.7072 + 1e-6
-    slack2 = slack * slack
+    """Count each cell's walls within ``near`` and within ``reach`` into ``fill``, or, given room, write them.
+
+    Counting: ``fill[c, 0]`` and ``fill[c, 1]`` gain the near and the other
+    walls. Writing: ``fill[c]`` holds where the cell's next near and next
+    other wall go, and each wall's row is written there.
+    """
+    diag = cell * 0.7072 + 1e-6
+    slack2 = (reach + diag) * (reach + diag)
+    near2 = (near + diag) * (near + diag)
     write = rows.shape[0] > 0
     for k in range(segs.shape[0]):
         cx, cy, dx, dy = segs[k, 0], segs[k, 1], segs[k, 2], segs[k, 3]
@@ -522,14 +566,16 @@ def _grid_pass(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
         j1 = min(ny - 1, math.floor((max(cy, dy) + reach - oy) / cell))
         for i in range(i0, i1 + 1):
             for j in range(j0, j1 + 1):
-                if _dist2(ox + (i + 0.5) * cell, oy + (j + 0.5) * cell, cx, cy, dx, dy) > slack2:
+                d2 = _dist2(ox + (i + 0.5) * cell, oy + (j + 0.5) * cell, cx, cy, dx, dy)
+                if d2 > slack2:
                     continue
                 c = i * ny + j
+                side = 0 if d2 <= near2 else 1
                 if not write:
-                    counts[c + 1] += 1
+                    fill[c, side] += 1
                     continue
-                r = counts[c]
-                counts[c] = r + 1
+                r = fill[c, side]
+                fill[c, side] = r + 1
                 rows[r, 0] = cx
                 rows[r, 1] = cy
                 rows[r, 2] = dx
@@ -544,81 +590,217 @@ def _grid_pass(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
 def build_grid(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     segs: np.ndarray,
     reach: float,
+    near: float,
     cell: float,
     ox: float,
     oy: float,
     nx: int,
     ny: int,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Index walls ``segs`` (rows cx, cy, dx, dy) by grid cell: every wall that may be within ``reach``.
+    """Index walls ``segs`` (rows cx, cy, dx, dy) by grid cell, in compressed sparse rows.
 
-    A point of a cell is within reach of a wall only if the cell's centre is
-    within reach plus half the cell's diagonal (with a margin for rounding).
-    Returns ``cell_start`` (``nx * ny + 1`` offsets) and the wall rows, one per
+    A cell lists every wall that may be within ``reach`` of one of its points
+    (the whisker's length), those that may be within ``near`` (a move's
+    length) first. A point of a cell is within a distance of a wall only if
+    the cell's centre is within that distance plus half the cell's diagonal
+    (with a margin for rounding). Returns ``cells``, ``nx * ny + 1`` rows of
+    (first wall row, end of the near walls), and the wall rows, one per
     (cell, wall) pair, each with its bounding box and length.
     """
-    counts = np.zeros(nx * ny + 1, dtype=np.int64)
-    _grid_pass(segs, reach, cell, ox, oy, ny, nx, counts, np.empty((0, N_WALL)))
-    starts = np.cumsum(counts)
-    rows = np.empty((int(starts[-1]), N_WALL), dtype=np.float64)
-    fill = starts.copy()
+    n = nx * ny
+    counts = np.zeros((n, 2), dtype=np.int64)
+    _grid_pass(segs, reach, near, cell, ox, oy, ny, nx, counts, np.empty((0, N_WALL)))
+    cells = np.zeros((n + 1, 2), dtype=np.int64)
+    cells[1:, 0] = np.cumsum(counts.sum(axis=1))
+    cells[:-1, 1] = cells[:-1, 0] + counts[:, 0]
+    cells[-1, 1] = cells[-1, 0]
+    rows = np.empty((int(cells[-1, 0]), N_WALL), dtype=np.float64)
     if rows.shape[0]:
-        _grid_pass(segs, reach, cell, ox, oy, ny, nx, fill, rows)
-    return starts, rows
+        fill = cells[:-1].copy()
+        _grid_pass(segs, reach, near, cell, ox, oy, ny, nx, fill, rows)
+    return cells, rows
+
+
+# Inlined into both loops: a call would pass 16 arrays, reference counts and all, per sub-environment.
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _env_step(  # noqa: PLR0913, PLR0915, PLR0917 - one sub-environment's whole step, read top to bottom
+    i: int,
+    actions: np.ndarray,
+    restart: np.ndarray,
+    pose: np.ndarray,
+    state: np.ndarray,
+    goal: np.ndarray,
+    dist: np.ndarray,
+    cfg: np.ndarray,
+    table: np.ndarray,
+    gf: np.ndarray,
+    gi: np.ndarray,
+    cells: np.ndarray,
+    walls: np.ndarray,
+    obs: np.ndarray,
+    reward: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+) -> None:
+    """Sub-environment ``i``'s step (see :func:`step_envs`)."""
+    speed, turn, wangle, wlen = cfg[0], cfg[1], cfg[2], cfg[3]
+    arrive_within, max_steps = cfg[4], cfg[5]
+    r_tick, r_progress, r_arrive, r_crash = cfg[6], cfg[7], cfg[8], cfg[9]
+    x = pose[i, 0]
+    y = pose[i, 1]
+    h = pose[i, 2]
+    fresh = restart[i]
+    a = -1 if fresh else actions[i]
+    crashed = state[i, 0] != 0
+    if a >= 0 and not crashed:
+        nh = h
+        if a == CMD_LEFT:
+            nh = h + turn
+            if nh >= 360.0:
+                nh = normalize(nh)
+        elif a == CMD_RIGHT:
+            nh = h - turn
+            if nh < 0.0:
+                nh = normalize(nh)
+        mvx, mvy, _, _ = _vectors_at(nh, table, 0, speed, wangle, wlen)
+        nx = x + mvx
+        ny = y + mvy
+        lo, near, _ = cell_range(x, y, 0, gf, gi, cells)
+        hit = False
+        if near > lo:
+            hit, _ = hits(x, y, nx, ny, speed, walls, lo, near)
+        if hit:
+            crashed = True
+        else:
+            x = nx
+            y = ny
+            h = nh
+            pose[i, 0] = x
+            pose[i, 1] = y
+            pose[i, 2] = h
+    _, _, wvx, wvy = _vectors_at(h, table, 0, speed, wangle, wlen)
+    lo, _, hi = cell_range(x, y, 0, gf, gi, cells)
+    on = False
+    if hi > lo:
+        on, _ = hits(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
+    steps = state[i, 2] if fresh else state[i, 2] + 1
+    state[i, 0] = crashed
+    state[i, 1] = on
+    state[i, 2] = steps
+    dx = goal[i, 0] - x
+    dy = goal[i, 1] - y
+    d = math.hypot(dx, dy)
+    rel = mod360(math.atan2(dy, dx) * _R2D - h + 540.0) - 180.0
+    obs[i, 0] = 1.0 if on else 0.0
+    obs[i, 1] = x
+    obs[i, 2] = y
+    obs[i, 3] = h
+    obs[i, 4] = rel
+    obs[i, 5] = d
+    arrived = not fresh and d < arrive_within
+    crash = not fresh and crashed
+    if fresh:
+        reward[i] = 0.0
+    else:
+        reward[i] = (
+            r_tick + r_progress * (dist[i] - d) + (r_arrive if arrived else 0.0) + (r_crash if crash else 0.0)
+        )
+    dist[i] = d
+    terminated[i] = arrived or crash
+    truncated[i] = not fresh and not terminated[i] and steps >= max_steps
+    restart[i] = terminated[i] or truncated[i]
+
+
+@_jit
+def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
+    actions: np.ndarray,
+    restart: np.ndarray,
+    pose: np.ndarray,
+    state: np.ndarray,
+    goal: np.ndarray,
+    dist: np.ndarray,
+    cfg: np.ndarray,
+    table: np.ndarray,
+    gf: np.ndarray,
+    gi: np.ndarray,
+    cells: np.ndarray,
+    walls: np.ndarray,
+    obs: np.ndarray,
+    reward: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+) -> None:
+    """One step of N ``DeliveryEnv`` bodies: act on ``actions`` (0 left, 1 straight, 2 right), sense, observe.
+
+    ``pose`` rows are x, y, heading; ``state`` rows are crashed, whisker on,
+    steps taken; ``cfg`` is speed, turn, whisker angle, whisker length,
+    arrival distance, step limit, and the rewards per tick, per unit gained,
+    for arriving and for crashing; ``table`` is :func:`vector_table` for
+    them; ``gf``, ``gi``, ``cells`` and ``walls`` are the wall index. A
+    sub-environment with ``restart`` set has just been reset: it stands
+    still, and gets its first observation with reward 0. On
+    return ``restart`` says which ended (and restart at the next step), and
+    ``dist`` holds each goal's new distance.
+    """
+    for i in range(pose.shape[0]):
+        _env_step(
+            i,
+            actions,
+            restart,
+            pose,
+            state,
+            goal,
+            dist,
+            cfg,
+            table,
+            gf,
+            gi,
+            cells,
+            walls,
+            obs,
+            reward,
+            terminated,
+            truncated,
+        )
 
 
 @_pjit
-def step_bodies(  # noqa: PLR0913, PLR0917 - plain arrays in
+def step_envs_parallel(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     actions: np.ndarray,
+    restart: np.ndarray,
     pose: np.ndarray,
-    crashed: np.ndarray,
-    whisker: np.ndarray,
+    state: np.ndarray,
+    goal: np.ndarray,
+    dist: np.ndarray,
     cfg: np.ndarray,
+    table: np.ndarray,
     gf: np.ndarray,
     gi: np.ndarray,
-    cell_start: np.ndarray,
+    cells: np.ndarray,
     walls: np.ndarray,
+    obs: np.ndarray,
+    reward: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
 ) -> None:
-    """One tick of N bodies steered by ``actions`` (0 left, 1 straight, 2 right; -1 stand), then sense.
-
-    ``pose`` rows are x, y, heading; ``cfg`` is speed, turn, whisker angle,
-    whisker length. Like ``DeliveryBody.act`` then ``sense``.
-    """
-    speed, turn, wangle, wlen = cfg[0], cfg[1], cfg[2], cfg[3]
+    """:func:`step_envs`, the two cores sharing the sub-environments (for many of them)."""
     for i in numba.prange(pose.shape[0]):
-        x = pose[i, 0]
-        y = pose[i, 1]
-        h = pose[i, 2]
-        a = actions[i]
-        if a >= 0 and not crashed[i]:
-            nh = h
-            if a == CMD_LEFT:
-                nh = h + turn
-                if nh >= 360.0:
-                    nh = normalize(nh)
-            elif a == CMD_RIGHT:
-                nh = h - turn
-                if nh < 0.0:
-                    nh = normalize(nh)
-            mvx, mvy, _, _ = vectors(nh, speed, wangle, wlen)
-            nx = x + mvx
-            ny = y + mvy
-            lo, hi = cell_range(x, y, 0, gf, gi, cell_start)
-            hit = False
-            if hi > lo:
-                hit, _ = hits(x, y, nx, ny, speed, walls, lo, hi)
-            if hit:
-                crashed[i] = True
-            else:
-                x = nx
-                y = ny
-                h = nh
-                pose[i, 0] = x
-                pose[i, 1] = y
-                pose[i, 2] = h
-        _, _, wvx, wvy = vectors(h, speed, wangle, wlen)
-        lo, hi = cell_range(x, y, 0, gf, gi, cell_start)
-        on = False
-        if hi > lo:
-            on, _ = hits(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
-        whisker[i] = on
+        _env_step(
+            i,
+            actions,
+            restart,
+            pose,
+            state,
+            goal,
+            dist,
+            cfg,
+            table,
+            gf,
+            gi,
+            cells,
+            walls,
+            obs,
+            reward,
+            terminated,
+            truncated,
+        )

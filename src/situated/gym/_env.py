@@ -83,6 +83,11 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
     ``reset(seed=...)`` draws a generated world (:func:`situated.batch.worlds.random_world`)
     with a random start and goal, or, when ``world`` is given, a random goal
     among its locations from its start pose; the same seed gives the same episode.
+
+    **Rendering**: ``rgb_array`` returns a 256 x 256 RGB image; ``human`` shows
+    it in a matplotlib window at every reset and step. On a machine without a
+    display matplotlib falls back to its off-screen Agg backend, and ``human``
+    then draws into the figure without showing anything (and without waiting).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}  # noqa: RUF012 - Gymnasium's shape

@@ -77,13 +77,23 @@ def draw(  # noqa: PLR0913 - plain numbers and arrays, as in situated.geometry
     return img
 
 
+#: Matplotlib's backends that draw off screen (the one picked on a machine without a display is Agg).
+_OFF_SCREEN = frozenset({"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"})
+
+
 class Window:
-    """A matplotlib window for ``render_mode="human"``, opened on first use."""
+    """A matplotlib window for ``render_mode="human"``, opened on first use.
+
+    Without a display matplotlib picks its off-screen Agg backend: then each
+    frame is drawn into the figure, nothing is shown, and no time is spent
+    waiting for a window to refresh.
+    """
 
     def __init__(self, title: str) -> None:
         """Remember the title; nothing opens yet."""
         self.title = title
         self._image: object = None
+        self._on_screen = False
 
     def show(self, frame: npt.NDArray[np.uint8], fps: float) -> None:
         """Draw ``frame`` and let the window refresh."""
@@ -93,10 +103,22 @@ class Window:
             _, ax = plt.subplots(num=self.title)
             ax.set_axis_off()
             self._image = ax.imshow(frame)
-            plt.show(block=False)
+            self._on_screen = plt.get_backend().lower() not in _OFF_SCREEN
+            if self._on_screen:
+                plt.show(block=False)
         else:
             self._image.set_data(frame)  # type: ignore[attr-defined]
-        plt.pause(1.0 / fps)
+        if self._on_screen:
+            plt.pause(1.0 / fps)
+        else:
+            plt.figure(self.title).canvas.draw()
+
+    @property
+    def figure_open(self) -> bool:
+        """Whether the window's figure exists."""
+        import matplotlib.pyplot as plt
+
+        return self._image is not None and plt.fignum_exists(self.title)
 
     def close(self) -> None:
         """Close the window if it is open."""

@@ -18,10 +18,14 @@ from situated.errors import SituatedError
 from situated.world import World
 
 from ._env import ARRIVE_REWARD, CRASH_REWARD, PROGRESS_REWARD, TICK_REWARD, observation_space, resolve_world
+from ._render import bounds_of, draw
 
 __all__ = ["DeliveryVectorEnv"]
 
 F32 = npt.NDArray[np.float32]
+
+PARALLEL_ENVS = 64
+"""From this many sub-environments a step is shared between threads; below, waking a thread costs more."""
 
 
 class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDArray[Any]]):
@@ -32,9 +36,16 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
     goal among its locations). Sub-environments that end are reset at their
     next step (Gymnasium's ``NEXT_STEP`` autoreset): that step returns the new
     episode's first observation with reward 0.
+
+    With ``render_mode="rgb_array"``, :meth:`render` returns one frame per
+    sub-environment, as ``SyncVectorEnv`` does.
     """
 
-    metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012 - Gymnasium's shape
+    metadata: dict[str, Any] = {  # noqa: RUF012 - Gymnasium's shape
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": ["rgb_array"],
+        "render_fps": 30,
+    }
 
     def __init__(  # noqa: PLR0913 - plain numbers and arrays, as in situated.geometry
         self,
@@ -56,10 +67,26 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         self.render_mode = render_mode
         self.arrive_within = arrive_within
         cfg = body if body is not None else BodyConfig()
-        self._cfg = np.array([cfg.speed, cfg.turn, cfg.whisker_angle, cfg.whisker_length])
-        grid, self._cell_start, walls = wall_index(resolved, max(cfg.speed, cfg.whisker_length))
+        self.body_config = cfg
+        self._cfg = np.array(
+            [
+                cfg.speed,
+                cfg.turn,
+                cfg.whisker_angle,
+                cfg.whisker_length,
+                arrive_within,
+                max_steps,
+                TICK_REWARD,
+                PROGRESS_REWARD,
+                ARRIVE_REWARD,
+                CRASH_REWARD,
+            ]
+        )
+        grid, cells, walls = wall_index(resolved, cfg.speed, cfg.whisker_length)
+        self._table = k.vector_table(np.array([[cfg.speed, cfg.whisker_angle, cfg.whisker_length]]))
         self._gf = np.array([grid[:3]])
         self._gi = np.array([(*grid[3:], 0)], dtype=np.int64)
+        self._cells = cells
         self._walls = walls if walls.shape[0] else np.zeros((1, k.N_WALL))
         names = sorted(resolved.locations)
         self._goals = np.array([[resolved.locations[n].x, resolved.locations[n].y] for n in names])
@@ -68,84 +95,81 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._pose = np.zeros((num_envs, 3))
-        self._crashed = np.zeros(num_envs, dtype=np.bool_)
-        self._whisker = np.zeros(num_envs, dtype=np.bool_)
+        self._state = np.zeros((num_envs, 3), dtype=np.int64)  # crashed, whisker on, steps
         self._goal = np.zeros((num_envs, 2))
         self._dist = np.zeros(num_envs)
-        self._steps = np.zeros(num_envs, dtype=np.int64)
         self._restart = np.zeros(num_envs, dtype=np.bool_)
 
     def _start(self, which: npt.NDArray[np.bool_]) -> None:
         s = self.world.start
         self._pose[which] = (s.x, s.y, s.heading)
-        self._crashed[which] = False
-        self._steps[which] = 0
+        self._state[which] = 0
         picks = self.np_random.integers(len(self._goals), size=int(which.sum()))
         self._goal[which] = self._goals[picks]
 
-    def _sense_only(self) -> None:
-        stand = np.full(self.num_envs, -1, dtype=np.int64)
-        k.step_bodies(
-            stand,
+    def _step(
+        self, actions: npt.NDArray[np.int64]
+    ) -> tuple[F32, npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
+        n = self.num_envs
+        obs = np.empty((n, 6), dtype=np.float32)
+        reward = np.empty(n)
+        terminated = np.empty(n, dtype=np.bool_)
+        truncated = np.empty(n, dtype=np.bool_)
+        kernel = k.step_envs_parallel if n >= PARALLEL_ENVS else k.step_envs
+        kernel(
+            actions,
+            self._restart,
             self._pose,
-            self._crashed,
-            self._whisker,
+            self._state,
+            self._goal,
+            self._dist,
             self._cfg,
+            self._table,
             self._gf,
             self._gi,
-            self._cell_start,
+            self._cells,
             self._walls,
+            obs,
+            reward,
+            terminated,
+            truncated,
         )
-
-    def _observe(self) -> tuple[F32, npt.NDArray[np.float64]]:
-        dx = self._goal[:, 0] - self._pose[:, 0]
-        dy = self._goal[:, 1] - self._pose[:, 1]
-        dist = np.hypot(dx, dy)
-        bearing = np.degrees(np.arctan2(dy, dx))
-        rel = (bearing - self._pose[:, 2] + 540.0) % 360.0 - 180.0
-        obs = np.column_stack([self._whisker, self._pose, rel, dist]).astype(np.float32)
-        return obs, dist
+        return obs, reward, terminated, truncated, {}
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[F32, dict[str, Any]]:
         """Start every sub-environment; the same seed draws the same goals."""
         super().reset(seed=seed, options=options)
-        self._start(np.ones(self.num_envs, dtype=np.bool_))
-        self._restart[:] = False
-        self._sense_only()
-        obs, self._dist = self._observe()
+        self._restart[:] = True
+        self._start(self._restart)
+        obs, *_ = self._step(np.full(self.num_envs, -1, dtype=np.int64))
         return obs, {}
 
     def step(
         self, actions: npt.NDArray[np.int64]
     ) -> tuple[F32, npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[Any], dict[str, Any]]:
         """Steer every robot one tick (restarting those that ended at the previous step)."""
-        acts = np.asarray(actions, dtype=np.int64).copy()
-        restart = self._restart
-        if restart.any():
-            self._start(restart)
-            acts[restart] = -1
-        k.step_bodies(
-            acts,
-            self._pose,
-            self._crashed,
-            self._whisker,
-            self._cfg,
-            self._gf,
-            self._gi,
-            self._cell_start,
-            self._walls,
+        if self._restart.any():
+            self._start(self._restart)
+        return self._step(np.asarray(actions, dtype=np.int64).reshape(self.num_envs))
+
+    def render(self) -> tuple[npt.NDArray[np.uint8], ...] | None:
+        """``rgb_array``: each sub-environment's frame (its robot and goal); otherwise nothing."""
+        if self.render_mode != "rgb_array":
+            return None
+        bounds = bounds_of(self.world)
+        wlen, wangle = self.body_config.whisker_length, self.body_config.whisker_angle
+        return tuple(
+            draw(
+                self.world,
+                bounds,
+                [(float(x), float(y), float(h), bool(on))],
+                [(float(gx), float(gy))],
+                whisker_length=wlen,
+                whisker_angle=wangle,
+            )
+            for (x, y, h), (_, on, _), (gx, gy) in zip(
+                self._pose.tolist(), self._state.tolist(), self._goal.tolist(), strict=True
+            )
         )
-        self._steps[~restart] += 1
-        obs, dist = self._observe()
-        arrived = (dist < self.arrive_within) & ~restart
-        crashed = self._crashed & ~restart
-        reward = TICK_REWARD + PROGRESS_REWARD * (self._dist - dist)
-        reward += ARRIVE_REWARD * arrived + CRASH_REWARD * crashed
-        reward[restart] = 0.0
-        self._dist = dist
-        terminated = arrived | crashed
-        truncated = (self._steps >= self.max_steps) & ~restart & ~terminated
-        self._restart = terminated | truncated
-        return obs, reward, terminated, truncated, {}
