@@ -1,6 +1,7 @@
 """Body ticks per second for the delivery robot over many runs of the default plan.
 
-Prints, as medians over several repeats (the machines are shared and noisy):
+Prints, as medians over several repeats (the machines are shared and noisy;
+the configurations alternate within each repeat):
 
 * the full three-level hierarchy with trace recording on (the headline figure);
 * the same with recording off;
@@ -14,6 +15,7 @@ Usage: python benchmarks/bench_delivery.py [--runs 200] [--repeats 7]
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -24,13 +26,10 @@ from situated.delivery import DeliveryBody, delivery_robot, plan_finished
 from situated.scenario import load_scenario
 
 
-def ticks_per_second(job: Callable[[], int], runs: int, repeats: int) -> float:
-    rates = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        ticks = sum(job() for _ in range(runs))
-        rates.append(ticks / (time.perf_counter() - start))
-    return statistics.median(rates)
+def rate(job: Callable[[], int], runs: int) -> float:
+    start = time.perf_counter()
+    ticks = sum(job() for _ in range(runs))
+    return ticks / (time.perf_counter() - start)
 
 
 def main() -> None:
@@ -59,19 +58,25 @@ def main() -> None:
             act(command)
         return len(script)
 
-    figures = {
-        "hierarchy, traces on": ticks_per_second(full(record=True), args.runs, args.repeats),
-        "hierarchy, traces off": ticks_per_second(full(record=False), args.runs, args.repeats),
-        "body alone": ticks_per_second(body_alone, args.runs, args.repeats),
-        "plain reference (no traces)": ticks_per_second(reference_plain.run, args.runs, args.repeats),
+    jobs = {
+        "hierarchy, traces on": full(record=True),
+        "hierarchy, traces off": full(record=False),
+        "body alone": body_alone,
+        "plain reference (no traces)": reference_plain.run,
     }
-    print(
-        f"default plan: {len(script)} body ticks per run, {args.runs} runs x {args.repeats} repeats (median)"
-    )
-    for name, rate in figures.items():
-        print(f"  {name:<28} {rate:>10,.0f} body ticks/s")
-    ratio = figures["hierarchy, traces on"] / figures["plain reference (no traces)"]
-    print(f"  hierarchy with traces / plain reference: {ratio:.2f}x")
+    # The configurations take turns within each repeat, so a change in the
+    # machine's load hits them all alike and the ratio stays meaningful.
+    rates: dict[str, list[float]] = {name: [] for name in jobs}
+    ratios = []
+    for _ in range(args.repeats):
+        for name, job in jobs.items():
+            rates[name].append(rate(job, args.runs))
+        ratios.append(rates["hierarchy, traces on"][-1] / rates["plain reference (no traces)"][-1])
+    shape = f"{args.runs} runs x {args.repeats} repeats (median), load average {os.getloadavg()[0]:.2f}"
+    print(f"default plan: {len(script)} body ticks per run, {shape}")
+    for name, values in rates.items():
+        print(f"  {name:<28} {statistics.median(values):>10,.0f} body ticks/s")
+    print(f"  hierarchy with traces / plain reference: {statistics.median(ratios):.2f}x (median of repeats)")
 
 
 if __name__ == "__main__":
