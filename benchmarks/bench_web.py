@@ -5,15 +5,26 @@ Prints two figures:
 * frames per second the page draws at normal speed (30 ticks/s) with a path of
   2,000 points or more, and the mean time one frame takes to draw;
 * ticks per second the server simulates at full speed while that page watches,
-  next to the bare runner's speed on the same world in this process.
+  next to the bare runner's speed on the same world in this process; each
+  also per second of CPU time the process got, which says more than wall-clock
+  figures on a busy machine (the load average is printed too).
 
-    python benchmarks/bench_web.py [--seconds 5]
+The world is the default one with its plan repeated 1,000 times (about
+220,000 ticks). Whenever the plan is finished the page presses reset and play,
+and the bare runner resets, so both keep running; the server's count of ticks
+run (``ticks_run`` in its frames) goes on across resets. A far longer plan
+would measure mostly the Python top layer copying its ``to_do`` at each leg.
+``--repeat`` takes several windows of each figure and prints their median.
+
+    python benchmarks/bench_web.py [--seconds 5] [--repeat 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -21,10 +32,10 @@ import time
 from pathlib import Path
 
 import yaml
-from playwright.sync_api import sync_playwright
+from playwright.sync_api import Page, sync_playwright
 
-from situated.delivery import MiddleConfig, delivery_robot, plan_finished
-from situated.runner import Runner
+from situated.delivery import delivery_robot, plan_finished
+from situated.runner import Runner, StopReason
 from situated.scenario import load_scenario
 
 CHROMIUM = "/usr/bin/chromium"
@@ -41,29 +52,67 @@ SERVE = "import sys; from situated.web.cli import serve; serve.main(sys.argv[1:]
 
 
 def world_file(folder: Path) -> Path:
-    """The default world with its plan repeated, so a full-speed run lasts well past the measurement."""
+    """The default world with its plan repeated, so that a run lasts a while between resets."""
     text = (Path(__file__).parent.parent / "src/situated/worlds/default.yaml").read_text()
     data = yaml.safe_load(text)
-    data["plan"] = ["o109", "storage", "o109", "o103"] * 5000
+    data["plan"] = ["o109", "storage", "o109", "o103"] * 1000
     path = folder / "long.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
 
 
-def bare_runner(path: Path, seconds: float) -> float:
-    """Ticks per second of the runner alone (traces on) on the same world."""
+def bare_runner(path: Path, seconds: float) -> tuple[float, float]:
+    """Ticks per second, and per CPU-second, of the runner alone (traces on) on the same world."""
     sc = load_scenario(path)
-    runner = Runner(delivery_robot(sc.world, sc.plan, middle=MiddleConfig(give_up_after=200)))
-    t0 = time.perf_counter()
+    runner = Runner(delivery_robot(sc.world, sc.plan, body=sc.body, middle=sc.middle))
+    ticks = 0
+    t0, c0 = time.perf_counter(), time.process_time()
     while time.perf_counter() - t0 < seconds:
-        runner.run(2000, plan_finished)
-    return runner.tick / (time.perf_counter() - t0)
+        result = runner.run(2000, plan_finished)
+        ticks += result.ticks
+        if result.reason is StopReason.UNTIL:
+            runner.reset()
+    return ticks / (time.perf_counter() - t0), ticks / (time.process_time() - c0)
+
+
+def cpu_seconds(pid: int) -> float:
+    """User and system CPU time of process ``pid`` so far (Linux)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+# Keeps the page's run going: when the plan is finished it presses reset, then play.
+KEEP_RUNNING = """() => {
+  const s = window.situated;
+  setInterval(() => {
+    if (s.state.frame && s.state.frame.status === "finished") {
+      s.send({type: "reset"});
+      s.send({type: "play"});
+    }
+  }, 20);
+}"""
+
+
+def full_speed(page: Page, server: subprocess.Popen[str], seconds: float) -> tuple[float, float, float]:
+    """Ticks per second and per server CPU-second at full speed, and frames per second the page got."""
+    js = page.evaluate
+    read = "() => [situated.state.frame.ticks_run, situated.stats.framesReceived, performance.now()]"
+    k0, f0, t0 = js(read)
+    c0 = cpu_seconds(server.pid)
+    time.sleep(seconds)
+    k1, f1, t1 = js(read)
+    cpu = cpu_seconds(server.pid) - c0
+    wall = (t1 - t0) / 1000
+    return (k1 - k0) / wall, (k1 - k0) / max(cpu, 1e-9), (f1 - f0) / wall
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--seconds", type=float, default=5.0)
-    seconds = parser.parse_args().seconds
+    parser.add_argument("--seconds", type=float, default=5.0, help="length of each measurement")
+    parser.add_argument("--repeat", type=int, default=1, help="windows per figure; the median is printed")
+    args = parser.parse_args()
+    seconds, repeat = args.seconds, max(1, args.repeat)
+    print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
     with tempfile.TemporaryDirectory() as folder:
         path = world_file(Path(folder))
         server = subprocess.Popen(  # noqa: S603 - our own interpreter and fixed arguments
@@ -99,23 +148,27 @@ def main() -> None:
                 print(f"normal speed: {fps:.1f} frames/s drawn, {n}-point path; {draw_ms:.2f} ms per frame")
 
                 # Full speed with the same page watching.
+                js(KEEP_RUNNING)
                 js("() => window.situated.send({type: 'speed', ticks_per_second: null})")
                 time.sleep(1.0)
-                k0, t0 = js("() => [window.situated.state.frame.tick, performance.now()]")
-                f0 = js("() => window.situated.stats.framesReceived")
-                time.sleep(seconds)
-                k1, t1 = js("() => [window.situated.state.frame.tick, performance.now()]")
-                f1 = js("() => window.situated.stats.framesReceived")
-                tps = (k1 - k0) / ((t1 - t0) / 1000)
-                rate = (f1 - f0) / ((t1 - t0) / 1000)
-                print(
-                    f"full speed: {tps:,.0f} ticks/s simulated, one page watching ({rate:.0f} frames/s sent)"
-                )
+                runs = [full_speed(page, server, seconds) for _ in range(repeat)]
+                for tps, per_cpu, rate in runs:
+                    print(
+                        f"full speed: {tps:,.0f} ticks/s simulated, one page watching"
+                        f" ({rate:.0f} frames/s sent); {per_cpu:,.0f} ticks per server CPU-second"
+                    )
+                if repeat > 1:
+                    print(f"full speed, median: {statistics.median(r[0] for r in runs):,.0f} ticks/s")
                 browser.close()
         finally:
             server.send_signal(signal.SIGINT)
             server.wait(timeout=30)
-        print(f"bare runner, same world, this process: {bare_runner(path, seconds):,.0f} ticks/s")
+        bare = [bare_runner(path, seconds) for _ in range(repeat)]
+        for tps, per_cpu in bare:
+            print(f"bare runner, same world, this process: {tps:,.0f} ticks/s; {per_cpu:,.0f} per CPU-second")
+        if repeat > 1:
+            print(f"bare runner, median: {statistics.median(r[0] for r in bare):,.0f} ticks/s")
+        print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@ import pytest
 from livetools import CHROMIUM, CHROMIUM_ARGS, live_server
 from webtools import open_world, session_for
 
-from situated.web import Session
+from situated.scenario import load_scenario
+from situated.web import Controller, Session
 
 if not CHROMIUM.exists():
     pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium)", allow_module_level=True)
@@ -107,6 +108,22 @@ def test_play_moves_the_robot(browser, serve):
     robot = tab.js("window.situated.state.frame.robot")
     assert math.hypot(robot["x"] - start[0], robot["y"] - start[1]) > 5
     assert tab.js("window.situated.state.path.n") > 10
+    assert tab.errors == []
+    tab.page.close()
+
+
+def test_play_moves_the_rule_robot(browser, serve):
+    """With the rules controller the page loads without errors, shows fluents, and play moves the robot."""
+    session = Session(load_scenario("default"), controller=Controller.RULES, speed=60)
+    tab = Page(browser, serve(session))
+    tab.wait("document.querySelectorAll('.level').length === 3")
+    start = tab.js("[window.situated.state.frame.robot.x, window.situated.state.frame.robot.y]")
+    tab.page.click("#play")
+    tab.wait("window.situated.state.frame.tick > 10")
+    robot = tab.js("window.situated.state.frame.robot")
+    assert math.hypot(robot["x"] - start[0], robot["y"] - start[1]) > 5
+    tab.wait("document.querySelector('[data-level=top] .state [data-field=goal_pos]') !== null")
+    assert tab.page.locator("#plan button.add").is_disabled()
     assert tab.errors == []
     tab.page.close()
 

@@ -12,7 +12,7 @@ from webtools import frame_where, open_world, receive, request, session_for
 
 from situated.cli import main
 from situated.scenario import load_scenario
-from situated.web import Session, create_app
+from situated.web import Controller, Session, create_app
 from situated.web.protocol import MAX_MESSAGE_BYTES
 
 
@@ -256,3 +256,19 @@ def test_open_world_fixture_runs():
     s.advance(500)
     assert s.status.value == "finished"
     assert TestClient(create_app(s)).get("/").status_code == 200
+
+
+def test_the_rules_controller_answers_plan_edits_with_an_error():
+    """With rule layers a plan edit is answered with an error naming why, and the simulation goes on."""
+    session = Session(load_scenario("default"), controller=Controller.RULES)
+    with TestClient(create_app(session)) as client, client.websocket_connect("/ws") as ws:
+        hello = receive(ws, "hello")
+        assert hello["controller"] == "rules"
+        assert hello["plan_editable"] is False
+        error = request(ws, {"type": "plan_insert", "name": "storage", "ref": 7}, "error")
+        assert error["ref"] == 7
+        assert "rules controller" in error["message"]
+        ws.send_text(json.dumps({"type": "step", "ticks": 30}))
+        frame = frame_where(ws, lambda f: f["tick"] == 30)
+        assert frame["plan"] == ["o109", "storage", "o109", "o103"]
+        assert frame["goal"]["name"] == "o109"

@@ -34,11 +34,15 @@ def test_bad_input_is_a_one_line_error(args, expected):
 
 
 def test_bad_options_exit_with_status_2():
-    """Options out of range are usage errors (exit status 2)."""
+    """Options out of range, or an unknown controller, are usage errors (exit status 2)."""
     result = CliRunner().invoke(serve, ["--port", "70000"])
     assert result.exit_code == 2
     result = CliRunner().invoke(serve, ["--speed", "nan"])
     assert result.exit_code == 2
+    result = CliRunner().invoke(serve, ["--controller", "lisp"])
+    assert result.exit_code == 2
+    assert "python" in result.output
+    assert "rules" in result.output
 
 
 def test_ctrl_c_stops_the_server_cleanly():

@@ -9,8 +9,12 @@ from typing import NamedTuple
 import pytest
 from webtools import open_world, session_for
 
+from situated.errors import SituatedError
+from situated.rules.layer import RuleBelief
+from situated.scenario import load_scenario
+from situated.web import Controller, Session
 from situated.web.describe import describe_state, format_value
-from situated.web.session import MAX_FRAME_POINTS, Status
+from situated.web.session import MAX_FRAME_POINTS_FULL_SPEED, OUTBOX_SIZE, Status
 
 
 def test_a_location_added_to_a_finished_plan_is_visited():
@@ -72,7 +76,7 @@ def test_history_is_bounded():
 
 
 def test_full_speed_frames_are_thinned_and_the_loop_yields():
-    """At full speed the loop runs batches and a watcher's frame carries at most MAX_FRAME_POINTS points."""
+    """At full speed the loop runs batches and a frame carries at most MAX_FRAME_POINTS_FULL_SPEED points."""
     s = session_for(open_world(locations={"a": [1e5, 0]}, controller={"give_up_after": None}), speed=None)
     watcher = s.attach()
 
@@ -91,7 +95,85 @@ def test_full_speed_frames_are_thinned_and_the_loop_yields():
 
     frames, points = asyncio.run(watch())
     assert frames >= 1
-    assert 1 <= points <= MAX_FRAME_POINTS + 1
+    assert 1 <= points <= MAX_FRAME_POINTS_FULL_SPEED + 1
+
+
+def test_a_page_that_never_reads_does_not_hold_the_simulation_back():
+    """The loop runs on at full speed past a page that reads nothing, whose queue stays bounded."""
+    s = session_for(open_world(locations={"a": [1e5, 0]}, controller={"give_up_after": None}), speed=None)
+    stuck = s.attach()
+    for k in range(3 * OUTBOX_SIZE):
+        stuck.post({"type": "error", "message": str(k)})
+
+    async def run_until(ticks: int) -> None:
+        observer = s.attach()  # woken after every slice, like every page
+        loop = asyncio.create_task(s.run())
+        s.status = Status.PLAYING
+        s._changed.set()
+        while s.runner.tick < ticks:
+            await observer.wake.wait()
+            observer.wake.clear()
+        loop.cancel()
+
+    asyncio.run(run_until(20_000))
+    assert len(stuck.outbox) == OUTBOX_SIZE
+    assert stuck.outbox[0]["message"] == str(2 * OUTBOX_SIZE)  # the oldest went first
+    assert stuck.frame_due
+    # Its next frame carries the whole run since it last looked, thinned.
+    points = s.frame(stuck)["path"]["points"]
+    assert 3 <= len(points) <= 3 * (MAX_FRAME_POINTS_FULL_SPEED + 1)
+
+
+def test_a_thinned_path_keeps_the_last_point_and_every_whisker_mark():
+    """Thinning picks each bucket's last point, ends at the robot, and flags buckets the whisker was on in."""
+    s = session_for()
+    s.advance(400)
+    percepts = s.runner.boundaries[0].percepts.data
+    points, last = s._path_since(0, limit=37)
+    xs, flags = points[0::3], points[2::3]
+    stride = -(-len(percepts) // 37)
+    assert last == s.runner.tick
+    assert xs[-1] == round(percepts[-1].x * 100)
+    assert len(xs) == -(-len(percepts) // stride)
+    on = {i // stride for i, p in enumerate(percepts) if p.whisker}
+    assert on, "the default world's first legs touch a wall"
+    assert {i for i, f in enumerate(flags) if f & 1} == on
+
+
+def rule_session() -> Session:
+    """The default world with the rules controller."""
+    return Session(load_scenario("default"), controller=Controller.RULES)
+
+
+def test_the_rules_controller_shows_its_plan_and_fluents():
+    """With rule layers, the plan comes from the to_do and goal_loc fluents and each panel lists fluents."""
+    s = rule_session()
+    assert s.plan_list() == ["o109", "storage", "o109", "o103"]
+    s.advance(5)
+    assert isinstance(s.top.state, RuleBelief)
+    assert s.plan_list() == ["o109", "storage", "o109", "o103"]
+    frame = s.frame(s.attach())
+    assert frame["plan_started"] is True
+    assert frame["goal"] == {"name": "o109", "at": [100.0, 10.0]}
+    top = next(p for p in frame["levels"] if p["name"] == "top")
+    assert {"to_do", "goal_pos"} <= set(top["state"])
+    assert "storage" in top["state"]["to_do"]
+    middle = next(p for p in frame["levels"] if p["name"] == "middle")
+    assert "goal_pos" in middle["state"]
+
+
+def test_the_rules_controller_refuses_plan_edits_and_resets_to_its_plan():
+    """Plan edits are refused with a reason (to_do lives in the rules), and reset starts the rules again."""
+    s = rule_session()
+    s.advance(300)
+    with pytest.raises(SituatedError, match="rules controller"):
+        s.set_plan(["storage"])
+    assert s.hello()["plan_editable"] is False
+    s.reset()
+    assert s.runner.tick == 0
+    assert s.plan_list() == ["o109", "storage", "o109", "o103"]
+    s.advance(5)
+    assert s.plan_list()[0] == "o109"
 
 
 class Pose(NamedTuple):

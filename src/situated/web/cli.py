@@ -83,7 +83,23 @@ def _listen(host: str, port: int) -> socket.socket:
     show_default=True,
     help="Ticks of traces kept for the timelines and exports.",
 )
-def serve(world: str, plan: str | None, host: str, port: int, speed: float, play: bool, history: int) -> None:  # noqa: PLR0913, PLR0917 - one parameter per option
+@click.option(
+    "--controller",
+    type=click.Choice(["python", "rules"]),
+    default="python",
+    show_default=True,
+    help="Run the middle and top layers in Python, or from the seed's rules (the plan is then read-only).",
+)
+def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
+    world: str,
+    plan: str | None,
+    host: str,
+    port: int,
+    speed: float,
+    play: bool,
+    history: int,
+    controller: str,
+) -> None:
     """Serve a live viewer and editor for the delivery robot in WORLD (a YAML file, default, trap).
 
     Open the printed address in a browser; stop with Ctrl-C.
@@ -92,7 +108,7 @@ def serve(world: str, plan: str | None, host: str, port: int, speed: float, play
         import uvicorn
 
         from situated.web.server import create_app
-        from situated.web.session import Session, Status
+        from situated.web.session import Controller, Session, Status
     except ModuleNotFoundError as err:
         raise click.ClickException(
             f"'situated serve' needs {err.name}: pip install 'situated[web]'"
@@ -105,7 +121,7 @@ def serve(world: str, plan: str | None, host: str, port: int, speed: float, play
             if name not in scenario.world.locations:
                 known = ", ".join(sorted(scenario.world.locations)) or "none"
                 raise SituatedError(f"--plan: unknown location {name!r} (the world has: {known})")
-    session = Session(scenario, names, speed=speed, history=history)
+    session = Session(scenario, names, controller=Controller(controller), speed=speed, history=history)
     if play:
         session.status = Status.PLAYING
     sock = _listen(host, port)

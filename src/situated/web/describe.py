@@ -1,9 +1,11 @@
 """Short text for percepts, commands and belief states, for the per-layer panels.
 
 Any layer can say how its belief state should be shown by giving a method
-``describe_state(state) -> Mapping[str, str]``; a rule layer might list its
-fluents that way. Without one, a dataclass or NamedTuple state is shown field
-by field, and anything else by its ``str``.
+``describe_state(state) -> Mapping[str, str]``. Without one, a state that
+describes itself (``state.describe() -> Mapping[str, str]``, as a rule
+layer's :class:`~situated.rules.layer.RuleBelief` lists the latest value of
+each fluent) is shown that way, a dataclass or NamedTuple state field by
+field, and anything else by its ``str``.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from typing import Any, Protocol, runtime_checkable
 
 from situated.geometry import Point
 
-__all__ = ["DescribesState", "describe_state", "format_value"]
+__all__ = ["DescribesItself", "DescribesState", "describe_state", "format_value"]
 
 #: Longest text shown for one value; the rest is cut off with an ellipsis.
 MAX_TEXT = 240
@@ -28,6 +30,15 @@ class DescribesState(Protocol):
 
     def describe_state(self, state: Any) -> Mapping[str, str]:
         """The fields of ``state`` worth showing, as short texts."""
+        ...
+
+
+@runtime_checkable
+class DescribesItself(Protocol):
+    """A belief state that says how it should be shown, as a rule layer's does: name to text."""
+
+    def describe(self) -> Mapping[str, str]:
+        """The parts of the state worth showing (a rule layer's fluents), as short texts."""
         ...
 
 
@@ -98,22 +109,36 @@ def describe_state(level: object, state: object) -> dict[str, str]:
     """The belief state of ``level`` as field name to text, for its panel.
 
     Uses the level's own ``describe_state`` when it has one; otherwise the
-    fields of a dataclass or NamedTuple, or ``{"state": str(state)}``.
+    state's own ``describe()`` (a rule layer's fluents), the fields of a
+    dataclass or NamedTuple, or ``{"state": str(state)}``.
     """
     if isinstance(level, DescribesState):
         return {str(k): format_value(v) for k, v in level.describe_state(state).items()}
+    if isinstance(state, DescribesItself):
+        return {str(k): format_value(v) for k, v in state.describe().items()}
     fields = _fields(state)
     if fields is not None:
         return {k: format_value(v) for k, v in fields.items()}
     return {"state": format_value(state)}
 
 
+#: The attributes of a body shown in its panel, when it has them and it does not describe itself.
+BODY_ATTRIBUTES = ("x", "y", "heading", "compass", "crashed")
+
+
 def describe_body(body: object) -> dict[str, str]:
-    """A body's public attributes that are plain numbers, flags or strings (its pose, say)."""
+    """A body's pose: those of :data:`BODY_ATTRIBUTES` it has, or what its ``describe_state`` says.
+
+    The attributes are looked up by name rather than listed with ``vars()``:
+    on CPython 3.11 reading an object's ``__dict__`` once makes every later
+    attribute access on it slower, and the body's are in the simulation's
+    hot loop (one ``vars(body)`` for the panel cost a fifth of the ticks from then on).
+    """
     if isinstance(body, DescribesState):
         return describe_state(body, None)
-    return {
-        k: format_value(v)
-        for k, v in vars(body).items()
-        if not k.startswith("_") and isinstance(v, bool | int | float | str) and k != "name"
-    }
+    shown = {}
+    for k in BODY_ATTRIBUTES:
+        v = getattr(body, k, None)
+        if isinstance(v, bool | int | float | str):
+            shown[k] = format_value(v)
+    return shown

@@ -16,7 +16,9 @@ from __future__ import annotations
 import asyncio
 import collections
 import contextlib
+import itertools
 import math
+import operator
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,7 +35,9 @@ from situated.delivery import (
     delivery_robot,
     plan_finished,
 )
+from situated.delivery.rules import TopRules, rule_robot
 from situated.errors import SituatedError
+from situated.geometry import Point
 from situated.runner import Runner, StopReason
 from situated.scenario import Scenario
 from situated.trace import Trace
@@ -41,22 +45,47 @@ from situated.web import protocol as msg
 from situated.web.describe import describe_body, describe_state, format_value
 from situated.world import World
 
-__all__ = ["Session", "Status", "Watcher"]
+__all__ = ["Controller", "Session", "Status", "Watcher"]
 
 #: Speed a session starts at, in ticks per second.
 NORMAL_SPEED = 30.0
 #: At full speed, how long the loop runs ticks before letting the server answer pages.
-SLICE_SECONDS = 0.03
-#: Ticks per call to the runner at full speed.
-BATCH_TICKS = 1000
+SLICE_SECONDS = 0.025
+#: Most ticks per call to the runner at full speed; the calls are sized to fill a slice.
+MAX_BATCH_TICKS = 20_000
+#: Ticks per second assumed before the first full-speed slice has measured the real rate.
+FIRST_GUESS_TPS = 5000.0
 #: Most frames per second sent to one page.
 MAX_FPS = 60.0
 #: Most frames per second sent to one page at full speed, when every frame costs the simulation time.
 MAX_FPS_FULL_SPEED = 20.0
 #: Most path points in one frame; more are thinned, keeping whisker and crash marks.
 MAX_FRAME_POINTS = 2000
+#: Most path points in one frame at full speed, where a frame covers thousands of ticks.
+MAX_FRAME_POINTS_FULL_SPEED = 500
 #: Most replies (errors, timelines) waiting for one page; older ones are dropped.
 OUTBOX_SIZE = 64
+
+# A body percept's fields, and the factors of the path's encoding (see Session._path_since).
+_X, _Y, _WHISKER, _CRASHED = (operator.itemgetter(k) for k in (0, 1, 3, 4))
+_HUNDRED = 100.0
+_TWO = 2
+
+
+class Controller(Enum):
+    """What the robot's middle and top layers are written in."""
+
+    PYTHON = "python"
+    """Situated's Python layers (:func:`situated.delivery.delivery_robot`)."""
+    RULES = "rules"
+    """The seed's rules (:func:`situated.delivery.rules.rule_robot`)."""
+
+
+#: Why the page cannot edit the plan of a robot whose top layer is rules.
+RULES_PLAN_READONLY = (
+    "the plan cannot be edited with the rules controller: to_do is a fluent the top layer's rules"
+    " derive, not an input, so it can only change by the rules; use --controller python to edit it"
+)
 
 
 class Status(Enum):
@@ -111,6 +140,15 @@ class LevelView:
     """Index of the boundary between this level and the one above."""
 
 
+def _location_name(item: object) -> str:
+    """The location of a to_do item of the seed's rules, ``goto(Location)``."""
+    args = getattr(item, "args", None)
+    if getattr(item, "functor", None) == "goto" and isinstance(args, tuple) and len(args) == 1:
+        name = getattr(args[0], "name", None)
+        return name if isinstance(name, str) else str(args[0])
+    return str(item)
+
+
 def _last(trace: Trace[Any] | None) -> object:
     if trace is None or not trace.data:
         return None
@@ -134,20 +172,21 @@ class Session:
         scenario: Scenario,
         plan: Sequence[str] | None = None,
         *,
+        controller: Controller = Controller.PYTHON,
         speed: float | None = NORMAL_SPEED,
         history: int = 200_000,
     ) -> None:
         """Build the robot for ``scenario`` following ``plan`` (the scenario's own by default).
 
-        ``history`` is how many recent ticks of traces are kept for the
+        ``controller`` says whether its middle and top layers are Python or
+        rules. ``history`` is how many recent ticks of traces are kept for the
         timelines and the exports; older ticks are forgotten so a long run at
         full speed does not fill the memory.
         """
         self.scenario = scenario
         self.world: World = scenario.world
         self.plan = self.world.check_plan(scenario.plan if plan is None else plan)
-        self.top: TopLayer = delivery_robot(self.world, self.plan, body=scenario.body, middle=scenario.middle)
-        self.runner: Runner[PlanReport] = Runner(self.top)
+        self.controller = controller
         self.history = history
         self.speed = speed
         self.status = Status.PAUSED
@@ -160,7 +199,20 @@ class Session:
         self._tps = 0.0  # ticks per second measured over the last second
         self._tps_mark = (time.perf_counter(), 0)
         self._ticks_run = 0
+        self._rate = FIRST_GUESS_TPS  # ticks per second at full speed, measured as it runs
         self._cache: dict[str, tuple[object, Any]] = {}
+        self._build(self.plan)
+
+    def _build(self, plan: Sequence[str]) -> None:
+        """A new robot following ``plan``, its runner, and the levels the panels show."""
+        sc = self.scenario
+        self.top: TopLayer | TopRules
+        if self.controller is Controller.RULES:
+            self.top = rule_robot(self.world, plan, body=sc.body, middle=sc.middle)
+        else:
+            self.top = delivery_robot(self.world, plan, body=sc.body, middle=sc.middle)
+        self.runner: Runner[PlanReport] = Runner(self.top)
+        self._cache.clear()
         body = self.runner.body
         names = [body.name, *(layer.name for layer in self.runner.layers)]
         self.levels = tuple(
@@ -230,6 +282,27 @@ class Session:
                 if b.commands is not None:
                     _drop_before(b.commands, cutoff)
 
+    def _full_speed_slice(self) -> None:
+        """Run ticks for about :data:`SLICE_SECONDS`, in as few calls to the runner as will fill it.
+
+        Each call is sized from the rate the last ones ran at, so the runner's
+        unrolled loop does the ticks with no Python in between; a controller
+        a hundred times slower still gets slices of the same length.
+        """
+        clock = time.perf_counter
+        start = clock()
+        end = start + SLICE_SECONDS
+        now = start
+        while self.playing:
+            want = min(max(1, int((end - now) * self._rate)), MAX_BATCH_TICKS)
+            done = self.advance(want)
+            then, now = now, clock()
+            if done == want and now - then > 0.001:
+                # Smoothed, so that one call the OS interrupted (it reads as slow) barely shrinks the next.
+                self._rate = 0.7 * self._rate + 0.3 * done / (now - then)
+            if end - now < 0.1 * SLICE_SECONDS:  # what is left of the slice is not worth another call
+                break
+
     async def run(self) -> None:
         """The simulation loop; it runs until cancelled (when the server stops)."""
         loop = asyncio.get_running_loop()
@@ -243,9 +316,7 @@ class Session:
                 continue
             speed = self.speed
             if speed is None:
-                end = loop.time() + SLICE_SECONDS
-                while self.playing and loop.time() < end:
-                    self.advance(BATCH_TICKS)
+                self._full_speed_slice()
                 self._notify_all()
                 await asyncio.sleep(0)
                 last = loop.time()
@@ -314,19 +385,57 @@ class Session:
     def reset(self) -> None:
         """Back to tick 0 with the starting plan; world edits are kept, traces are cleared."""
         # Locations deleted since the start are left out of the plan.
-        self.top.plan = tuple(name for name in self.plan if name in self.world.locations)
-        self.runner.reset()
+        locations = self.world.locations
+        plan = tuple(name for name in self.plan if name in locations)
+        top = self.top
+        if isinstance(top, TopLayer):
+            top.plan = plan
+            self.runner.reset()
+        else:  # a rule program's plan is part of the program: build the robot again
+            self._build(plan)
         self.epoch += 1
         self._stop(Status.PAUSED, "")
 
     # -- the plan: the top layer's belief state ----------------------------------
 
+    @property
+    def plan_editable(self) -> bool:
+        """Whether the page may edit the plan: only a Python top layer's belief state can be set."""
+        return isinstance(self.top, TopLayer)
+
+    def _goal_and_to_do(self) -> tuple[str | None, Sequence[str]]:
+        """The top layer's current goal (``None`` before the first tick) and the locations after it."""
+        top = self.top
+        if isinstance(top, TopLayer):
+            return top.state.goal, top.state.to_do
+        # The rules keep them as fluents: goal_loc (situated's extension) and the seed's to_do.
+        store = top.state.engine.fluents
+        goal = store.latest("goal_loc")
+        to_do = store.latest("to_do")
+        items = to_do if isinstance(to_do, list | tuple) else []
+        return (None if goal is None else str(goal)), [_location_name(item) for item in items]
+
     def plan_list(self) -> list[str]:
         """The plan as the editor shows it: the current goal (if any) first, then ``to_do``."""
-        state = self.top.state
-        return ([state.goal] if state.goal is not None else []) + list(state.to_do)
+        goal, to_do = self._goal_and_to_do()
+        return ([goal] if goal is not None else []) + list(to_do)
+
+    def _goal_point(self, goal: str | None) -> Point | None:
+        """Where the robot heads: the goal location now, or for rules the goal_pos they derived."""
+        top = self.top
+        if goal is None:
+            return None
+        if isinstance(top, TopRules):
+            # The seed's rules read at/2 when a leg starts, so a goal moved meanwhile is not followed.
+            xy = top.state.engine.fluents.latest("goal_pos")
+            if isinstance(xy, tuple) and len(xy) == 2 and all(isinstance(v, int | float) for v in xy):
+                return Point(float(xy[0]), float(xy[1]))
+            return None
+        return self.world.locations.get(goal)
 
     def _edit_plan(self, m: msg.PlanInsert | msg.PlanRemove | msg.PlanMove) -> None:
+        if not self.plan_editable:
+            raise SituatedError(RULES_PLAN_READONLY)
         names = self.plan_list()
         if isinstance(m, msg.PlanInsert):
             if len(names) >= msg.MAX_PLAN:
@@ -356,8 +465,10 @@ class Session:
         changes, the middle layer's remembered goal is cleared too, so that
         being near the old goal is not taken for arriving at the new one.
         """
-        self.world.check_plan(names)
         top = self.top
+        if not isinstance(top, TopLayer):
+            raise SituatedError(RULES_PLAN_READONLY)
+        self.world.check_plan(names)
         old = top.state
         if old.goal is None:
             new = TopState(tuple(names), None)
@@ -380,6 +491,9 @@ class Session:
             "type": "hello",
             "source": self.scenario.source,
             "hierarchy": repr(self.top),
+            "controller": self.controller.value,
+            "plan_editable": self.plan_editable,
+            "plan_readonly_reason": None if self.plan_editable else RULES_PLAN_READONLY,
             "levels": [{"name": v.name, "period": v.level.period} for v in self.levels],
             "limits": {
                 "max_message_bytes": msg.MAX_MESSAGE_BYTES,
@@ -433,9 +547,11 @@ class Session:
         if reset:
             watcher.epoch = self.epoch
             watcher.path_tick = 0
-        points, watcher.path_tick = self._path_since(watcher.path_tick)
+        limit = MAX_FRAME_POINTS if self.speed is not None else MAX_FRAME_POINTS_FULL_SPEED
+        points, watcher.path_tick = self._path_since(watcher.path_tick, limit)
         out["path"] = {"reset": reset, "points": points}
         out["tps"] = round(self.ticks_per_second())
+        out["ticks_run"] = self._ticks_run
         return out
 
     def _frame_common(self) -> dict[str, Any]:
@@ -444,12 +560,10 @@ class Session:
         p = body.sense()
         cfg = body.config
         angle = math.radians(body.heading - cfg.whisker_angle)
-        state = self.top.state
-        plan = self.plan_list()
-        goal = None
-        if state.goal is not None and state.goal in self.world.locations:
-            g = self.world.locations[state.goal]
-            goal = {"name": state.goal, "at": [g.x, g.y]}
+        name, to_do = self._goal_and_to_do()
+        plan = ([name] if name is not None else []) + list(to_do[: msg.MAX_PLAN])
+        point = self._goal_point(name)
+        goal = None if point is None else {"name": name, "at": [point.x, point.y]}
         return {
             "type": "frame",
             "tick": self.runner.tick,
@@ -470,32 +584,43 @@ class Session:
             "goal": goal,
             # A plan can be long (a world file may list thousands of legs); pages see its head.
             "plan": plan[: msg.MAX_PLAN],
-            "plan_length": len(plan),
-            "plan_started": state.goal is not None,
+            "plan_length": len(to_do) + (name is not None),
+            "plan_started": name is not None,
             "levels": self.level_panels(),
         }
 
-    def _path_since(self, tick: int) -> tuple[list[float | int], int]:
-        """Flat ``[x, y, flags, ...]`` for the path points after ``tick``; flags 1 = whisker, 2 = crashed."""
+    def _path_since(self, tick: int, limit: int = MAX_FRAME_POINTS) -> tuple[list[int], int]:
+        """Flat ``[x, y, flags, ...]`` for the path points after ``tick``; flags 1 = whisker, 2 = crashed.
+
+        ``x`` and ``y`` are in hundredths of a unit, as integers: they encode
+        several times faster than floats. More than ``limit`` points are
+        thinned to one per bucket of ticks (its last), flagged if the whisker
+        was on anywhere in the bucket. At full speed a frame covers thousands
+        of ticks, so the work per tick is all slicing and ``map``, in C.
+        """
         trace: Trace[BodyPercept] = self.runner.boundaries[0].percepts
         data, period = trace.data, trace.period
         first = max(0, (tick - trace.start) // period + 1)
         n = len(data) - first
-        out: list[float | int] = []
         if n <= 0:
-            return out, tick
+            return [], tick
         last_tick = trace.start + (len(data) - 1) * period
-        stride = max(1, math.ceil(n / MAX_FRAME_POINTS))
+        stride = max(1, math.ceil(n / limit))
         if stride == 1:
-            for p in data[first:]:
-                out += (round(p[0], 3), round(p[1], 3), p[3] + 2 * p[4])
-            return out, last_tick
-        # Thinned: one point per bucket, flagged if any point in its bucket had the whisker on.
-        for i in range(first, len(data), stride):
-            chunk = data[i : i + stride]
-            p = chunk[-1]
-            whisker = any(q[3] for q in chunk)
-            out += (round(p[0], 3), round(p[1], 3), whisker + 2 * p[4])
+            picks = data[first:]
+            whiskers: list[int] = list(map(_WHISKER, picks))
+        else:
+            # The last point of each bucket, and the very last point when the final bucket is short.
+            picks = data[first + stride - 1 :: stride]
+            if n % stride:
+                picks.append(data[-1])
+            whiskers = [0] * len(picks)
+            for i in itertools.compress(range(n), map(_WHISKER, data[first:])):
+                whiskers[i // stride] = 1
+        out = [0] * (3 * len(picks))
+        out[0::3] = map(round, map(_HUNDRED.__mul__, map(_X, picks)))
+        out[1::3] = map(round, map(_HUNDRED.__mul__, map(_Y, picks)))
+        out[2::3] = map(operator.add, whiskers, map(_TWO.__mul__, map(_CRASHED, picks)))
         return out, last_tick
 
     def level_panels(self) -> list[dict[str, Any]]:

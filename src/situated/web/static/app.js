@@ -13,7 +13,7 @@ const $ = (selector) => document.querySelector(selector);
 const state = {
   world: null,
   frame: null,
-  path: new Path(20000),
+  path: new Path(10000),
   connected: false,
   errors: [],
   hello: null,
@@ -69,8 +69,9 @@ function showError(text) {
 function onHello(m) {
   state.hello = m;
   state.path.clear();
-  $("#source").textContent = `${m.source} — ${m.hierarchy}`;
+  $("#source").textContent = `${m.source} — ${m.hierarchy}${m.controller === "rules" ? ", from rules" : ""}`;
   levelPanels = new LevelPanels($("#levels"), m.levels, send);
+  planPanel.setEditable(m.plan_editable, m.plan_readonly_reason);
   setSpeedControl(m.speed);
 }
 

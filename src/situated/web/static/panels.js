@@ -32,45 +32,75 @@ export class PlanPanel {
     this.send = send;
     this.list = root.querySelector("ol");
     this.choice = root.querySelector("select");
-    this.shown = "";
+    this.shownPlan = "";
+    this.shownLocations = "";
+    this.editable = true;
     root.querySelector("button.add").addEventListener("click", () => {
       if (this.choice.value) this.send({ type: "plan_insert", name: this.choice.value });
     });
+    // One listener for every row's buttons: a row reads its index and name when clicked, so rows
+    // can be reused as the plan changes instead of being rebuilt.
+    this.list.addEventListener("click", (e) => {
+      const button = e.target.closest("button");
+      const li = button?.closest("li");
+      if (!li) return;
+      const i = Number(li.dataset.index);
+      const name = li.dataset.name;
+      const n = this.list.childElementCount;
+      if (button.classList.contains("up") && i > 0) this.send({ type: "plan_move", index: i, name, to: i - 1 });
+      else if (button.classList.contains("down") && i < n - 1) {
+        this.send({ type: "plan_move", index: i, name, to: i + 1 });
+      } else if (button.classList.contains("remove")) this.send({ type: "plan_remove", index: i, name });
+    });
   }
 
-  update(plan, started, locations) {
-    const key = JSON.stringify([plan, started, locations.map((l) => l.name)]);
-    if (key === this.shown) return;
-    this.shown = key;
-    this.list.replaceChildren(
-      ...plan.map((name, i) => {
-        const isGoal = started && i === 0;
-        const li = el(
-          "li",
-          { class: isGoal ? "goal" : "", "data-name": name },
-          el("span", { class: "name" }, name + (isGoal ? " (goal)" : "")),
-          el("button", {
-            class: "up",
-            title: "earlier",
-            onclick: () => i > 0 && this.send({ type: "plan_move", index: i, name, to: i - 1 }),
-          }, "↑"),
-          el("button", {
-            class: "down",
-            title: "later",
-            onclick: () => i < plan.length - 1 && this.send({ type: "plan_move", index: i, name, to: i + 1 }),
-          }, "↓"),
-          el("button", {
-            class: "remove",
-            title: "take out of the plan",
-            onclick: () => this.send({ type: "plan_remove", index: i, name }),
-          }, "✕"),
-        );
-        return li;
-      }),
+  // Whether the plan may be edited (not with the rules controller: its plan lives in the rule engine).
+  setEditable(editable, why) {
+    this.editable = editable;
+    this.root.classList.toggle("readonly", !editable);
+    for (const control of this.root.querySelectorAll("select, button.add")) control.disabled = !editable;
+    this.root.querySelector(".readonly-why")?.remove();
+    if (!editable) this.root.append(el("p", { class: "readonly-why" }, why));
+  }
+
+  row() {
+    return el(
+      "li",
+      {},
+      el("span", { class: "name" }),
+      el("button", { class: "up", title: "earlier" }, "↑"),
+      el("button", { class: "down", title: "later" }, "↓"),
+      el("button", { class: "remove", title: "take out of the plan" }, "✕"),
     );
-    const chosen = this.choice.value;
-    this.choice.replaceChildren(...locations.map((l) => el("option", { value: l.name }, l.name)));
-    if (locations.some((l) => l.name === chosen)) this.choice.value = chosen;
+  }
+
+  // At full speed the plan changes with nearly every frame: rows are patched in place, not rebuilt.
+  update(plan, started, locations) {
+    const planKey = JSON.stringify([plan, started]);
+    if (planKey !== this.shownPlan) {
+      this.shownPlan = planKey;
+      const rows = this.list.children;
+      while (rows.length > plan.length) this.list.lastElementChild.remove();
+      while (rows.length < plan.length) this.list.append(this.row());
+      plan.forEach((name, i) => {
+        const li = rows[i];
+        const isGoal = started && i === 0;
+        if (li.dataset.name !== name) li.dataset.name = name;
+        li.dataset.index = i;
+        li.classList.toggle("goal", isGoal);
+        const text = name + (isGoal ? " (goal)" : "");
+        const span = li.firstElementChild;
+        if (span.textContent !== text) span.textContent = text;
+        for (const b of li.querySelectorAll("button")) b.disabled = !this.editable;
+      });
+    }
+    const locationsKey = JSON.stringify(locations.map((l) => l.name));
+    if (locationsKey !== this.shownLocations) {
+      this.shownLocations = locationsKey;
+      const chosen = this.choice.value;
+      this.choice.replaceChildren(...locations.map((l) => el("option", { value: l.name }, l.name)));
+      if (locations.some((l) => l.name === chosen)) this.choice.value = chosen;
+    }
   }
 }
 
@@ -88,6 +118,7 @@ class LevelPanel {
     }
     this.state = el("dl", { class: "state" });
     this.stateShown = "";
+    this.stateValues = {};
     this.timeline = new TimelineView(level.name, send);
     this.root = el(
       "section",
@@ -107,16 +138,20 @@ class LevelPanel {
       setText(dd, v === null || v === undefined ? "" : v);
       dd.classList.toggle("absent", v === null || v === undefined);
     }
-    const key = JSON.stringify(info.state);
-    if (key !== this.stateShown) {
-      this.stateShown = key;
+    // The fields rarely change, their values with every frame: only new fields rebuild the list.
+    const keys = JSON.stringify(Object.keys(info.state));
+    if (keys !== this.stateShown) {
+      this.stateShown = keys;
+      this.stateValues = {};
       this.state.replaceChildren(
-        ...Object.entries(info.state).flatMap(([k, v]) => [
-          el("dt", {}, k),
-          el("dd", { "data-field": k, title: v }, v),
-        ]),
+        ...Object.keys(info.state).flatMap((k) => {
+          const dd = el("dd", { "data-field": k });
+          this.stateValues[k] = dd;
+          return [el("dt", {}, k), dd];
+        }),
       );
     }
+    for (const [k, v] of Object.entries(info.state)) setText(this.stateValues[k], v);
   }
 }
 

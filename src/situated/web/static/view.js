@@ -35,8 +35,8 @@ export class Path {
     const k = flat.length / 3;
     if (this.n + k > this.xs.length) this.grow(this.n + k);
     for (let i = 0; i < k; i++) {
-      this.xs[this.n] = flat[3 * i];
-      this.ys[this.n] = flat[3 * i + 1];
+      this.xs[this.n] = flat[3 * i] / 100;
+      this.ys[this.n] = flat[3 * i + 1] / 100;
       this.flags[this.n] = flat[3 * i + 2];
       this.n++;
     }
