@@ -20,7 +20,6 @@ GOALS = (
     "p(X, _)",
     "in(X)",
     "in(Y)",
-    "s(X, Y)",
     "X = Y",
     "X = a",
     "Y = f(X)",
@@ -72,6 +71,15 @@ def _outcome(engine: Engine, goal: str, bindings: dict[str, Any], kind: str) -> 
         return ("error", type(e).__name__, re.sub(r"_G\d+", "_G", str(e)))
 
 
+# Random programs can search exponentially; a small step budget ends most such
+# searches quickly, with the same error from both paths.
+STEPS = 3000
+
+
+# The rule bodies never call s/2, so the random programs are not recursive:
+# backtracking over facts is not charged against the step budget, and mutual
+# recursion with several matching facts per level can search for minutes
+# before the depth limit stops it. Recursion limits are tested in test_engine.
 @settings(max_examples=150, deadline=None)
 @given(
     facts=st.lists(st.tuples(st.sampled_from(CONSTANTS), st.sampled_from(CONSTANTS)), max_size=5),
@@ -91,12 +99,12 @@ def test_generated_code_agrees_with_the_closures(
     text = _program(facts, rules)
     program = parse_program(text)
     try:
-        reference = Engine(program, codegen=False)
+        reference = Engine(program, codegen=False, max_steps=STEPS)
     except RuleError as e:
         with pytest.raises(type(e), match=r"."):
-            Engine(program)
+            Engine(program, max_steps=STEPS)
         return
-    fast = Engine(program)
+    fast = Engine(program, max_steps=STEPS)
     for e in (reference, fast):
         e.begin_tick(1)
         for v in inputs:

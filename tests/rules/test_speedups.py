@@ -88,3 +88,35 @@ def test_fresh_engines_from_one_program_are_independent():
     assert first.fluents.latest("n") == 1
     assert second.fluents.latest("n") == 0
     assert second.diagnostics == first.diagnostics
+
+
+POSITIONAL = """
+:- input on/1, at/2.
+p(T, a) <- on(T).
+p(T, b) <- at(T, (1.5, 2.5)).
+q(T) <- on(T).
+assign(f, X, T) <- at(T, X).
+"""
+
+
+@pytest.mark.parametrize("codegen", [True, False])
+def test_positional_queries_answer_as_the_keyword_ones(codegen: bool) -> None:
+    """holds_fn and first_fn give what holds and first give, tick after tick."""
+    e = Engine(parse_program(POSITIONAL), codegen=codegen)
+    p, q = e.compile_query("p(T, X)"), e.compile_query("q(T)")
+    first, holds = p.first_fn("T"), q.holds_fn("T")
+    assert p.shown == ("T", "X")
+    for t in range(1, 6):
+        e.begin_tick(t)
+        if t % 2:
+            e.add_fact("on", (t,))
+        if t % 3:
+            e.add_fact("at", (t, (1.5, 2.5)))
+        answer = p.first(T=t)
+        assert first(t) == (None if answer is None else tuple(answer.values()))
+        assert holds(t) is q.holds(T=t)
+        e.derive_assignments()
+        assert e.fluents.assigned("f", t) == ([(1.5, 2.5)] if t % 3 else [])
+    assert first("x") is None  # not an integer tick: no answer, as with first(T="x")
+    with pytest.raises(ValueError, match="not variables"):
+        p.first_fn("Z")

@@ -7,7 +7,7 @@ out, and situated's extensions (giving up, and the top layer's report).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 
 from situated.body import VirtualBody
@@ -88,9 +88,11 @@ def startup_plan(program: Program) -> tuple[str, ...] | None:
 class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
     def __init__(self, engine: Engine) -> None:
         super().__init__(engine)
-        self.steer = engine.compile_query("steer(D, T)")
-        self.arrived = engine.compile_query("arrived(T)")
-        self.gave_up = engine.compile_query("gave_up(T)") if _defines(engine, "gave_up/1") else None
+        self.steer = engine.compile_query("steer(D, T)").first_fn("T")
+        self.arrived = engine.compile_query("arrived(T)").holds_fn("T")
+        self.gave_up = (
+            engine.compile_query("gave_up(T)").holds_fn("T") if _defines(engine, "gave_up/1") else None
+        )
 
     def percept_in(self, percept: BodyPercept, tick: int) -> None:
         e = self.engine
@@ -104,17 +106,17 @@ class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
             self.engine.assign_input("goal_pos", (command.x, command.y))
 
     def percept_out(self, percept: BodyPercept, tick: int) -> Progress:
-        arrived = self.arrived.holds(T=tick)
-        gave_up = self.gave_up is not None and self.gave_up.holds(T=tick)
+        arrived = self.arrived(tick)
+        gave_up = self.gave_up is not None and self.gave_up(tick)
         if not (arrived or gave_up or percept.crashed):
             return NOTHING
         return _PROGRESS[arrived, gave_up, percept.crashed]
 
     def command_out(self, tick: int) -> Steer:
-        answer = self.steer.first(T=tick)
+        answer = self.steer(tick)
         if answer is None:
             raise SituatedError(f"middle layer rules: steer(D, {tick}) has no answer at tick {tick}")
-        d = answer["D"]
+        d = answer[0]
         if not isinstance(d, str) or d not in _STEER:
             raise SituatedError(f"middle layer rules: steer({d!r}, {tick}): expected left, straight or right")
         return _STEER[d]
@@ -123,10 +125,10 @@ class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
 class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
     def __init__(self, engine: Engine) -> None:
         super().__init__(engine)
-        self.goal = engine.compile_query("val(goal_pos, (X, Y), T)")
-        self.reached = engine.compile_query("reached(L, T)") if _defines(engine, "reached/2") else None
-        self.given_up = engine.compile_query("given_up(L, T)") if _defines(engine, "given_up/2") else None
-        self.done = engine.compile_query("done(T)") if _defines(engine, "done/1") else None
+        self.goal = engine.compile_query("val(goal_pos, (X, Y), T)").first_fn("T")
+        self.reached = _first(engine, "reached(L, T)", "reached/2")
+        self.given_up = _first(engine, "given_up(L, T)", "given_up/2")
+        self.done = engine.compile_query("done(T)").holds_fn("T") if _defines(engine, "done/1") else None
         self.takes_gave_up = "gave_up/1" in _inputs(engine)
         self._last: tuple[object, object] | None = None
         self._point: Point | None = None
@@ -141,23 +143,23 @@ class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
         del command, tick
 
     def percept_out(self, percept: Progress, tick: int) -> PlanReport:
-        reached = self.reached.first(T=tick) if self.reached is not None else None
-        given_up = self.given_up.first(T=tick) if self.given_up is not None else None
-        done = self.done is not None and self.done.holds(T=tick)
+        reached = self.reached(tick) if self.reached is not None else None
+        given_up = self.given_up(tick) if self.given_up is not None else None
+        done = self.done is not None and self.done(tick)
         if reached is None and given_up is None and not done and not percept.crashed:
             return _QUIET
         return PlanReport(
-            arrived=None if reached is None else str(reached["L"]),
-            gave_up=None if given_up is None else str(given_up["L"]),
+            arrived=None if reached is None else str(reached[0]),
+            gave_up=None if given_up is None else str(given_up[0]),
             done=done,
             crashed=percept.crashed,
         )
 
     def command_out(self, tick: int) -> Point | None:
-        answer = self.goal.first(T=tick)
+        answer = self.goal(tick)
         if answer is None:
             return None
-        xy = (answer["X"], answer["Y"])
+        xy = (answer[0], answer[1])
         if xy != self._last:  # the same goal tick after tick: keep one Point
             x, y = xy
             if not isinstance(x, int | float) or not isinstance(y, int | float):
@@ -167,6 +169,10 @@ class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
 
 
 _QUIET = PlanReport()
+
+
+def _first(engine: Engine, goal: str, indicator: str) -> Callable[[int], tuple[object, ...] | None] | None:
+    return engine.compile_query(goal).first_fn("T") if _defines(engine, indicator) else None
 
 
 def _defines(engine: Engine, indicator: str) -> bool:

@@ -131,6 +131,8 @@ class Engine:
         self._rules: list[tuple[Pred, Clause]] = []
         self._space: Space | None = None
         self._derived_keys: list[Any] = []
+        # The assign clauses when every one has generated code, else None.
+        self._all_fast: list[tuple[Clause, int | None, Callable[..., Any]]] | None = None
         self._queries: dict[str, Query] = {}
         self._build(program, externals, codegen=codegen)
         self.derive_assignments()
@@ -186,6 +188,8 @@ class Engine:
         for i, c in enumerate(groups.get("assign/3", [])):
             fast = self._space.function(("d", i)) if self._space is not None else None
             self._assign.append((c, _fixed_time(c), fast))
+        if all(fast is not None for _, _, fast in self._assign):
+            self._all_fast = [(c, fixed, fast) for c, fixed, fast in self._assign if fast is not None]
         # The closures raise the program's compile-time errors: built at once the
         # first time, and after that (a reset's fresh engine) only if needed.
         if gen is None or not gen.closures_ok:
@@ -222,8 +226,13 @@ class Engine:
         if self._derived_keys:
             self._derived_keys = []
         for p in self._input_list:
-            if len(p.facts) != len(p.static_facts):
-                p.reset_facts()
+            facts = p.facts
+            if len(facts) != len(p.static_facts):
+                if p.static_facts:
+                    p.reset_facts()
+                else:  # in place: compiled calls hold the list and the index
+                    facts.clear()
+                    p.fact_index.clear()
         m.tick = tick
         m.version += 1
 
@@ -237,18 +246,44 @@ class Engine:
         if p is None:
             indicator = f"{name}/{len(args)}"
             raise ValueError(f"{indicator} is not declared as an input (add ':- input {indicator}.')")
-        fact = tuple([a if type(a) is str or type(a) is int else _input_value(a) for a in args])
+        values: list[Any] = []
+        a: Any
+        for a in args:
+            ta = type(a)
+            if ta is str or ta is int or ta is float:
+                values.append(a)
+            elif ta is tuple and len(a) == 2 and type(a[0]) is float and type(a[1]) is float:
+                values.append((",", a[0], a[1]))
+            else:
+                values.append(_input_value(a))
+        fact = tuple(values)
         if self._derived_keys:
             self._invalidate()
         else:
             self._m.version += 1
-        p.add_fact(fact)
+        p.facts.append(fact)
+        if fact:  # Pred.add_fact, with index_key written out
+            k: Any = fact[0]
+            tk = type(k)
+            key = k if tk is str else (k[0], len(k)) if tk is tuple else (tk is float, k)
+            index = p.fact_index
+            rows = index.get(key)
+            if rows is None:
+                index[key] = [fact]
+            else:
+                rows.append(fact)
 
     def assign_input(self, fluent: object, value: object) -> None:
         """Assign ``value`` to the declared input fluent ``fluent`` at the current tick."""
         if fluent not in self.input_fluents:
             raise ValueError(f"{fluent!r} is not declared as an input fluent (add ':- input {fluent}.')")
-        v = _input_value(value)
+        tv = type(value)
+        if tv is float or tv is int or tv is str:
+            v: Any = value
+        elif tv is tuple and len(value) == 2 and type(value[0]) is float and type(value[1]) is float:  # type: ignore[arg-type, index]
+            v = (",", value[0], value[1])  # type: ignore[index]
+        else:
+            v = _input_value(value)
         if self._derived_keys:
             self._invalidate()
         else:
@@ -293,12 +328,23 @@ class Engine:
         m.derived = m.version
         return new
 
-    def _derive(self, m: Machine) -> list[tuple[Any, Any]]:  # noqa: C901 - the hot path, inlined
+    def _derive(self, m: Machine) -> list[tuple[Any, Any]]:  # noqa: C901, PLR0912 - the hot path, inlined
         t = m.tick
         made: list[tuple[Any, Any]] = []
-        trail = m.trail
         m.budget = m.max_steps
-        probe = (Ref(), Ref(), t)  # what a guard sees: the fluent and value are unbound
+        plan = self._all_fast
+        if plan is not None:  # the loop below, when every clause has generated code
+            where = None
+            try:
+                for where, fixed, run in plan:  # noqa: B007 - ``where`` names the clause in the error
+                    if fixed is None or fixed == t:
+                        run(t, 0, made)
+            except RecursionError as e:
+                assert where is not None  # noqa: S101 - the clause being derived
+                raise _recursion_error(where.source, where.line, where.column, e) from None
+            return made
+        trail = m.trail
+        probe: Any = None
         for i, (clause, fixed, fast) in enumerate(self._assign):
             # Skipped clauses are those whose head or first goal would fail at once.
             if fixed is not None and fixed != t:
@@ -313,6 +359,8 @@ class Engine:
                 self._build_closures()
             assert self._closures is not None  # noqa: S101 - just built
             runner, guard = self._closures[i]
+            if probe is None:
+                probe = (Ref(), Ref(), t)  # what a guard sees: the fluent and value are unbound
             if guard is not None and not guard(probe):
                 continue
             fluent, value = Ref(), Ref()
@@ -590,6 +638,79 @@ class Query:
         if out is _UNSUITED:
             return self._answers(bindings, _HOLDS) is True
         return out is True
+
+    def holds_fn(self, *names: str) -> Callable[..., bool]:
+        """:meth:`holds` as a function of the values of ``names``, given positionally.
+
+        ``q.holds_fn("T")(5)`` is ``q.holds(T=5)``, without the keyword
+        arguments, the answer cache or the checks made on every call.
+        """
+        return self._positional(names, _HOLDS)  # type: ignore[no-any-return]
+
+    def first_fn(self, *names: str) -> Callable[..., tuple[object, ...] | None]:
+        """:meth:`first` as a function of the values of ``names``, given positionally.
+
+        The answer is a tuple of the values of :attr:`shown` (every named
+        variable not starting with ``_``, in order), or ``None``:
+        ``q.first_fn("T")(5)`` is ``tuple(q.first(T=5).values())``.
+        """
+        return self._positional(names, _FIRST)  # type: ignore[no-any-return]
+
+    @property
+    def shown(self) -> tuple[str, ...]:
+        """The variables an answer binds: every named one not starting with ``_``, in order."""
+        return self._shown_names
+
+    def _positional(self, names: tuple[str, ...], mode: int) -> Any:  # noqa: C901 - the hot path, inlined
+        self._plan(dict.fromkeys(names))  # checks the names
+        if len(set(names)) != len(names):
+            raise ValueError(f"{', '.join(names)}: a variable named twice")
+        order = tuple(n for n in self.variables if n in names)
+        key = ("q", self.goal, self.variables, frozenset(order), _STYLES[mode])
+        fast = self._space.function(key) if self._space is not None else None
+        shown = self._shown_names
+
+        def slow(*values: object) -> Any:
+            bindings = dict(zip(names, values, strict=True))
+            if mode == _HOLDS:
+                return self.holds(**bindings)
+            answer = self.first(**bindings)
+            return None if answer is None else tuple(answer[n] for n in shown)
+
+        if fast is None or len(order) != 1 or len(names) != 1:
+            return slow
+        engine = self.engine
+        m = engine._m  # noqa: SLF001 - the query is the engine's own helper
+        first = mode == _FIRST
+
+        def run(v: Any) -> Any:
+            if type(v) is not int and type(v) is not str and type(v) is not float:
+                w = from_python(v)
+                if not is_ground(w):
+                    return slow(v)
+                v = w
+            # What the query's own predicate does first: one step, at depth 0.
+            m.budget = m.max_steps - 1
+            try:
+                try:
+                    r = fast(v, 1)
+                except NeedsDerivation:
+                    engine.derive_assignments()
+                    m.budget = m.max_steps - 1
+                    r = fast(v, 1)
+            except RecursionError as e:
+                raise _recursion_error("<query>", 1, 1, e) from None
+            if not first:
+                return r is True
+            if r is None:
+                return None
+            out = []
+            for x in r:
+                tx = type(x)
+                out.append(x if tx is float or tx is int or (tx is str and x != "[]") else to_python(x))
+            return tuple(out)
+
+        return run
 
     def _closures(self) -> Runner:
         """The goal compiled to closures (the reference), when first needed."""

@@ -68,13 +68,16 @@ class FluentStore:
         if h is None:
             h = self._histories[key] = _History()
         times = h.times
-        if times and times[-1] > time:
-            raise ValueError(f"fluent {to_python(key)!r}: time {time} is before {times[-1]}")
-        i = len(times)
-        while i > 0 and times[i - 1] == time:
-            i -= 1
-            if identical(h.values[i], value):
-                return False
+        if times:
+            last = times[-1]
+            if last > time:
+                raise ValueError(f"fluent {to_python(key)!r}: time {time} is before {last}")
+            if last == time:
+                i = len(times)
+                while i > 0 and times[i - 1] == time:
+                    i -= 1
+                    if identical(h.values[i], value):
+                        return False
         times.append(time)
         h.values.append(value)
         return True

@@ -135,8 +135,11 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
 
     def perceive(self, state: RuleBelief, percept: PB) -> PA:
         """Enter the percept for this tick and query what is sent up."""
+        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
         try:
-            t = self._enter_percept(state, percept)
+            if state.engine._m.tick < t:  # noqa: SLF001 - _enter_percept, inlined
+                state.engine.begin_tick(t)
+                state.io.percept_in(percept, t)
             out: PA = state.io.percept_out(percept, t)
         except RuleError as err:
             raise SituatedError(str(err)) from None
@@ -144,9 +147,16 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
 
     def command(self, state: RuleBelief, percept: PB, command: CA) -> CB:
         """Enter the command from above, derive this tick's assignments, query the command down."""
+        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
         try:
-            t = self._enter_command(state, percept, command)
-            state.engine.derive_assignments()
+            engine = state.engine
+            if engine._m.tick < t:  # noqa: SLF001 - _enter_command, inlined
+                engine.begin_tick(t)
+                state.io.percept_in(percept, t)
+            if state.commanded < t:
+                state.io.command_in(command, t)
+                state.commanded = t
+            engine.derive_assignments()
             out: CB = state.io.command_out(t)
         except RuleError as err:
             raise SituatedError(str(err)) from None
@@ -164,6 +174,18 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
 
     def step(self, state: RuleBelief, percept: PB, command: CA) -> tuple[CB, RuleBelief]:
         """Both at once."""
-        down = self.command(state, percept, command)
-        state.tick = self._tick_of(state)
+        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
+        try:
+            engine = state.engine
+            if engine._m.tick < t:  # noqa: SLF001 - _enter_command, inlined
+                engine.begin_tick(t)
+                state.io.percept_in(percept, t)
+            if state.commanded < t:
+                state.io.command_in(command, t)
+                state.commanded = t
+            engine.derive_assignments()
+            down: CB = state.io.command_out(t)
+        except RuleError as err:
+            raise SituatedError(str(err)) from None
+        state.tick = t
         return down, state
