@@ -173,19 +173,7 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         return state
 
     def step(self, state: RuleBelief, percept: PB, command: CA) -> tuple[CB, RuleBelief]:
-        """Both at once."""
-        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
-        try:
-            engine = state.engine
-            if engine._m.tick < t:  # noqa: SLF001 - _enter_command, inlined
-                engine.begin_tick(t)
-                state.io.percept_in(percept, t)
-            if state.commanded < t:
-                state.io.command_in(command, t)
-                state.commanded = t
-            engine.derive_assignments()
-            down: CB = state.io.command_out(t)
-        except RuleError as err:
-            raise SituatedError(str(err)) from None
-        state.tick = t
+        """Both at once: the command down, then the tick becomes history."""
+        down = self.command(state, percept, command)
+        state.tick = FIRST_TICK if state.tick == 0 else state.tick + self.period
         return down, state
