@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-from typing import Generic, TypeVar
+from abc import abstractmethod
+from typing import Any, Generic, TypeVar
 
-__all__ = ["Body", "VirtualBody"]
+from mypy_extensions import mypyc_attr
+
+__all__ = ["Body", "VirtualBody", "name_of", "period_of"]
 
 P = TypeVar("P")
 C = TypeVar("C")
 
 
-class VirtualBody(ABC, Generic[P, C]):
+@mypyc_attr(allow_interpreted_subclasses=True)
+class VirtualBody(Generic[P, C]):
     """Anything a controller can sit on: a real body, or a layer seen from above.
 
     It gives percepts of type ``P`` and takes commands of type ``C``.
@@ -38,6 +41,7 @@ class VirtualBody(ABC, Generic[P, C]):
         raise NotImplementedError
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class Body(VirtualBody[P, C]):
     """A robot's body: sensors give percepts, actuators take commands.
 
@@ -62,4 +66,23 @@ class Body(VirtualBody[P, C]):
 
     def __repr__(self) -> str:
         """Its name, in the nesting style of the layers above it."""
-        return f"<{self.name}>"
+        return f"<{name_of(self)}>"
+
+
+# When this module is compiled (see docs/speed.md), compiled code reads an
+# attribute of these classes from the instance's C struct. A Python subclass
+# that sets ``name = "..."`` in its class body changes what Python's attribute
+# lookup finds, not the struct, so code that reads names and periods goes
+# through ``getattr``, which is right either way.
+
+
+def name_of(level: VirtualBody[Any, Any]) -> str:
+    """The level's ``name``, as Python's attribute lookup finds it."""
+    name: str = getattr(level, "name")  # noqa: B009 - see the note above
+    return name
+
+
+def period_of(level: VirtualBody[Any, Any]) -> int:
+    """The level's ``period``, as Python's attribute lookup finds it."""
+    period: int = getattr(level, "period")  # noqa: B009 - see the note above
+    return period

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TypeAlias
+from typing import Any, Final, TypeAlias
 
-_floor = math.floor
+_floor: Final = math.floor
 
 __all__ = [
     "Point",
@@ -25,7 +25,7 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Point:
     """A position in the plane."""
 
@@ -36,8 +36,12 @@ class Point:
         """Euclidean distance to ``other``."""
         return math.hypot(other.x - self.x, other.y - self.y)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (Point, (self.x, self.y))
 
-@dataclass(frozen=True, slots=True)
+
+@dataclass(frozen=True)
 class Segment:
     """A straight wall segment between two points."""
 
@@ -56,6 +60,10 @@ class Segment:
             other.end.x,
             other.end.y,
         )
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (Segment, (self.start, self.end))
 
 
 def normalize_heading(degrees: float) -> float:
@@ -117,7 +125,7 @@ def _within(ax: float, ay: float, bx: float, by: float, px: float, py: float) ->
 WallRow: TypeAlias = tuple[float, float, float, float, float, float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class SegmentTable:
     """Segments prepared once for repeated hit tests (bounding boxes precomputed)."""
 
@@ -131,6 +139,10 @@ class SegmentTable:
             ax, ay, bx, by = s.start.x, s.start.y, s.end.x, s.end.y
             rows.append((ax, ay, bx, by, min(ax, bx), max(ax, bx), min(ay, by), max(ay, by)))
         return cls(tuple(rows))
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (SegmentTable, (self.rows,))
 
 
 def segment_hits_any(ax: float, ay: float, bx: float, by: float, table: SegmentTable) -> bool:
@@ -161,7 +173,7 @@ def _distance_to_segment(px: float, py: float, ax: float, ay: float, bx: float, 
     return math.hypot(px - (ax + u * vx), py - (ay + u * vy))
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class SegmentGrid:
     """Which segments could be within ``reach`` of a point, looked up by grid cell.
 
@@ -193,3 +205,7 @@ class SegmentGrid:
         """The segments that may be within reach of (x, y), or ``None`` if there are none."""
         size = self.cell
         return self.cells.get((_floor(x / size), _floor(y / size)))
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (SegmentGrid, (self.cell, self.cells))

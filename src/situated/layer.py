@@ -16,7 +16,9 @@ from abc import abstractmethod
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
-from situated.body import Body, VirtualBody
+from mypy_extensions import mypyc_attr
+
+from situated.body import Body, VirtualBody, name_of
 from situated.controller import Controller
 
 __all__ = ["Layer", "LayerController", "LayerPercept", "check_latency"]
@@ -34,6 +36,7 @@ def check_latency(latency: object) -> None:
         raise ValueError(f"a layer's latency must be a non-negative whole number of ticks, got {latency!r}")
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
     """A controller in a hierarchy, and a virtual body for the layer above it.
 
@@ -49,6 +52,8 @@ class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
 
     #: Base ticks from the percept a command is decided on to the tick the command takes effect.
     latency: int = 0
+    #: Subclasses name themselves; a layer without a name is named after its class.
+    name = ""
 
     def __init__(
         self,
@@ -67,7 +72,7 @@ class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
         self.latency = latency
         if name is not None:
             self.name = name
-        elif "name" not in type(self).__dict__:
+        elif not name_of(self):
             self.name = type(self).__name__
         #: The current belief state; the runner keeps it up to date.
         self.state: S = self.initial_state()
@@ -117,10 +122,12 @@ class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
 
     def __repr__(self) -> str:
         """Nested like Gymnasium wrappers: ``<Top<Middle<DeliveryBody>>>``."""
-        return f"<{self.name}{self.below!r}>"
+        return f"<{name_of(self)}{self.below!r}>"
 
 
-@dataclass(frozen=True, slots=True)
+# Generic dataclasses cannot be mypyc native classes; these are not on the hot path.
+@mypyc_attr(native_class=False)
+@dataclass(frozen=True)
 class LayerPercept(Generic[PB, CA]):
     """What a layer observes in one tick when seen as a plain controller."""
 
@@ -128,7 +135,8 @@ class LayerPercept(Generic[PB, CA]):
     above: CA
 
 
-@dataclass(frozen=True, slots=True)
+@mypyc_attr(native_class=False)
+@dataclass(frozen=True)
 class LayerController(Controller[Any, LayerPercept[PB, CA], tuple[CB, PA]], Generic[S, PB, CB, PA, CA]):
     """A layer read as a controller: its percept is (percept from below, command from above).
 

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-import functools
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any, Generic, TypeVar
 
-from situated.body import Body, VirtualBody
+from mypy_extensions import mypyc_attr
+
+from situated.body import Body, VirtualBody, name_of, period_of
 from situated.layer import Layer, check_latency
 from situated.trace import FIRST_TICK, Trace
 
@@ -27,7 +28,7 @@ class StopReason(Enum):
     """The requested number of ticks ran."""
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Boundary:
     """The traces across one boundary: what went up, and what came down.
 
@@ -40,8 +41,13 @@ class Boundary:
     percepts: Trace[Any]
     commands: Trace[Any] | None
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (Boundary, (self.lower, self.upper, self.percepts, self.commands))
 
-@dataclass(frozen=True, slots=True)
+
+@mypyc_attr(native_class=False)  # generic dataclasses cannot be native classes
+@dataclass(frozen=True)
 class RunResult(Generic[R]):
     """How a call to :meth:`Runner.run` ended."""
 
@@ -85,25 +91,24 @@ class Runner(Generic[R]):
         self.body, self.layers = levels_of(top)
         below: VirtualBody[Any, Any] = self.body
         for layer in self.layers:
-            if layer.period % below.period:
+            if period_of(layer) % period_of(below):
                 raise ValueError(
-                    f"layer {layer.name!r} runs every {layer.period} ticks, which is not a multiple of"
-                    f" the {below.period} of {below.name!r} below it"
+                    f"layer {name_of(layer)!r} runs every {period_of(layer)} ticks, which is not a"
+                    f" multiple of the {period_of(below)} of {name_of(below)!r} below it"
                 )
             below = layer
         for layer in self.layers:
             try:
                 check_latency(layer.latency)
             except ValueError as err:
-                raise ValueError(f"layer {layer.name!r}: {err}") from None
+                raise ValueError(f"layer {name_of(layer)!r}: {err}") from None
         self._latencies = tuple(layer.latency for layer in self.layers)
         self._delayed = any(self._latencies)
-        self._cycle = self.layers[-1].period if self.layers else 1
+        self._cycle = period_of(self.layers[-1]) if self.layers else 1
         # How many layers (counted from the bottom) run at each phase of the cycle.
         self._running = tuple(
-            sum(1 for layer in self.layers if phase % layer.period == 0) for phase in range(self._cycle)
+            sum(1 for layer in self.layers if phase % period_of(layer) == 0) for phase in range(self._cycle)
         )
-        self._loops: dict[tuple[bool, bool], Callable[..., Any]] = {}
         self._unroll = True  # the tests turn it off to compare with the general loop
         self.reset(reset_hierarchy=False)
 
@@ -114,7 +119,6 @@ class Runner(Generic[R]):
             for layer in self.layers:
                 layer.state = layer.initial_state()
         n = len(self.layers)
-        self._loops.clear()  # they hold the old traces' append methods
         self.tick = FIRST_TICK - 1
         self.report: R | None = None
         self._inbox: list[Any] = [None] * (n + 1)
@@ -126,13 +130,13 @@ class Runner(Generic[R]):
         # Per layer, the commands decided but not yet in effect: (tick they take effect, command).
         self._queues: tuple[deque[tuple[int, Any]], ...] = tuple(deque() for _ in self.layers)
         lower = [self.body, *self.layers]
-        upper = [layer.name for layer in self.layers] + ["runner"]
+        upper = [name_of(layer) for layer in self.layers] + ["runner"]
         self.boundaries = tuple(
             Boundary(
-                lower[i].name,
+                name_of(lower[i]),
                 upper[i],
-                Trace(period=lower[i + 1].period if i < n else self._cycle),
-                Trace(period=lower[i + 1].period) if i < n else None,
+                Trace(period=period_of(lower[i + 1]) if i < n else self._cycle),
+                Trace(period=period_of(lower[i + 1])) if i < n else None,
             )
             for i in range(n + 1)
         )
@@ -228,72 +232,44 @@ class Runner(Generic[R]):
         return RunResult(done, t, reason, report)
 
     def _run_every_tick(self, max_ticks: int, until: Callable[[R], bool] | None) -> RunResult[R]:
-        """The same loop as :meth:`run` when every layer runs every tick, unrolled for speed."""
-        key = (self.record, until is not None)
-        loop = self._loops.get(key)
-        if loop is None:
-            loop = self._loops[key] = _unrolled_loop(self, record=self.record, has_until=until is not None)
-        done, t, report, stopped, held = loop(max_ticks, until, self.tick, self.report, *self._held)
-        self._held[:] = held
+        """The loop of :meth:`run` for when every layer runs every tick with no latency.
+
+        Compiled (docs/speed.md), its calls to the body and layers are C calls.
+        """
+        body = self.body
+        layers = list(self.layers)
+        n = len(layers)
+        held = self._held
+        seen: list[Any] = [None] * n
+        record = self.record
+        pts = [b.percepts.data for b in self.boundaries]
+        cts = [b.commands.data for b in self.boundaries if b.commands is not None]
+        report = self.report
+        t = self.tick
+        done = 0
+        stopped = False
+        while done < max_ticks:
+            t += 1
+            done += 1
+            p: Any = body.sense()
+            for i in range(n):
+                seen[i] = p
+                p = layers[i].perceive(layers[i].state, p)
+            report = p
+            c = held[n]
+            for i in range(n - 1, -1, -1):
+                layer = layers[i]
+                c, layer.state = layer.step(layer.state, seen[i], c)
+                held[i] = c
+            body.act(c)
+            if record:
+                for i in range(n):
+                    pts[i].append(seen[i])
+                    cts[i].append(held[i])
+                pts[n].append(report)
+            if until is not None and until(report):
+                stopped = True
+                break
         self.tick = t
         self.report = report
         return RunResult(done, t, StopReason.UNTIL if stopped else StopReason.TICK_LIMIT, report)
-
-
-def _unrolled_loop(runner: Runner[Any], *, record: bool, has_until: bool) -> Callable[..., Any]:
-    """The tick loop for a hierarchy whose layers all run every tick, bound to ``runner``'s levels."""
-    n = len(runner.layers)
-    args: list[Any] = [runner.body.sense, runner.body.act]
-    for layer in runner.layers:
-        args += [layer, layer.perceive, layer.step]
-    if record:
-        for b in runner.boundaries:
-            args.append(b.percepts.data.append)
-            if b.commands is not None:
-                args.append(b.commands.data.append)
-    factory = _loop_factory(n, record=record, has_until=has_until)
-    loop: Callable[..., Any] = factory(*args)
-    return loop
-
-
-@functools.cache
-def _loop_factory(n: int, *, record: bool, has_until: bool) -> Callable[..., Callable[..., Any]]:
-    """Generate, once per shape of hierarchy, a factory for its unrolled tick loop.
-
-    The loop is the hot path of every simulation. Unrolling it over the
-    layers, with each layer's methods bound to local names, removes the list
-    indexing and inner loops of the general :meth:`Runner.run`; this is the
-    technique ``dataclasses`` uses to build ``__init__``. Layer k receives
-    percept ``p{k}`` and command ``c{k+1}``, and sends ``p{k+1}`` up and
-    ``c{k}`` down.
-    """
-    params = ["sense", "act"]
-    for k in range(n):
-        params += [f"L{k}", f"perceive{k}", f"step{k}"]
-    if record:
-        for k in range(n + 1):
-            params.append(f"rp{k}")
-            if k < n:
-                params.append(f"rc{k}")
-    cs = ", ".join(f"c{k}" for k in range(n + 1))
-    body = [f"def loop(max_ticks, until, t, report, {cs}):", "    done = 0", "    stopped = False"]
-    body += ["    while done < max_ticks:", "        t += 1", "        done += 1", "        p0 = sense()"]
-    for k in range(n):
-        body += [f"        s{k} = L{k}.state", f"        p{k + 1} = perceive{k}(s{k}, p{k})"]
-    body.append(f"        report = p{n}")
-    body += [f"        c{k}, L{k}.state = step{k}(s{k}, p{k}, c{k + 1})" for k in range(n - 1, -1, -1)]
-    body.append("        act(c0)")
-    if record:
-        for k in range(n + 1):
-            body.append(f"        rp{k}(p{k})")
-            if k < n:
-                body.append(f"        rc{k}(c{k})")
-    if has_until:
-        body += ["        if until(report):", "            stopped = True", "            break"]
-    body.append(f"    return done, t, report, stopped, [{cs}]")
-    source = f"def factory({', '.join(params)}):\n" + "\n".join("    " + line for line in body)
-    source += "\n    return loop\n"
-    namespace: dict[str, Any] = {}
-    exec(source, namespace)  # noqa: S102 - source built above from fixed templates, no user text
-    factory: Callable[..., Callable[..., Any]] = namespace["factory"]
-    return factory

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping, Sequence
-from typing import Generic, TypeVar, overload
+from typing import Final, Generic, TypeVar, overload
 
 __all__ = ["FIRST_TICK", "Trace"]
 
@@ -11,7 +11,7 @@ V = TypeVar("V")
 
 #: The first tick of every run. Time 0 is the initial belief state (the seed's
 #: ``assign(..., 0)``); the first percept arrives at tick 1 (the seed's ``arrived(1)``).
-FIRST_TICK = 1
+FIRST_TICK: Final = 1
 
 
 class Trace(Mapping[int, V], Generic[V]):

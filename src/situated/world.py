@@ -10,6 +10,9 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
+from typing import Any
+
+from mypy_extensions import mypyc_attr
 
 from situated.errors import SituatedError
 from situated.geometry import Point, Segment, SegmentGrid, SegmentTable, normalize_heading
@@ -17,7 +20,7 @@ from situated.geometry import Point, Segment, SegmentGrid, SegmentTable, normali
 __all__ = ["Pose", "UnknownLocationError", "World"]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Pose:
     """A position and a heading in degrees (0 east, counter-clockwise positive, in [0, 360))."""
 
@@ -36,7 +39,12 @@ class Pose:
         """Where the pose is."""
         return Point(self.x, self.y)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (Pose, (self.x, self.y, self.heading))
 
+
+@mypyc_attr(native_class=False)  # it derives from two exception classes
 class UnknownLocationError(SituatedError, KeyError):
     """A named location is not in the world."""
 
@@ -63,7 +71,7 @@ class World:
     def __init__(
         self,
         walls: Iterable[Segment] = (),
-        locations: Mapping[str, Point] | None = None,
+        locations: Mapping[str, Point | Sequence[float]] | None = None,
         start: Pose | None = None,
     ) -> None:
         """Build a world; walls get the ids ``wall-0``, ``wall-1``, ...."""

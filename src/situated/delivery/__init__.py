@@ -8,7 +8,7 @@ from situated.world import World
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
 from .middle import MiddleConfig, MiddleLayer, MiddleState, Progress
-from .top import PlanReport, TopLayer, TopState
+from .top import PlanReport, TopLayer, TopState, plan_finished
 
 __all__ = [
     "BodyConfig",
@@ -44,8 +44,3 @@ def delivery_robot(  # noqa: PLR0913 - each number of the robot is a keyword a u
         world.locations,
         period=top_period,
     )
-
-
-def plan_finished(report: PlanReport) -> bool:
-    """The runner's stop condition: the plan is done or the robot crashed."""
-    return report.done or report.crashed

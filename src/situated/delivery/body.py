@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
-from typing import NamedTuple
+from typing import Any, Final, NamedTuple
+
+from mypy_extensions import mypyc_attr
 
 from situated.body import Body
 from situated.errors import SituatedError
@@ -49,7 +51,7 @@ def _require(name: str, value: float, *, positive: bool = False) -> None:
         raise SituatedError(f"{name}: expected {kind} finite number, got {value!r}")
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class BodyConfig:
     """The body's numbers; the defaults are the book's robot."""
 
@@ -68,12 +70,18 @@ class BodyConfig:
         _require("whisker_angle", self.whisker_angle)
         _require("whisker_length", self.whisker_length, positive=True)
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (BodyConfig, (self.speed, self.turn, self.whisker_angle, self.whisker_length))
 
-_LEFT = Steer.LEFT
-_RIGHT = Steer.RIGHT
-_new_percept = tuple.__new__  # skips NamedTuple's Python-level __new__ in the hot path
+
+# Final, so that compiled code holds them in C variables instead of looking them up in the module's dict.
+_LEFT: Final = Steer.LEFT
+_RIGHT: Final = Steer.RIGHT
+_new_percept: Final = tuple.__new__  # skips NamedTuple's Python-level __new__ in the hot path
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class DeliveryBody(Body[BodyPercept, Steer]):
     """The book's delivery robot body, in a (possibly changing) :class:`World`."""
 
@@ -87,9 +95,14 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         # start), so each heading's move and whisker vectors are computed once.
         self._vectors: dict[float, tuple[float, float, float, float]] = {}
         self._turn = self.config.turn
+        # The vectors of the heading they were last looked up for; most ticks keep the heading.
+        self._vector_heading = math.nan
+        self._mx = self._my = self._wx = self._wy = 0.0
         self._grid = SegmentGrid(1.0, {})
         self._grid_version = -1
+        # The walls near the grid cell (_ci, _cj); the robot stays in one cell for a few ticks.
         self._near: SegmentTable | None = None
+        self._ci = self._cj = 0
         self.reset()
 
     def reset(self) -> None:
@@ -114,25 +127,51 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         self._vectors[heading] = v
         return v
 
+    def _use_heading(self, heading: float) -> None:
+        """Make ``heading``'s move and whisker vectors the current ones."""
+        v = self._vectors.get(heading)
+        if v is None:
+            v = self._vectors_for(heading)
+        self._mx, self._my, self._wx, self._wy = v
+        self._vector_heading = heading
+
     def _regrid(self) -> None:
         """The world's walls changed: fetch its grid and look the walls up again here."""
         cfg = self.config
         # The margin covers rounding at cell edges; missing a wall is never an option.
         reach = max(cfg.speed, cfg.whisker_length) * 1.01 + 1e-6
-        self._grid = self.world.wall_grid(reach, max(1.0, reach / 2))
+        self._use_grid(self.world.wall_grid(reach, max(1.0, reach / 2)))
+
+    def _use_grid(self, grid: SegmentGrid) -> None:
+        """Look walls up in ``grid`` from now on, starting at the current position."""
+        self._grid = grid
         self._grid_version = self.world.version
-        self._near = self._grid.near(self.x, self.y)
+        self._ci = math.floor(self.x / grid.cell)
+        self._cj = math.floor(self.y / grid.cell)
+        self._near = grid.cells.get((self._ci, self._cj))
+
+    def _walls_near(self, x: float, y: float) -> SegmentTable | None:
+        """The walls that may be within reach of (x, y): :meth:`SegmentGrid.near`, remembering the cell."""
+        size = self._grid.cell
+        i = math.floor(x / size)
+        j = math.floor(y / size)
+        if i != self._ci or j != self._cj:
+            self._ci = i
+            self._cj = j
+            self._near = self._grid.cells.get((i, j))
+        return self._near
 
     def sense(self) -> BodyPercept:
         """Position, compass, and whether the whisker touches a wall."""
         if self.world.version != self._grid_version:
             self._regrid()
         x, y, heading = self.x, self.y, self.heading
-        walls = self._near
+        walls = self._walls_near(x, y)
         whisker = False
         if walls is not None:
-            v = self._vectors.get(heading) or self._vectors_for(heading)
-            whisker = segment_hits_any(x, y, x + v[2], y + v[3], walls)
+            if heading != self._vector_heading:
+                self._use_heading(heading)
+            whisker = segment_hits_any(x, y, x + self._wx, y + self._wy, walls)
         percept: BodyPercept = _new_percept(BodyPercept, (x, y, heading, whisker, self.crashed))
         return percept
 
@@ -150,15 +189,16 @@ class DeliveryBody(Body[BodyPercept, Steer]):
             heading -= self._turn
             if heading < 0.0:
                 heading = normalize_heading(heading)
-        v = self._vectors.get(heading) or self._vectors_for(heading)
+        if heading != self._vector_heading:
+            self._use_heading(heading)
         x, y = self.x, self.y
-        nx = x + v[0]
-        ny = y + v[1]
+        nx = x + self._mx
+        ny = y + self._my
         if self.world.version != self._grid_version:
             self._regrid()
-        walls = self._near
+        walls = self._walls_near(x, y)
         if walls is not None and segment_hits_any(x, y, nx, ny, walls):
             self.crashed = True
             return
         self.x, self.y, self.heading = nx, ny, heading
-        self._near = self._grid.near(nx, ny)
+        self._walls_near(nx, ny)

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from math import atan2, degrees
-from math import sqrt as _sqrt
-from typing import NamedTuple
+from typing import Any, Final, NamedTuple
+
+from mypy_extensions import mypyc_attr
 
 from situated.body import VirtualBody
 from situated.errors import SituatedError
@@ -18,7 +18,7 @@ from .body import BodyPercept, Steer
 __all__ = ["MiddleConfig", "MiddleLayer", "MiddleState", "Progress"]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Progress:
     """What the middle layer tells the top layer at one tick."""
 
@@ -29,10 +29,14 @@ class Progress:
     crashed: bool = False
     """The body has crashed."""
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (Progress, (self.arrived, self.gave_up, self.crashed))
+
 
 # Every Progress there can be, built once: the hot path never allocates one.
-_PROGRESS = tuple(Progress(bool(i & 4), bool(i & 2), bool(i & 1)) for i in range(8))
-NOTHING = _PROGRESS[0]
+_PROGRESS: Final = tuple(Progress(bool(i & 4), bool(i & 2), bool(i & 1)) for i in range(8))
+NOTHING: Final = _PROGRESS[0]
 
 
 class MiddleState(NamedTuple):
@@ -45,7 +49,7 @@ class MiddleState(NamedTuple):
     leg_ticks: int
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class MiddleConfig:
     """The middle layer's numbers; the defaults are the seed's."""
 
@@ -66,11 +70,18 @@ class MiddleConfig:
         if g is not None and (isinstance(g, bool) or not isinstance(g, int) or g < 1):
             raise SituatedError(f"give_up_after: expected a positive whole number of ticks, got {g!r}")
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (MiddleConfig, (self.straight_within, self.arrive_within, self.give_up_after))
 
-_LEFT, _STRAIGHT, _RIGHT = Steer.LEFT, Steer.STRAIGHT, Steer.RIGHT
-_new_state = tuple.__new__
+
+_LEFT: Final = Steer.LEFT
+_STRAIGHT: Final = Steer.STRAIGHT
+_RIGHT: Final = Steer.RIGHT
+_new_state: Final = tuple.__new__
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None"]):
     """The seed's middle layer.
 
@@ -108,7 +119,7 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
             return _PROGRESS[1] if crashed else NOTHING
         dx = percept[0] - goal.x
         dy = percept[1] - goal.y
-        arrived = _sqrt(dx * dx + dy * dy) < self._arrive_within
+        arrived = math.sqrt(dx * dx + dy * dy) < self._arrive_within
         limit = self._give_up_after
         gave_up = limit is not None and leg_ticks >= limit
         if arrived or gave_up or crashed:
@@ -160,7 +171,7 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         if command is None:
             return _STRAIGHT, nxt
         d = (
-            degrees(atan2(command.y - percept[1], command.x - percept[0])) - percept[2] + 540.0
+            math.degrees(math.atan2(command.y - percept[1], command.x - percept[0])) - percept[2] + 540.0
         ) % 360.0 - 180.0
         within = self._straight_within
         if d > within:

@@ -155,9 +155,7 @@ class NoisyBody(DeliveryBody):
         """As the exact body, with room in the wall grid for a stretched move."""
         cfg = self.config
         reach = max(cfg.speed * _MAX_STRETCH, cfg.whisker_length) * 1.01 + 1e-6
-        self._grid = self.world.wall_grid(reach, max(1.0, reach / 2))
-        self._grid_version = self.world.version
-        self._near = self._grid.near(self.x, self.y)
+        self._use_grid(self.world.wall_grid(reach, max(1.0, reach / 2)))
 
     def true_percept(self) -> BodyPercept:
         """What exact sensors would report now."""
@@ -202,7 +200,7 @@ class NoisyBody(DeliveryBody):
         nx, ny = x + step * math.cos(rad), y + step * math.sin(rad)
         if self.world.version != self._grid_version:
             self._regrid()
-        walls = self._near
+        walls = self._walls_near(x, y)
         if walls is not None and segment_hits_any(x, y, nx, ny, walls):
             if n.contact is Contact.CRASH:
                 self.crashed = True
@@ -210,4 +208,4 @@ class NoisyBody(DeliveryBody):
                 self.heading = normalize_heading(heading + n.bump_turn)
             return
         self.x, self.y, self.heading = nx, ny, heading
-        self._near = self._grid.near(nx, ny)
+        self._walls_near(nx, ny)

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any, Final
+
+from mypy_extensions import mypyc_attr
 
 from situated.body import VirtualBody
 from situated.errors import SituatedError
@@ -12,10 +15,10 @@ from situated.layer import Layer
 
 from .middle import NOTHING, Progress
 
-__all__ = ["PlanReport", "TopLayer", "TopState"]
+__all__ = ["PlanReport", "TopLayer", "TopState", "plan_finished"]
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class TopState:
     """The seed's two fluents: ``to_do``, the pending locations, and the current goal.
 
@@ -26,8 +29,12 @@ class TopState:
     to_do: tuple[str, ...]
     goal: str | None = None
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (TopState, (self.to_do, self.goal))
 
-@dataclass(frozen=True, slots=True)
+
+@dataclass(frozen=True)
 class PlanReport:
     """What the top layer tells the runner at one tick."""
 
@@ -39,11 +46,16 @@ class PlanReport:
     """The plan is finished: its last location was reached or given up on."""
     crashed: bool = False
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
+        return (PlanReport, (self.arrived, self.gave_up, self.done, self.crashed))
 
-_QUIET = PlanReport()
-_CRASHED = PlanReport(crashed=True)
+
+_QUIET: Final = PlanReport()
+_CRASHED: Final = PlanReport(crashed=True)
 
 
+@mypyc_attr(allow_interpreted_subclasses=True)
 class TopLayer(Layer[TopState, Progress, "Point | None", PlanReport, None]):
     """The seed's top layer.
 
@@ -119,3 +131,8 @@ class TopLayer(Layer[TopState, Progress, "Point | None", PlanReport, None]):
             return self.locations[name]
         except KeyError:
             raise SituatedError(f"location {name!r} in the plan is no longer in the world") from None
+
+
+def plan_finished(report: PlanReport) -> bool:
+    """The runner's stop condition: the plan is done or the robot crashed."""
+    return report.done or report.crashed
