@@ -8,6 +8,7 @@ from fractions import Fraction
 from hypothesis import given
 from hypothesis import strategies as st
 
+from situated.delivery.middle import _DEGREES
 from situated.geometry import (
     Point,
     Segment,
@@ -150,3 +151,9 @@ def test_bearing_points_at_the_target(fx, fy, dx, dy):
     norm = math.hypot(dx, dy)
     assert math.isclose(math.cos(b), dx / norm, abs_tol=1e-9)
     assert math.isclose(math.sin(b), dy / norm, abs_tol=1e-9)
+
+
+@given(st.floats(allow_nan=False, allow_infinity=False, min_value=-1e300, max_value=1e300))
+def test_the_middle_layers_degree_factor_is_math_degrees(x):
+    """The middle layer's hot path multiplies by a constant instead of calling math.degrees: same bits."""
+    assert x * _DEGREES == math.degrees(x)

@@ -79,6 +79,7 @@ class BodyConfig:
 _LEFT: Final = Steer.LEFT
 _RIGHT: Final = Steer.RIGHT
 _new_percept: Final = tuple.__new__  # skips NamedTuple's Python-level __new__ in the hot path
+_BodyPercept: Final = BodyPercept  # read once, not from the module's dict every tick
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)
@@ -172,7 +173,7 @@ class DeliveryBody(Body[BodyPercept, Steer]):
             if heading != self._vector_heading:
                 self._use_heading(heading)
             whisker = segment_hits_any(x, y, x + self._wx, y + self._wy, walls)
-        percept: BodyPercept = _new_percept(BodyPercept, (x, y, heading, whisker, self.crashed))
+        percept: BodyPercept = _new_percept(_BodyPercept, (x, y, heading, whisker, self.crashed))
         return percept
 
     def act(self, command: Steer) -> None:

@@ -79,6 +79,11 @@ _LEFT: Final = Steer.LEFT
 _STRAIGHT: Final = Steer.STRAIGHT
 _RIGHT: Final = Steer.RIGHT
 _new_state: Final = tuple.__new__
+# Read once: compiled code would look a class or a math function up in a module's dict on every call.
+_MiddleState: Final = MiddleState
+_atan2: Final = math.atan2
+#: ``x * _DEGREES`` is ``math.degrees(x)`` bit for bit: CPython multiplies by the same constant.
+_DEGREES: Final = 180.0 / math.pi
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)
@@ -162,16 +167,16 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         """Both at once; the runner's hot path, so :meth:`command` and :meth:`transition` are inlined."""
         prev, leg_ticks = state
         nxt: MiddleState = (
-            _new_state(MiddleState, (prev, leg_ticks + self.period))
+            _new_state(_MiddleState, (prev, leg_ticks + self.period))
             if command is prev or command == prev
-            else _new_state(MiddleState, (command, self.period))
+            else _new_state(_MiddleState, (command, self.period))
         )
         if percept[3]:  # whisker
             return _LEFT, nxt
         if command is None:
             return _STRAIGHT, nxt
         d = (
-            math.degrees(math.atan2(command.y - percept[1], command.x - percept[0])) - percept[2] + 540.0
+            _atan2(command.y - percept[1], command.x - percept[0]) * _DEGREES - percept[2] + 540.0
         ) % 360.0 - 180.0
         within = self._straight_within
         if d > within:
