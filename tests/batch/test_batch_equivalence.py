@@ -206,3 +206,21 @@ def test_goals_on_the_steering_thresholds_match(bearing, offset):
     angle = math.radians(90.0 + bearing + offset)
     world = World((), {"g": Point(50 * math.cos(angle), 50 * math.sin(angle))}, Pose(0.0, 0.0, 90.0))
     compare(world, [RobotSpec(("g",), max_ticks=200)], ticks=200)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    walls=wall_lists,
+    locations=location_maps,
+    heading=st.integers(0, 359),
+    turn=st.sampled_from([1.0, 18.0, 90.0, 180.0, 359.0]),
+    arrive=st.sampled_from([0.5, 3.0, 7.25]),
+    data=st.data(),
+)
+def test_whole_degree_headings_match(walls, locations, heading, turn, arrive, data):
+    """Whole-degree headings turned by whole degrees (kept as table indices) match the single engine."""
+    world = World([Segment(Point(a, b), Point(c, d)) for a, b, c, d in walls], dict(locations.items()))
+    plan = tuple(data.draw(st.lists(st.sampled_from(sorted(locations)), min_size=1, max_size=3)))
+    start = Pose(data.draw(coords), data.draw(coords), float(heading))
+    spec = RobotSpec(plan, 0, start, BodyConfig(turn=turn), MiddleConfig(arrive_within=arrive), max_ticks=400)
+    compare(world, [spec], ticks=400)

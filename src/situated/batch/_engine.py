@@ -304,7 +304,6 @@ class Batch:
         start = spec.start if spec.start is not None else world.start
         fs = self._fst[i]
         fs[k.X], fs[k.Y], fs[k.H] = start.x, start.y, start.heading
-        fs[k.VEC_H] = fs[k.ALT_H] = math.nan  # no vectors computed yet
         ist = self._ist[i]
         ist[k.ACTIVE] = 1
         ist[k.GOAL] = -1
@@ -499,20 +498,11 @@ class Batch:
                 ev, ev_count, log = self._kernel(first, 0, record)
                 ran = first - t0
         self.tick = t0 + ran
-        return ran, self._gather(ev, ev_count), log
+        return ran, self._gather(ev, ev_count, t0, self.tick), log
 
-    def _gather(self, ev: I64, ev_count: I64) -> Events:
-        have = np.arange(ev.shape[1])[None, :] < ev_count[:, None]
-        robots = np.nonzero(have)[0].astype(np.int64)
-        rows = ev[have]
-        order = np.lexsort((robots, rows[:, 0]))
-        return Events(
-            rows[order, 0].copy(),
-            robots[order],
-            rows[order, 1].copy(),
-            rows[order, 2].copy(),
-            tuple(self._names),
-        )
+    def _gather(self, ev: I64, ev_count: I64, t0: int, t_end: int) -> Events:
+        tick, robot, kind, code = k.gather_events(ev, ev_count, t0, t_end)
+        return Events(tick, robot, kind, code, tuple(self._names))
 
     # -- state -----------------------------------------------------------------
 

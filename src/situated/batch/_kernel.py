@@ -34,8 +34,8 @@ _D2R = math.pi / 180.0  # CPython's math.radians multiplies by this constant
 _R2D = 180.0 / math.pi  # and math.degrees by this one
 
 # Columns of the per-robot float state.
-X, Y, H, PGX, PGY, MVX, MVY, WVX, WVY, VEC_H, ALT_H, ALT_MVX, ALT_MVY, ALT_WVX, ALT_WVY = range(15)
-N_FSTATE = 16  # padded to 128 bytes a robot
+X, Y, H, PGX, PGY = range(5)
+N_FSTATE = 5
 # Columns of the per-robot integer state.
 (
     CRASHED,
@@ -274,8 +274,283 @@ def _tie(ist: np.ndarray, ev: np.ndarray, ev_count: np.ndarray, i: int, t: int, 
     ist[i, TIE_COUNT] += 1
 
 
+def _inline_copy(fn: F) -> F:
+    """A copy of the jitted ``fn`` whose body numba puts in place of each call."""
+    return cast("F", numba.njit(nogil=True, error_model="numpy", inline="always")(cast("Any", fn).py_func))
+
+
+# No reference counting in the robot loop: it allocates nothing, and the counts numba keeps on
+# the arrays it hands to inlined helpers cost about a tenth of a tick.
+_NO_REFCOUNTS: dict[str, Any] = {"_nrt": False}
+
+
+def _jit_uncounted(fn: F) -> F:
+    """:func:`_jit` without reference counting, for functions that allocate nothing."""
+    return cast("F", numba.njit(cache=True, nogil=True, error_model="numpy", **_NO_REFCOUNTS)(fn))
+
+
+# The robot loop's copies of hits and _vectors_at (the vector env's kernels keep the calls): a call
+# passes the walls array field by field, up to twice a tick.
+_hits_inline = _inline_copy(hits)
+_vectors_inline = _inline_copy(_vectors_at)
+
+
+@_jit_uncounted
+def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop of the batched engine, kept in one piece
+    i: int,
+    t0: int,
+    t_end: int,
+    stop_mask: int,
+    fst: np.ndarray,
+    ist: np.ndarray,
+    fpar: np.ndarray,
+    ipar: np.ndarray,
+    plans: np.ndarray,
+    loc_xy: np.ndarray,
+    gf: np.ndarray,
+    gi: np.ndarray,
+    cells: np.ndarray,
+    walls: np.ndarray,
+    table: np.ndarray,
+    ev: np.ndarray,
+    ev_count: np.ndarray,
+    cmd_log: np.ndarray,
+) -> None:
+    """Robot ``i``'s ticks ``t0 + 1`` to ``t_end`` (see :func:`run_robots`)."""
+    x = fst[i, X]
+    y = fst[i, Y]
+    h = fst[i, H]
+    pgx = fst[i, PGX]
+    pgy = fst[i, PGY]
+    crashed = ist[i, CRASHED] != 0
+    has_prev = ist[i, HAS_PREV] != 0
+    leg = ist[i, LEG]
+    todo = ist[i, TODO]
+    goal = ist[i, GOAL]
+    moves = ist[i, MOVES]
+    wticks = ist[i, WHISKER_TICKS]
+    arrivals = ist[i, ARRIVALS]
+    cmd = ist[i, LAST_CMD]
+    speed = fpar[i, SPEED]
+    turn = fpar[i, TURN]
+    wangle = fpar[i, WANGLE]
+    wlen = fpar[i, WLEN]
+    within = fpar[i, WITHIN]
+    arrive = fpar[i, ARRIVE]
+    # Beyond this squared distance the goal is neither reached nor a tie, and the square root can wait.
+    far = arrive * (1.0 + 1e-9) + 1e-6
+    far2 = far * far
+    # For the steering's quick test (see below): the threshold's direction.
+    quick = speed > 0.0 and 0.0 < within < 180.0
+    cw = math.cos(within * _D2R)
+    sw = math.sin(within * _D2R)
+    give_up = ipar[i, GIVE_UP]
+    max_ticks = ipar[i, MAX_TICKS]
+    poff = ipar[i, PLAN_OFF]
+    plen = ipar[i, PLAN_LEN]
+    w = ipar[i, WORLD]
+    grp = ipar[i, GROUP]
+    # The world's grid, and the goal's position: neither changes during a call.
+    ox = gf[w, G_OX]
+    oy = gf[w, G_OY]
+    cell = gf[w, G_CELL]
+    gnx = gi[w, G_NX]
+    gny = gi[w, G_NY]
+    goff = gi[w, G_OFF]
+    gx = loc_xy[goal, 0] if goal >= 0 else 0.0
+    gy = loc_xy[goal, 1] if goal >= 0 else 0.0
+    log = cmd_log.shape[1] >= t_end - t0
+    active = True
+    mvx, mvy, wvx, wvy = _vectors_inline(h, table, grp, speed, wangle, wlen)
+    # Whole-degree headings turned by whole degrees stay whole: the table's row is then kept as an index.
+    td = int(turn) if 0.0 <= turn < 360.0 and int(turn) == turn else -1
+    hd = int(h) if 0.0 <= h < 360.0 and int(h) == h else -1
+    whole = td >= 0 and hd >= 0
+    ist[i, STOP_TICK] = 0
+    for t in range(t0 + 1, t_end + 1):
+        kinds = 0
+        # (1) The body senses: the whisker, at the current pose, in the cell cell_range finds.
+        fi = math.floor((x - ox) / cell)
+        fj = math.floor((y - oy) / cell)
+        lo = 0
+        near = 0
+        hi = 0
+        if 0 <= fi < gnx and 0 <= fj < gny:
+            c = goff + int(fi) * gny + int(fj)
+            lo = cells[c, 0]
+            near = cells[c, 1]
+            hi = cells[c + 1, 0]
+        whisker = False
+        if hi > lo:
+            whisker, weak = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
+            if weak:
+                _tie(ist, ev, ev_count, i, t, TIE_WHISKER)
+                kinds |= EV_TIE
+        wticks += whisker
+        # (2) The middle layer perceives, against the previous goal.
+        arrived = False
+        if has_prev:
+            dx = x - pgx
+            dy = y - pgy
+            d2 = dx * dx + dy * dy
+            if d2 <= far2:
+                dist = math.sqrt(d2)
+                arrived = dist < arrive
+                if abs(dist - arrive) <= EPS:
+                    _tie(ist, ev, ev_count, i, t, TIE_ARRIVE)
+                    kinds |= EV_TIE
+        gave_up = has_prev and give_up > 0 and leg >= give_up
+        # (3) The top layer perceives and steps.
+        finished = False
+        if arrived or gave_up:
+            if arrived:
+                arrivals += 1
+                kinds |= EV_ARRIVED
+                _event(ev, ev_count, i, t, EV_ARRIVED, plans[poff + todo - 1])
+            else:
+                kinds |= EV_GAVE_UP
+                _event(ev, ev_count, i, t, EV_GAVE_UP, plans[poff + todo - 1])
+            finished = todo >= plen or crashed
+            if todo < plen:
+                goal = plans[poff + todo]
+                todo += 1
+                gx = loc_xy[goal, 0]
+                gy = loc_xy[goal, 1]
+        elif crashed:
+            finished = True
+        elif goal < 0:
+            if todo < plen:
+                goal = plans[poff + todo]
+                todo += 1
+                gx = loc_xy[goal, 0]
+                gy = loc_xy[goal, 1]
+            else:
+                finished = True
+        # (4) The middle layer steps: remember the goal, choose the steering.
+        have = goal >= 0
+        if have == has_prev and (not have or (gx == pgx and gy == pgy)):
+            leg += 1
+        else:
+            has_prev = have
+            pgx = gx if have else 0.0
+            pgy = gy if have else 0.0
+            leg = 1
+        # The goal's direction against the heading (the move vector), by products:
+        # u and v are |g| cos and sin of the bearing, a and b sin(bearing -/+ within).
+        # Where they are 1e-7 clear of every threshold (thousands of times the
+        # 1e-9 that makes a tie, millions of times their rounding) they decide as
+        # atan2 would; only otherwise is the bearing computed, as the core does.
+        ex = gx - x
+        ey = gy - y
+        u = ex * mvx + ey * mvy
+        v = ey * mvx - ex * mvy
+        m = 1e-7 * (abs(u) + abs(v))
+        a = v * cw - u * sw
+        b = v * cw + u * sw
+        go_left = (v > m) & (a > m)
+        go_right = (v < -m) & (b < -m)
+        go_straight = (a < -m) & (b > m) & ((u > 0.0) | (abs(v) > m))
+        if whisker:
+            cmd = CMD_LEFT
+        elif not have:
+            cmd = CMD_STRAIGHT
+        elif quick and go_left:
+            cmd = CMD_LEFT
+        elif quick and go_right:
+            cmd = CMD_RIGHT
+        elif quick and go_straight:
+            cmd = CMD_STRAIGHT
+        else:
+            d = mod360(math.atan2(ey, ex) * _R2D - h + 540.0) - 180.0
+            if abs(d - within) <= EPS or abs(d + within) <= EPS or d < -180.0 + EPS or d > 180.0 - EPS:
+                _tie(ist, ev, ev_count, i, t, TIE_STEER)
+                kinds |= EV_TIE
+            if d > within:
+                cmd = CMD_LEFT
+            elif d < -within:
+                cmd = CMD_RIGHT
+            else:
+                cmd = CMD_STRAIGHT
+        if log:
+            cmd_log[i, t - t0 - 1] = cmd
+        # (5) The body acts: turn, then move unless the move touches a wall.
+        if not crashed:
+            nh = h
+            nd = hd
+            if cmd == CMD_LEFT:
+                nh = h + turn
+                if nh >= 360.0:
+                    nh = normalize(nh)
+                nd = hd + td
+                if nd >= 360:
+                    nd -= 360
+            elif cmd == CMD_RIGHT:
+                nh = h - turn
+                if nh < 0.0:
+                    nh = normalize(nh)
+                nd = hd - td
+                if nd < 0:
+                    nd += 360
+            if whole:
+                nmvx = table[grp, nd, 0]
+                nmvy = table[grp, nd, 1]
+                nwvx = table[grp, nd, 2]
+                nwvy = table[grp, nd, 3]
+            else:
+                nmvx, nmvy, nwvx, nwvy = _vectors_inline(nh, table, grp, speed, wangle, wlen)
+            nx = x + nmvx
+            ny = y + nmvy
+            hit = False
+            if near > lo:
+                hit, weak = _hits_inline(x, y, nx, ny, speed, walls, lo, near)
+                if weak:
+                    _tie(ist, ev, ev_count, i, t, TIE_CRASH)
+                    kinds |= EV_TIE
+            if hit:
+                crashed = True
+            else:
+                x = nx
+                y = ny
+                h = nh
+                hd = nd
+                mvx, mvy, wvx, wvy = nmvx, nmvy, nwvx, nwvy
+                moves += 1
+        if finished:
+            kinds |= EV_CRASHED if crashed else EV_DONE
+            _event(ev, ev_count, i, t, EV_CRASHED if crashed else EV_DONE, -1)
+            ist[i, OUTCOME] = OUT_CRASHED if crashed else OUT_DONE
+            ist[i, END_TICK] = t
+            active = False
+        elif t >= max_ticks:
+            kinds |= EV_TIMED_OUT
+            _event(ev, ev_count, i, t, EV_TIMED_OUT, -1)
+            ist[i, OUTCOME] = OUT_TIMED_OUT
+            ist[i, END_TICK] = t
+            active = False
+        if kinds & stop_mask:
+            ist[i, STOP_TICK] = t
+            break
+        if not active:
+            break
+    fst[i, X] = x
+    fst[i, Y] = y
+    fst[i, H] = h
+    fst[i, PGX] = pgx
+    fst[i, PGY] = pgy
+    ist[i, ACTIVE] = active
+    ist[i, CRASHED] = crashed
+    ist[i, HAS_PREV] = has_prev
+    ist[i, LEG] = leg
+    ist[i, TODO] = todo
+    ist[i, GOAL] = goal
+    ist[i, MOVES] = moves
+    ist[i, WHISKER_TICKS] = wticks
+    ist[i, ARRIVALS] = arrivals
+    ist[i, LAST_CMD] = cmd
+
+
 @_pjit
-def run_robots(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop of the batched engine, kept in one piece
+def run_robots(  # noqa: PLR0913, PLR0917 - plain arrays in
     t0: int,
     t_end: int,
     stop_mask: int,
@@ -304,235 +579,62 @@ def run_robots(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop
     they do not see each other); robots near each other in it share the walls
     in the cache.
     """
-    n = fst.shape[0]
-    log = cmd_log.shape[1] >= t_end - t0
-    for q in numba.prange(n):
+    for q in numba.prange(order.shape[0]):
         i = order[q]
-        if ist[i, ACTIVE] == 0:
-            continue
-        x = fst[i, X]
-        y = fst[i, Y]
-        h = fst[i, H]
-        pgx = fst[i, PGX]
-        pgy = fst[i, PGY]
-        mvx = fst[i, MVX]
-        mvy = fst[i, MVY]
-        wvx = fst[i, WVX]
-        wvy = fst[i, WVY]
-        vec_h = fst[i, VEC_H]
-        alt_h = fst[i, ALT_H]
-        alt_mvx = fst[i, ALT_MVX]
-        alt_mvy = fst[i, ALT_MVY]
-        alt_wvx = fst[i, ALT_WVX]
-        alt_wvy = fst[i, ALT_WVY]
-        crashed = ist[i, CRASHED] != 0
-        has_prev = ist[i, HAS_PREV] != 0
-        leg = ist[i, LEG]
-        todo = ist[i, TODO]
-        goal = ist[i, GOAL]
-        moves = ist[i, MOVES]
-        wticks = ist[i, WHISKER_TICKS]
-        arrivals = ist[i, ARRIVALS]
-        speed = fpar[i, SPEED]
-        turn = fpar[i, TURN]
-        wangle = fpar[i, WANGLE]
-        wlen = fpar[i, WLEN]
-        within = fpar[i, WITHIN]
-        # For the steering's quick test (see below): the threshold's direction.
-        quick = speed > 0.0 and 0.0 < within < 180.0
-        cw = math.cos(within * _D2R)
-        sw = math.sin(within * _D2R)
-        arrive = fpar[i, ARRIVE]
-        give_up = ipar[i, GIVE_UP]
-        max_ticks = ipar[i, MAX_TICKS]
-        poff = ipar[i, PLAN_OFF]
-        plen = ipar[i, PLAN_LEN]
-        w = ipar[i, WORLD]
-        grp = ipar[i, GROUP]
-        ist[i, STOP_TICK] = 0
-        for t in range(t0 + 1, t_end + 1):
-            kinds = 0
-            # (1) The body senses: the whisker, at the current pose.
-            if h != vec_h:
-                mvx, mvy, wvx, wvy = _vectors_at(h, table, grp, speed, wangle, wlen)
-                vec_h = h
-            lo, near, hi = cell_range(x, y, w, gf, gi, cells)
-            whisker = False
-            if hi > lo:
-                whisker, weak = hits(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
-                if weak:
-                    _tie(ist, ev, ev_count, i, t, TIE_WHISKER)
-                    kinds |= EV_TIE
-            if whisker:
-                wticks += 1
-            # (2) The middle layer perceives, against the previous goal.
-            arrived = False
-            gave_up = False
-            if has_prev:
-                dx = x - pgx
-                dy = y - pgy
-                dist = math.sqrt(dx * dx + dy * dy)
-                arrived = dist < arrive
-                if abs(dist - arrive) <= EPS:
-                    _tie(ist, ev, ev_count, i, t, TIE_ARRIVE)
-                    kinds |= EV_TIE
-                gave_up = give_up > 0 and leg >= give_up
-            # (3) The top layer perceives and steps.
-            finished = False
-            if arrived or gave_up:
-                if arrived:
-                    arrivals += 1
-                    kinds |= EV_ARRIVED
-                    _event(ev, ev_count, i, t, EV_ARRIVED, plans[poff + todo - 1])
-                else:
-                    kinds |= EV_GAVE_UP
-                    _event(ev, ev_count, i, t, EV_GAVE_UP, plans[poff + todo - 1])
-                finished = todo >= plen or crashed
-                if todo < plen:
-                    goal = plans[poff + todo]
-                    todo += 1
-            elif crashed:
-                finished = True
-            elif goal < 0:
-                if todo < plen:
-                    goal = plans[poff + todo]
-                    todo += 1
-                else:
-                    finished = True
-            # (4) The middle layer steps: remember the goal, choose the steering.
-            have = goal >= 0
-            gx = 0.0
-            gy = 0.0
-            if have:
-                gx = loc_xy[goal, 0]
-                gy = loc_xy[goal, 1]
-            if have == has_prev and (not have or (gx == pgx and gy == pgy)):
-                leg += 1
-            else:
-                has_prev = have
-                pgx = gx
-                pgy = gy
-                leg = 1
-            if whisker:
-                cmd = CMD_LEFT
-            elif not have:
-                cmd = CMD_STRAIGHT
-            else:
-                # The goal's direction against the heading (the move vector), by products:
-                # u and v are |g| cos and sin of the bearing, a and b sin(bearing -/+ within).
-                # Where they are 1e-7 clear of every threshold (thousands of times the
-                # 1e-9 that makes a tie, millions of times their rounding) they decide as
-                # atan2 would; only otherwise is the bearing computed, as the core does.
-                ex = gx - x
-                ey = gy - y
-                u = ex * mvx + ey * mvy
-                v = ey * mvx - ex * mvy
-                m = 1e-7 * (abs(u) + abs(v))
-                a = v * cw - u * sw
-                b = v * cw + u * sw
-                if quick and v > m and a > m:
-                    cmd = CMD_LEFT
-                elif quick and v < -m and b < -m:
-                    cmd = CMD_RIGHT
-                elif quick and a < -m and b > m and (u > 0.0 or abs(v) > m):
-                    cmd = CMD_STRAIGHT
-                else:
-                    d = mod360(math.atan2(ey, ex) * _R2D - h + 540.0) - 180.0
-                    if (
-                        abs(d - within) <= EPS
-                        or abs(d + within) <= EPS
-                        or d < -180.0 + EPS
-                        or d > 180.0 - EPS
-                    ):
-                        _tie(ist, ev, ev_count, i, t, TIE_STEER)
-                        kinds |= EV_TIE
-                    if d > within:
-                        cmd = CMD_LEFT
-                    elif d < -within:
-                        cmd = CMD_RIGHT
-                    else:
-                        cmd = CMD_STRAIGHT
-            if log:
-                cmd_log[i, t - t0 - 1] = cmd
-            # (5) The body acts: turn, then move unless the move touches a wall.
-            if not crashed:
-                nh = h
-                if cmd == CMD_LEFT:
-                    nh = h + turn
-                    if nh >= 360.0:
-                        nh = normalize(nh)
-                elif cmd == CMD_RIGHT:
-                    nh = h - turn
-                    if nh < 0.0:
-                        nh = normalize(nh)
-                if nh != vec_h:
-                    # Steering often swings between two headings: keep the other one's vectors.
-                    if nh == alt_h:
-                        alt_h, vec_h = vec_h, alt_h
-                        mvx, alt_mvx = alt_mvx, mvx
-                        mvy, alt_mvy = alt_mvy, mvy
-                        wvx, alt_wvx = alt_wvx, wvx
-                        wvy, alt_wvy = alt_wvy, wvy
-                    else:
-                        alt_h, alt_mvx, alt_mvy, alt_wvx, alt_wvy = vec_h, mvx, mvy, wvx, wvy
-                        mvx, mvy, wvx, wvy = _vectors_at(nh, table, grp, speed, wangle, wlen)
-                        vec_h = nh
-                nx = x + mvx
-                ny = y + mvy
-                hit = False
-                if near > lo:
-                    hit, weak = hits(x, y, nx, ny, speed, walls, lo, near)
-                    if weak:
-                        _tie(ist, ev, ev_count, i, t, TIE_CRASH)
-                        kinds |= EV_TIE
-                if hit:
-                    crashed = True
-                else:
-                    x = nx
-                    y = ny
-                    h = nh
-                    moves += 1
-            ist[i, LAST_CMD] = cmd
-            if finished:
-                kinds |= EV_CRASHED if crashed else EV_DONE
-                _event(ev, ev_count, i, t, EV_CRASHED if crashed else EV_DONE, -1)
-                ist[i, OUTCOME] = OUT_CRASHED if crashed else OUT_DONE
-                ist[i, END_TICK] = t
-                ist[i, ACTIVE] = 0
-            elif t >= max_ticks:
-                kinds |= EV_TIMED_OUT
-                _event(ev, ev_count, i, t, EV_TIMED_OUT, -1)
-                ist[i, OUTCOME] = OUT_TIMED_OUT
-                ist[i, END_TICK] = t
-                ist[i, ACTIVE] = 0
-            if kinds & stop_mask:
-                ist[i, STOP_TICK] = t
-                break
-            if ist[i, ACTIVE] == 0:
-                break
-        fst[i, X] = x
-        fst[i, Y] = y
-        fst[i, H] = h
-        fst[i, PGX] = pgx
-        fst[i, PGY] = pgy
-        fst[i, MVX] = mvx
-        fst[i, MVY] = mvy
-        fst[i, WVX] = wvx
-        fst[i, WVY] = wvy
-        fst[i, VEC_H] = vec_h
-        fst[i, ALT_H] = alt_h
-        fst[i, ALT_MVX] = alt_mvx
-        fst[i, ALT_MVY] = alt_mvy
-        fst[i, ALT_WVX] = alt_wvx
-        fst[i, ALT_WVY] = alt_wvy
-        ist[i, CRASHED] = crashed
-        ist[i, HAS_PREV] = has_prev
-        ist[i, LEG] = leg
-        ist[i, TODO] = todo
-        ist[i, GOAL] = goal
-        ist[i, MOVES] = moves
-        ist[i, WHISKER_TICKS] = wticks
-        ist[i, ARRIVALS] = arrivals
+        if ist[i, ACTIVE] != 0:
+            _run_one(
+                i,
+                t0,
+                t_end,
+                stop_mask,
+                fst,
+                ist,
+                fpar,
+                ipar,
+                plans,
+                loc_xy,
+                gf,
+                gi,
+                cells,
+                walls,
+                table,
+                ev,
+                ev_count,
+                cmd_log,
+            )
+
+
+@_jit
+def gather_events(
+    ev: np.ndarray, ev_count: np.ndarray, t0: int, t_end: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The events of ticks ``t0 + 1`` to ``t_end`` in ``ev``, by tick, then robot, then as recorded.
+
+    A counting sort on the tick: a sort of the whole list cost about a tenth of a call.
+    """
+    starts = np.zeros(t_end - t0 + 2, dtype=np.int64)
+    for i in range(ev.shape[0]):
+        for j in range(ev_count[i]):
+            starts[ev[i, j, 0] - t0] += 1
+    total = 0
+    for d in range(starts.shape[0]):
+        c = starts[d]
+        starts[d] = total
+        total += c
+    tick = np.empty(total, dtype=np.int64)
+    robot = np.empty(total, dtype=np.int64)
+    kind = np.empty(total, dtype=np.int64)
+    code = np.empty(total, dtype=np.int64)
+    for i in range(ev.shape[0]):
+        for j in range(ev_count[i]):
+            d = ev[i, j, 0] - t0
+            r = starts[d]
+            starts[d] = r + 1
+            tick[r] = ev[i, j, 0]
+            robot[r] = i
+            kind[r] = ev[i, j, 1]
+            code[r] = ev[i, j, 2]
+    return tick, robot, kind, code
 
 
 @_jit
