@@ -30,6 +30,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import yaml
 from playwright.sync_api import Page, sync_playwright
@@ -76,9 +77,35 @@ def bare_runner(path: Path, seconds: float) -> tuple[float, float]:
 
 
 def cpu_seconds(pid: int) -> float:
-    """User and system CPU time of process ``pid`` so far (Linux)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    """User and system CPU time of process ``pid`` so far (Linux); 0 once it has gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def browser_pids() -> list[int]:
+    """The Chromium processes started from this one: the browser, its renderers, GPU and utility processes."""
+    parents: dict[int, int] = {}
+    commands: dict[int, bytes] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+                commands[int(entry.name)] = (entry / "cmdline").read_bytes()
+            except OSError:
+                continue
+            parents[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+
+    def ours(pid: int) -> bool:
+        while pid > 1:
+            pid = parents.get(pid, 0)
+            if pid == os.getpid():
+                return True
+        return False
+
+    return [pid for pid, cmd in commands.items() if b"chromium" in cmd and ours(pid)]
 
 
 # Keeps the page's run going: when the plan is finished it presses reset, then play.
@@ -93,17 +120,36 @@ KEEP_RUNNING = """() => {
 }"""
 
 
-def full_speed(page: Page, server: subprocess.Popen[str], seconds: float) -> tuple[float, float, float]:
-    """Ticks per second and per server CPU-second at full speed, and frames per second the page got."""
+class FullSpeed(NamedTuple):
+    """One window at full speed."""
+
+    tps: float
+    """Ticks simulated per second."""
+    per_cpu: float
+    """Ticks per CPU-second the server process got."""
+    fps: float
+    """Frames per second the page received."""
+    server: float
+    """The server's CPU share, in cores."""
+    browser: float
+    """All of Chromium's processes' CPU share, in cores."""
+
+
+def full_speed(page: Page, server: subprocess.Popen[str], seconds: float) -> FullSpeed:
+    """Ticks per second and per server CPU-second at full speed, frames the page got, and CPU shares."""
     js = page.evaluate
     read = "() => [situated.state.frame.ticks_run, situated.stats.framesReceived, performance.now()]"
+    browser = browser_pids()
     k0, f0, t0 = js(read)
     c0 = cpu_seconds(server.pid)
+    b0 = sum(map(cpu_seconds, browser))
     time.sleep(seconds)
     k1, f1, t1 = js(read)
     cpu = cpu_seconds(server.pid) - c0
+    b1 = sum(map(cpu_seconds, browser))
     wall = (t1 - t0) / 1000
-    return (k1 - k0) / wall, (k1 - k0) / max(cpu, 1e-9), (f1 - f0) / wall
+    ticks = k1 - k0
+    return FullSpeed(ticks / wall, ticks / max(cpu, 1e-9), (f1 - f0) / wall, cpu / wall, (b1 - b0) / wall)
 
 
 def main() -> None:
@@ -152,13 +198,19 @@ def main() -> None:
                 js("() => window.situated.send({type: 'speed', ticks_per_second: null})")
                 time.sleep(1.0)
                 runs = [full_speed(page, server, seconds) for _ in range(repeat)]
-                for tps, per_cpu, rate in runs:
+                for r in runs:
                     print(
-                        f"full speed: {tps:,.0f} ticks/s simulated, one page watching"
-                        f" ({rate:.0f} frames/s sent); {per_cpu:,.0f} ticks per server CPU-second"
+                        f"full speed: {r.tps:,.0f} ticks/s simulated, one page watching"
+                        f" ({r.fps:.0f} frames/s sent); {r.per_cpu:,.0f} ticks per server CPU-second;"
+                        f" CPU: server {r.server:.0%}, browser {r.browser:.0%} of a core"
                     )
                 if repeat > 1:
-                    print(f"full speed, median: {statistics.median(r[0] for r in runs):,.0f} ticks/s")
+                    print(
+                        f"full speed, median: {statistics.median(r.tps for r in runs):,.0f} ticks/s,"
+                        f" {statistics.median(r.per_cpu for r in runs):,.0f} per server CPU-second;"
+                        f" browser {statistics.median(r.browser for r in runs):.0%} of a core"
+                        f" at {statistics.median(r.fps for r in runs):.0f} frames/s"
+                    )
                 browser.close()
         finally:
             server.send_signal(signal.SIGINT)
@@ -167,7 +219,10 @@ def main() -> None:
         for tps, per_cpu in bare:
             print(f"bare runner, same world, this process: {tps:,.0f} ticks/s; {per_cpu:,.0f} per CPU-second")
         if repeat > 1:
-            print(f"bare runner, median: {statistics.median(r[0] for r in bare):,.0f} ticks/s")
+            print(
+                f"bare runner, median: {statistics.median(r[0] for r in bare):,.0f} ticks/s,"
+                f" {statistics.median(r[1] for r in bare):,.0f} per CPU-second"
+            )
         print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 

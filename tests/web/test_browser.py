@@ -205,3 +205,62 @@ def test_two_tabs_see_the_same_edit(browser, serve):
     assert one.errors == two.errors == []
     one.page.close()
     two.page.close()
+
+
+def test_an_idle_page_draws_nothing_and_a_frame_is_drawn(browser, serve):
+    """A paused page with nothing new asks for no drawing; a step that moves the robot is drawn."""
+    tab = Page(browser, serve(session_for()))
+    tab.page.wait_for_timeout(300)  # the first frames and the camera's refit are drawn
+    before = tab.js("window.situated.stats.frames")
+    tab.page.wait_for_timeout(500)
+    assert tab.js("window.situated.stats.frames") == before
+    tab.js("window.situated.send({type: 'step', ticks: 5})")
+    tab.wait(f"window.situated.stats.frames > {before}")
+    assert tab.errors == []
+    tab.page.close()
+
+
+def test_at_full_speed_the_panels_end_on_the_last_frame(browser, serve):
+    """Panels shown less often at full speed still show the frame the run stopped at."""
+    far = open_world(locations={"a": [1e5, 0]}, controller={"give_up_after": None})
+    session = session_for(far, speed=None)
+    tab = Page(browser, serve(session))
+    tab.page.click("#play")
+    tab.wait("window.situated.state.frame.tick > 5000")
+    tab.page.click("#pause")
+    tab.wait("window.situated.state.frame.status === 'paused'")
+    tab.wait("document.querySelector('#tick').textContent === String(window.situated.state.frame.tick)")
+    x = tab.js("document.querySelector('[data-level=body] .state [data-field=x]').textContent")
+    assert float(x) == pytest.approx(session.runner.body.x, abs=0.01)  # type: ignore[attr-defined]
+    assert tab.errors == []
+    tab.page.close()
+
+
+def test_the_path_layer_keeps_what_it_drew_when_thinned_and_clears_on_reset(browser, serve):
+    """Thinning keeps the drawn part of the path drawn; a reset clears the path from the layer."""
+    tab = Page(browser, serve(session_for()))
+    kept = tab.js(
+        "(() => { const p = new window.situated.state.path.constructor(8);"
+        " p.append([100, 0, 0, 200, 0, 0, 300, 0, 0, 400, 0, 0, 500, 0, 0, 600, 0, 0]); p.layered = 6;"
+        " p.append([700, 0, 0, 800, 0, 0, 900, 0, 1, 1000, 0, 0]);"
+        " return [p.n, p.layered, Array.from(p.xs.subarray(0, p.n)),"
+        " Array.from(p.flags.subarray(0, p.n))]; })()"
+    )
+    assert kept == [5, 3, [2, 4, 6, 8, 10], [0, 0, 0, 0, 1]]  # kept point j was point 2j + 1
+    tab.js("window.situated.send({type: 'step', ticks: 60})")
+    tab.wait("window.situated.state.path.n >= 60")
+    probe = (
+        "(() => { const s = window.situated, v = s.view, p = s.state.path;"
+        " const [x, y] = v.toScreen(X, Y); const d = v.layerCtx.getImageData("
+        "Math.round(x * v.dpr) - 1, Math.round(y * v.dpr) - 1, 3, 3).data;"
+        " let r = 255; for (let i = 0; i < d.length; i += 4) r = Math.min(r, d[i]); return r; })()"
+    )
+    x, y = tab.js("[window.situated.state.path.xs[30], window.situated.state.path.ys[30]]")
+    point = probe.replace("X", str(x)).replace("Y", str(y))
+    tab.wait(f"{point} < 200")  # blue, once drawn
+    drawn = tab.js("window.situated.stats.frames")
+    tab.js("window.situated.send({type: 'reset'})")
+    tab.wait(f"window.situated.state.path.n === 0 && window.situated.stats.frames > {drawn}")
+    assert tab.js(point) > 200  # white or grid again
+    assert tab.errors == []
+    tab.page.close()

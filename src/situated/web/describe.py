@@ -112,10 +112,14 @@ def describe_state(level: object, state: object) -> dict[str, str]:
     state's own ``describe()`` (a rule layer's fluents), the fields of a
     dataclass or NamedTuple, or ``{"state": str(state)}``.
     """
-    if isinstance(level, DescribesState):
-        return {str(k): format_value(v) for k, v in level.describe_state(state).items()}
-    if isinstance(state, DescribesItself):
-        return {str(k): format_value(v) for k, v in state.describe().items()}
+    # The methods are looked up rather than checked with isinstance against the protocols: on
+    # CPython 3.11 that check costs some 100 µs, and every panel of every frame makes it.
+    own = getattr(level, "describe_state", None)
+    if callable(own):
+        return {str(k): format_value(v) for k, v in own(state).items()}
+    describe = getattr(state, "describe", None)
+    if callable(describe):
+        return {str(k): format_value(v) for k, v in describe().items()}
     fields = _fields(state)
     if fields is not None:
         return {k: format_value(v) for k, v in fields.items()}
@@ -134,7 +138,7 @@ def describe_body(body: object) -> dict[str, str]:
     attribute access on it slower, and the body's are in the simulation's
     hot loop (one ``vars(body)`` for the panel cost a fifth of the ticks from then on).
     """
-    if isinstance(body, DescribesState):
+    if callable(getattr(body, "describe_state", None)):
         return describe_state(body, None)
     shown = {}
     for k in BODY_ATTRIBUTES:

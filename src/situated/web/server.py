@@ -182,9 +182,16 @@ async def _receive_messages(websocket: WebSocket, session: Session, watcher: Wat
 async def _send_frames(websocket: WebSocket, session: Session, watcher: Watcher) -> None:
     """Send the page its replies and its latest frame, at most :data:`MAX_FPS` times a second.
 
-    At full speed the bound is :data:`MAX_FPS_FULL_SPEED`.
+    At full speed the bound is :data:`MAX_FPS_FULL_SPEED`. The sender only ever waits for the
+    page's ``wake`` event, which the simulation loop sets after every slice it runs: a wake-up
+    from ``Event.set`` runs at the loop's next turn, where one from a timer (``asyncio.sleep``)
+    takes two turns, each after another slice of ticks, so pacing frames with a sleep held them
+    to a third of the rate they were meant to have. A timer is only set for when the loop is
+    idle, so that a frame held back for the rate still goes out.
     """
     loop = asyncio.get_running_loop()
+    next_frame = 0.0  # loop time before which this page gets no new frame
+    timer: asyncio.TimerHandle | None = None
     try:
         await websocket.send_text(json.dumps(session.hello()))
         while websocket.application_state is WebSocketState.CONNECTED:
@@ -192,15 +199,27 @@ async def _send_frames(websocket: WebSocket, session: Session, watcher: Watcher)
             watcher.wake.clear()
             while watcher.outbox:
                 await websocket.send_text(_dumps(watcher.outbox.popleft()))
-            if watcher.frame_due:
-                watcher.frame_due = False
-                sent = loop.time()
-                await websocket.send_text(_dumps(session.frame(watcher)))
-                # Frames coalesce while this page waits: the next one carries everything since.
-                interval = 1.0 / (MAX_FPS if session.speed is not None else MAX_FPS_FULL_SPEED)
-                await asyncio.sleep(max(0.0, sent + interval - loop.time()))
+            if not watcher.frame_due:
+                continue
+            if timer is not None:
+                timer.cancel()
+                timer = None
+            now = loop.time()
+            if now < next_frame:
+                timer = loop.call_at(next_frame, watcher.wake.set)
+                continue
+            # Frames coalesce while this page waits: the next one carries everything since.
+            watcher.frame_due = False
+            interval = 1.0 / (MAX_FPS if session.speed is not None else MAX_FPS_FULL_SPEED)
+            # Frames keep to a schedule of one per interval, so that one sent a slice late lets the
+            # next go a slice early; never closer than half an interval.
+            next_frame = max(next_frame + interval, now + interval / 2)
+            await websocket.send_text(_dumps(session.frame(watcher)))
     except (WebSocketDisconnect, RuntimeError, OSError):
         return
+    finally:
+        if timer is not None:
+            timer.cancel()
 
 
 def _dumps(message: dict[str, Any]) -> str:

@@ -57,8 +57,9 @@ MAX_BATCH_TICKS = 20_000
 FIRST_GUESS_TPS = 5000.0
 #: Most frames per second sent to one page.
 MAX_FPS = 60.0
-#: Most frames per second sent to one page at full speed, when every frame costs the simulation time.
-MAX_FPS_FULL_SPEED = 20.0
+#: Most frames per second sent to one page at full speed. A frame there covers thousands of ticks, so
+#: one picture is unrelated to the next and more show nothing more; each costs the server and the browser.
+MAX_FPS_FULL_SPEED = 10.0
 #: Most path points in one frame; more are thinned, keeping whisker and crash marks.
 MAX_FRAME_POINTS = 2000
 #: Most path points in one frame at full speed, where a frame covers thousands of ticks.

@@ -22,8 +22,15 @@ const stats = { frames: 0, drawMs: 0, messages: 0, framesReceived: 0 };
 
 const canvas = $("#world");
 const view = new View(canvas);
+const ui = { tick: $("#tick"), status: $("#status"), tps: $("#tps"), play: $("#play"), pause: $("#pause") };
 let socket = null;
 let dirty = true;
+let scheduled = false;
+// Speeds (ticks per second) up to which the panels show every frame; see showPanels.
+const PANELS_EVERY_FRAME_UP_TO = 60;
+const PANEL_INTERVAL_MS = 250;
+let panelsShown = 0;
+let panelTimer = null;
 let levelPanels = null;
 let newNames = 0;
 
@@ -34,7 +41,7 @@ function send(message) {
 const editor = new Editor(canvas, view, {
   world: () => state.world,
   send,
-  redraw: () => (dirty = true),
+  redraw: () => redraw(),
   selectionChanged: (s) => {
     $("#delete").disabled = !s;
     $("#selection").textContent = s ? (s.kind === "location" ? `location ${s.name}` : `wall ${s.id}`) : "";
@@ -87,15 +94,38 @@ function onFrame(m) {
   state.path.append(m.path.points);
   state.frame = m;
   if (m.robot) view.include([m.robot.x - 2, m.robot.y - 2, m.robot.x + 2, m.robot.y + 2]);
+  setText(ui.status, m.status + (m.message ? ` — ${m.message}` : ""));
+  if (ui.status.dataset.status !== m.status) ui.status.dataset.status = m.status;
+  ui.play.disabled = m.status === "playing";
+  ui.pause.disabled = m.status !== "playing";
+  const now = performance.now();
+  levelPanels?.tick(now);
+  const fast = m.status === "playing" && (m.speed === null || m.speed > PANELS_EVERY_FRAME_UP_TO);
+  if (!fast || now - panelsShown >= PANEL_INTERVAL_MS) showPanels();
+  else if (panelTimer === null) panelTimer = setTimeout(showPanels, 2 * PANEL_INTERVAL_MS);
+  redraw();
+}
+
+// The panels, the plan and the tick counter show the latest frame. When frames come fast their
+// values change with each, faster than anyone can read, and laying out and painting that text
+// cost the browser more than drawing the world; so they are then shown with the first frame
+// PANEL_INTERVAL_MS after they were last, which the browser renders along with that frame's
+// drawing. Should frames stop coming meanwhile, a timer shows the last one.
+function showPanels() {
+  clearTimeout(panelTimer);
+  panelTimer = null;
+  panelsShown = performance.now();
+  const m = state.frame;
+  if (!m) return;
   levelPanels?.update(m.levels);
   planPanel.update(m.plan, m.plan_started, state.world ? state.world.locations : []);
-  $("#tick").textContent = m.tick;
-  $("#status").textContent = m.status + (m.message ? ` — ${m.message}` : "");
-  $("#status").dataset.status = m.status;
-  $("#tps").textContent = m.status === "playing" ? `${m.tps.toLocaleString()} ticks/s` : "";
-  $("#play").disabled = m.status === "playing";
-  $("#pause").disabled = m.status !== "playing";
-  dirty = true;
+  setText(ui.tick, String(m.tick));
+  setText(ui.tps, m.status === "playing" ? `${m.tps.toLocaleString()} ticks/s` : "");
+}
+
+// Writing the same text again still makes the browser lay the page out again.
+function setText(node, text) {
+  if (node.textContent !== text) node.textContent = text;
 }
 
 function selectionExists(s) {
@@ -144,7 +174,7 @@ function wireControls() {
   $("#reset").addEventListener("click", () => send({ type: "reset" }));
   $("#fit").addEventListener("click", () => {
     if (state.world) view.fit(worldBox(state.world));
-    dirty = true;
+    redraw();
   });
   const speed = $("#speed");
   speed.max = SPEEDS.length - 1;
@@ -156,7 +186,7 @@ function wireControls() {
   for (const radio of document.querySelectorAll("input[name=tool]")) {
     radio.addEventListener("change", () => {
       editor.setTool(radio.value);
-      dirty = true;
+      redraw();
     });
   }
   $("#delete").addEventListener("click", () => editor.deleteSelection());
@@ -170,16 +200,28 @@ function wireControls() {
   });
   new ResizeObserver(() => {
     view.resize();
-    dirty = true;
+    redraw();
   }).observe(canvas);
 }
 
-// Draw on every animation frame while the robot moves or something changed.
-function loop(now) {
+// Draw when something changed: a frame came, or the user did something. The browser is asked
+// for an animation frame only then, so a page with nothing new to show costs nothing; at set
+// speeds it draws on every animation frame while the robot moves.
+function redraw() {
+  dirty = true;
+  schedule();
+}
+
+function schedule() {
+  if (!scheduled) {
+    scheduled = true;
+    requestAnimationFrame(loop);
+  }
+}
+
+function loop() {
+  scheduled = false;
   editor.flush(false);
-  levelPanels?.tick(now);
-  // At set speeds the page redraws on every animation frame; at full speed only when a frame came,
-  // so that drawing does not take the machine's time from the simulation.
   const frame = state.frame;
   const animating = frame?.status === "playing" && frame.speed !== null && frame.speed <= 1000;
   if (dirty || animating) {
@@ -197,7 +239,8 @@ function loop(now) {
     stats.frames++;
     dirty = false;
   }
-  requestAnimationFrame(loop);
+  // A drag's last move may still wait to be sent.
+  if (animating || editor.pending) schedule();
 }
 
 // For tests and the benchmark: the page's state, its drawing figures, the view and a way to send.
@@ -206,4 +249,4 @@ window.situated = { state, stats, view, editor, send };
 wireControls();
 view.resize();
 connect();
-requestAnimationFrame(loop);
+redraw();

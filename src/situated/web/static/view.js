@@ -14,17 +14,28 @@ const COLOURS = {
   whiskerOn: "#dc2626",
   preview: "#d97706",
   grid: "#e5e7eb",
+  background: "#fff",
 };
 
-// The path so far, as growable typed arrays; thinned by half when it gets too long to draw fast.
+// The path is one pixel wide: Chromium's software renderer draws such lines as hairlines, some
+// thirty times faster than lines 1.6 or 2 pixels wide when, as at full speed, thousands of
+// segments lie on top of one another (4,000 points of a real run: 6 ms against 190-250 ms).
+const PATH_WIDTH = 1;
+
+// The path so far, as growable typed arrays; thinned by half when it gets too long to keep.
+// `layered` counts the leading points already drawn on the view's cached path layer: drawing a
+// frame strokes only the points after it. `version` changes when the path starts again.
 export class Path {
   constructor(limit = 50000) {
     this.limit = limit;
+    this.version = 0;
     this.clear();
   }
 
   clear() {
     this.n = 0;
+    this.layered = 0;
+    this.version++;
     this.xs = new Float64Array(4096);
     this.ys = new Float64Array(4096);
     this.flags = new Uint8Array(4096);
@@ -54,6 +65,8 @@ export class Path {
   }
 
   // Keep every other point; a kept point carries the whisker flag of the one dropped before it.
+  // Kept point j was point 2j + 1, so the first layered / 2 kept points are still on the layer:
+  // the picture already drawn stays right and is not redrawn.
   thin() {
     let j = 0;
     for (let i = 0; i < this.n; i += 2) {
@@ -64,13 +77,15 @@ export class Path {
       j++;
     }
     this.n = j;
+    this.layered = Math.floor(this.layered / 2);
   }
 }
 
 export class View {
   constructor(canvas) {
     this.canvas = canvas;
-    this.ctx = canvas.getContext("2d");
+    // Opaque canvases: the compositor copies them instead of blending them over the page.
+    this.ctx = canvas.getContext("2d", { alpha: false });
     this.scale = 4;
     this.cx = 50;
     this.cy = 20;
@@ -78,6 +93,14 @@ export class View {
     this.width = 0;
     this.height = 0;
     this.dpr = 1;
+    // The grid and the path are drawn on a canvas of their own and copied onto the view, so a
+    // frame strokes only the path points that are new: stroking all of a path of thousands of
+    // points that lie on top of one another cost Chromium's software renderer up to half a
+    // second a frame, copying the layer costs a few milliseconds. The layer is drawn again in
+    // full only when the camera, the canvas size or the path's version changes.
+    this.layer = document.createElement("canvas");
+    this.layerCtx = this.layer.getContext("2d", { alpha: false });
+    this.layerKey = "";
   }
 
   resize() {
@@ -127,20 +150,47 @@ export class View {
 
   draw(scene) {
     const ctx = this.ctx;
-    ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
-    ctx.clearRect(0, 0, this.width, this.height);
-    this.drawGrid();
     const world = scene.world;
+    this.updateLayer(world ? scene.path : null);
+    ctx.setTransform(1, 0, 0, 1, 0, 0);
+    ctx.drawImage(this.layer, 0, 0); // it covers the whole canvas, so nothing needs clearing
+    ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
     if (!world) return;
-    this.drawPath(scene.path, scene.robot);
+    this.drawPathTail(scene.path, scene.robot);
     this.drawWalls(world.walls, scene.selection, scene.showHandles);
     this.drawLocations(world.locations, scene.goal, scene.selection);
     if (scene.robot) this.drawRobot(scene.robot, scene.goal);
     if (scene.preview) this.drawPreview(scene.preview);
   }
 
-  drawGrid() {
-    const ctx = this.ctx;
+  // Bring the cached layer up to date: in full after a change of camera, size or path, else
+  // only the path points that arrived since.
+  updateLayer(path) {
+    const layer = this.layer;
+    const key = [this.canvas.width, this.canvas.height, this.dpr, this.scale, this.cx, this.cy, path?.version];
+    const keyText = key.join(",");
+    if (keyText !== this.layerKey) {
+      this.layerKey = keyText;
+      if (layer.width !== this.canvas.width || layer.height !== this.canvas.height) {
+        layer.width = this.canvas.width;
+        layer.height = this.canvas.height;
+      }
+      const ctx = this.layerCtx;
+      ctx.setTransform(1, 0, 0, 1, 0, 0);
+      ctx.fillStyle = COLOURS.background;
+      ctx.fillRect(0, 0, layer.width, layer.height);
+      ctx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
+      this.drawGrid(ctx);
+      if (path) path.layered = 0;
+    }
+    if (path && path.layered < path.n) {
+      this.layerCtx.setTransform(this.dpr, 0, 0, this.dpr, 0, 0);
+      this.drawPath(this.layerCtx, path, path.layered);
+      path.layered = path.n;
+    }
+  }
+
+  drawGrid(ctx) {
     const [x0, y1] = this.toWorld(0, 0);
     const [x1, y0] = this.toWorld(this.width, this.height);
     const step = 10 ** Math.ceil(Math.log10(40 / this.scale));
@@ -160,22 +210,22 @@ export class View {
     ctx.stroke();
   }
 
-  drawPath(path, robot) {
-    const ctx = this.ctx;
+  // The segments ending at points from..n-1 (segment i ends at point i and takes its whisker flag),
+  // one stroke per colour, and a cross where the crashed flag first appears.
+  drawPath(ctx, path, from) {
     const n = path.n;
-    if (n === 0) return;
     const { xs, ys, flags } = path;
     const s = this.scale;
     const ox = this.width / 2 - this.cx * s;
     const oy = this.height / 2 + this.cy * s;
-    ctx.lineWidth = 1.6;
+    ctx.lineWidth = PATH_WIDTH;
     ctx.lineJoin = "round";
-    // One stroke per colour: segment i ends at point i and takes its whisker flag.
+    ctx.lineCap = "round"; // strokes drawn frame by frame meet without a notch
     for (const on of [0, 1]) {
       ctx.strokeStyle = on ? COLOURS.pathOn : COLOURS.pathOff;
       ctx.beginPath();
       let open = false;
-      for (let i = 1; i < n; i++) {
+      for (let i = Math.max(1, from); i < n; i++) {
         if ((flags[i] & 1) === on) {
           if (!open) ctx.moveTo(xs[i - 1] * s + ox, oy - ys[i - 1] * s);
           ctx.lineTo(xs[i] * s + ox, oy - ys[i] * s);
@@ -186,23 +236,31 @@ export class View {
       }
       ctx.stroke();
     }
-    if (robot) {
-      ctx.strokeStyle = COLOURS.pathOff;
-      ctx.beginPath();
-      ctx.moveTo(xs[n - 1] * s + ox, oy - ys[n - 1] * s);
-      ctx.lineTo(robot.x * s + ox, oy - robot.y * s);
-      ctx.stroke();
-    }
-    // Crashes: where the crashed flag first appears.
     ctx.strokeStyle = COLOURS.crash;
     ctx.lineWidth = 3;
-    for (let i = 0; i < n; i++) {
-      if (flags[i] & 2 && (i === 0 || !(flags[i - 1] & 2))) this.cross(xs[i] * s + ox, oy - ys[i] * s, 8);
+    for (let i = from; i < n; i++) {
+      if (flags[i] & 2 && (i === 0 || !(flags[i - 1] & 2))) this.cross(xs[i] * s + ox, oy - ys[i] * s, 8, ctx);
     }
   }
 
-  cross(sx, sy, r) {
+  // From the last path point to where the robot is now; it moves with every frame, so it is not cached.
+  drawPathTail(path, robot) {
+    const n = path.n;
+    if (n === 0 || !robot) return;
     const ctx = this.ctx;
+    const [ax, ay] = this.toScreen(path.xs[n - 1], path.ys[n - 1]);
+    const [bx, by] = this.toScreen(robot.x, robot.y);
+    ctx.lineWidth = PATH_WIDTH;
+    ctx.lineCap = "round";
+    ctx.strokeStyle = COLOURS.pathOff;
+    ctx.beginPath();
+    ctx.moveTo(ax, ay);
+    ctx.lineTo(bx, by);
+    ctx.stroke();
+    ctx.lineCap = "butt";
+  }
+
+  cross(sx, sy, r, ctx = this.ctx) {
     ctx.beginPath();
     ctx.moveTo(sx - r, sy - r);
     ctx.lineTo(sx + r, sy + r);
