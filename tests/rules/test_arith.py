@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from situated.rules import Engine, RuleLoadError, RuleRuntimeError, parse_program
@@ -54,6 +54,7 @@ def test_mod_has_the_sign_of_the_divisor(a, b):
     assert (0 <= r <= b) if b > 0 else (b <= r <= 0)
 
 
+@settings(deadline=None)  # its first example compiles the expressions: slow on a loaded machine
 @given(FINITE, FINITE, FINITE)
 def test_expressions_match_python(a, b, c):
     """Rule arithmetic computes exactly the floats Python computes, in the same order."""

@@ -20,6 +20,7 @@ GOALS = (
     "p(X, _)",
     "in(X)",
     "in(Y)",
+    "s(X, Y)",
     "X = Y",
     "X = a",
     "Y = f(X)",
@@ -71,15 +72,20 @@ def _outcome(engine: Engine, goal: str, bindings: dict[str, Any], kind: str) -> 
         return ("error", type(e).__name__, re.sub(r"_G\d+", "_G", str(e)))
 
 
+def _positional(engine: Engine, value: object) -> object:
+    try:
+        q = engine.compile_query("r(X, Y)")
+        return (q.first_fn("X")(value), q.holds_fn("X")(value))
+    except RuleError as e:
+        return ("error", type(e).__name__, re.sub(r"_G\d+", "_G", str(e)))
+
+
 # Random programs can search exponentially; a small step budget ends most such
 # searches quickly, with the same error from both paths.
 STEPS = 3000
 
 
-# The rule bodies never call s/2, so the random programs are not recursive:
-# backtracking over facts is not charged against the step budget, and mutual
-# recursion with several matching facts per level can search for minutes
-# before the depth limit stops it. Recursion limits are tested in test_engine.
+# s/2 calls r/2, so rules calling s/2 make the programs mutually recursive.
 @settings(max_examples=150, deadline=None)
 @given(
     facts=st.lists(st.tuples(st.sampled_from(CONSTANTS), st.sampled_from(CONSTANTS)), max_size=5),
@@ -121,6 +127,9 @@ def test_generated_code_agrees_with_the_closures(
     if isinstance(derived[0], str):
         return
     assert _python(_outcome(fast, goal, {}, kind)) == _python(_outcome(reference, goal, {}, kind))
+    # Positionally, with an int (the generated entry) and an atom (the general wrapper).
+    for value in (1, "a"):
+        assert _python(_positional(fast, value)) == _python(_positional(reference, value))
     show = "val(g, X, T)"
     assert _python(_outcome(fast, show, {"T": 1}, "all")) == _python(
         _outcome(reference, show, {"T": 1}, "all")
@@ -176,3 +185,33 @@ def test_generated_code_keeps_the_errors() -> None:
                 e.query(goal)
             messages.append(str(info.value))
         assert messages[0] == messages[1]
+
+
+# Mutually recursive, several facts at every level: each answer from below is
+# tried against every fact above it, so the answers multiply level by level
+# while the calls do not. Only charging the fact goals bounds the search.
+EXPONENTIAL = """
+p(a). p(b). p(c).
+r(X) <- p(X).
+r(X) <- s(X) ∧ p(_).
+s(X) <- r(X) ∧ p(_).
+"""
+
+
+@pytest.mark.parametrize("codegen", [True, False])
+def test_backtracking_over_facts_is_charged(codegen: bool) -> None:
+    """An exponential search over facts stops at max_steps, naming a fact predicate, on both paths."""
+    e = Engine(parse_program(EXPONENTIAL), codegen=codegen, max_steps=10_000)
+    with pytest.raises(RuleRuntimeError, match=r"more than 10000 calls in one query, the last to p/1"):
+        e.query("r(X)")
+    assert e.compile_query("r(X)").holds_fn("X")("a")  # an answer at the first level: no search
+
+
+def test_fact_goals_and_table_answers_take_one_step_each() -> None:
+    """The step budget counts a fact goal, and a call answered from a table, as one call each."""
+    program = parse_program("q(1). q(2).\nt(X) <- q(X).\np(X) <- q(X) ∧ t(X) ∧ t(X).")
+    for codegen in (True, False):
+        # The query's own step, p and q; then for each X, t computed (t and q) and t from the table.
+        assert Engine(program, codegen=codegen, max_steps=9).query("p(X)") == [{"X": 1}, {"X": 2}]
+        with pytest.raises(RuleRuntimeError, match="more than 8 calls in one query, the last to t/1"):
+            Engine(program, codegen=codegen, max_steps=8).query("p(X)")

@@ -120,3 +120,40 @@ def test_positional_queries_answer_as_the_keyword_ones(codegen: bool) -> None:
     assert first("x") is None  # not an integer tick: no answer, as with first(T="x")
     with pytest.raises(ValueError, match="not variables"):
         p.first_fn("Z")
+
+
+def test_input_functions_enter_what_add_fact_and_assign_input_do() -> None:
+    """fact_adder and fluent_setter, given the same pair again or a new one, store the same as the others."""
+    text = ":- input at/2, goal.\nassign(seen, P, T) <- at(P, T).\nassign(g, G, T) <- val(goal, G, T)."
+    slow, fast = Engine(parse_program(text)), Engine(parse_program(text))
+    add, setter = fast.fact_adder("at", 2), fast.fluent_setter("goal")
+    pairs = [(1.0, 2.0), (1.0, 2.0), (3.0, 4.0), ("a", [1]), (5, 6)]
+    same = pairs[0]
+    for t, pair in enumerate([same, same, *pairs[2:]], start=1):
+        for e in (slow, fast):
+            e.begin_tick(t)
+        slow.add_fact("at", (pair, t))
+        slow.assign_input("goal", pair)
+        add(pair, t)
+        setter(pair)
+        slow.derive_assignments()
+        fast.derive_assignments()
+    for f in ("seen", "g", "goal"):
+        assert fast.fluents.assignments(f) == slow.fluents.assignments(f)
+    with pytest.raises(ValueError, match="not declared"):
+        fast.fact_adder("nope", 2)
+    with pytest.raises(ValueError, match="not declared"):
+        fast.fluent_setter("nope")
+
+
+def test_an_external_is_read_again_every_tick() -> None:
+    """Rows returned again as the same objects keep the facts; new or changed rows replace them."""
+    rows: list[tuple[object, ...]] = [("a", 1)]
+    e = Engine(parse_program(":- external at/2.\np(X) <- at(a, X)."), {"at/2": lambda: rows})
+    seen = []
+    for t, change in enumerate([None, None, ("a", 2), None, ("a", 2.5)], start=1):
+        if change is not None:
+            rows[0] = change
+        e.begin_tick(t)
+        seen.append(e.compile_query("p(X)").first())
+    assert seen == [{"X": 1}, {"X": 1}, {"X": 2}, {"X": 2}, {"X": 2.5}]

@@ -93,17 +93,25 @@ class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
         self.gave_up = (
             engine.compile_query("gave_up(T)").holds_fn("T") if _defines(engine, "gave_up/1") else None
         )
+        self.whisker = engine.fact_adder("whisker_sensor", 2)
+        self.position = engine.fact_adder("robot_pos", 2)
+        self.compass = engine.fluent_setter("compass")
+        self.goal = engine.fluent_setter("goal_pos")
+        self._goal: tuple[Point | None, tuple[float, float] | None] = (None, None)
 
     def percept_in(self, percept: BodyPercept, tick: int) -> None:
-        e = self.engine
-        e.add_fact("whisker_sensor", ("on" if percept.whisker else "off", tick))
-        e.add_fact("robot_pos", ((percept.x, percept.y), tick))
-        e.assign_input("compass", percept.compass)
+        self.whisker("on" if percept.whisker else "off", tick)
+        self.position((percept.x, percept.y), tick)
+        self.compass(percept.compass)
 
     def command_in(self, command: Point | None, tick: int) -> None:
         del tick
         if command is not None:
-            self.engine.assign_input("goal_pos", (command.x, command.y))
+            point, xy = self._goal
+            if command is not point:  # the same goal tick after tick: the same pair, entered quickly
+                xy = (command.x, command.y)
+                self._goal = (command, xy)
+            self.goal(xy)
 
     def percept_out(self, percept: BodyPercept, tick: int) -> Progress:
         arrived = self.arrived(tick)
@@ -134,6 +142,8 @@ class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
         self._point: Point | None = None
 
     def percept_in(self, percept: Progress, tick: int) -> None:
+        if percept is NOTHING:  # the usual tick: nothing happened below
+            return
         if percept.arrived:
             self.engine.add_fact("arrived", (tick,))
         if percept.gave_up and self.takes_gave_up:

@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 
 from situated.rules import _arith
 from situated.rules._compile import too_deep, too_long
-from situated.rules._runtime import from_surface, index_key
+from situated.rules._runtime import from_surface, index_key, to_python
 from situated.rules.errors import RuleRuntimeError
 from situated.rules.fluents import FluentStore, _History
 from situated.rules.terms import Atom, Call, Clause, Compound, Conj, Disj, Goal, Not, Term, Var, format_term
@@ -95,7 +95,14 @@ def _same(a: Any, b: Any) -> bool:
         return False
     if ta is not tuple:
         return bool(a == b)
-    return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if len(a) != len(b):
+        return False
+    for x, y in zip(a, b):  # noqa: B905 - the lengths are equal
+        if x is not y:
+            tx = type(x)
+            if tx is not type(y) or (tx is tuple and not _same(x, y)) or (tx is not tuple and x != y):
+                return False
+    return True
 
 
 def _vals(h: _History, t: int) -> Any:
@@ -114,6 +121,10 @@ def _was(h: _History, t: int) -> tuple[int, Any] | None:
     last = times[-1]
     if last < t and (len(times) == 1 or times[-2] != last):
         return last, (h.values[-1],)
+    n = len(times)
+    # The usual other case: one assignment at t (an input), one alone before it.
+    if n >= 2 and last == t and times[-2] < t and (n == 2 or times[-3] != times[-2]):
+        return times[-2], (h.values[-2],)
     group = FluentStore.before(h, t)
     return None if group is None else (group[0], h.values[group[1] : group[2]])
 
@@ -134,15 +145,14 @@ class _Table:
         self.version = -1
 
 
-def _tabled(
-    table: _Table, m: Machine, fn: Callable[..., Iterator[Any]], key: tuple[Any, ...], depth: int
-) -> Any:
+def _tabled(table: _Table, m: Machine, fn: Callable[..., list[Any]], key: tuple[Any, ...], depth: int) -> Any:
+    """The table's answers for ``key``, computed by ``fn`` (the predicate's listing function) if new."""
     if table.version != m.version:
         table.rows.clear()
         table.version = m.version
     rows = table.rows.get(key)
     if rows is None:
-        rows = table.rows[key] = list(fn(*key, depth))
+        rows = table.rows[key] = fn(*key, depth)
     return rows
 
 
@@ -175,6 +185,7 @@ _HELPERS: dict[str, Any] = {
     "_NEED": NeedsDerivation,
     "_aerr": _arith_error,
     "_terr": _time_error,
+    "_tp": to_python,
 }
 
 
@@ -197,8 +208,19 @@ def _call(fn: str | ast.expr, *args: ast.expr) -> ast.Call:
     return ast.Call(_n(fn) if isinstance(fn, str) else fn, list(args), [])
 
 
+# The locals of the function being built known to hold an int (a query's time, given
+# as an int): tests on them need no type dispatch. Switched with each function built.
+_INTS: list[set[str]] = [set()]
+
+
+def _is_int(v: ast.expr) -> bool:
+    return isinstance(v, ast.Name) and v.id in _INTS[-1]
+
+
 def _key_of(v: ast.expr) -> ast.expr:
     """``index_key(v)``, with the usual cases (an atom, an integer) written out."""
+    if _is_int(v):
+        return _tuple([_c(False), v])  # noqa: FBT003 - a constant
     return ast.IfExp(
         _type_is(v, "str"),
         v,
@@ -244,6 +266,9 @@ def _same_test(a: ast.expr, b: ast.expr) -> ast.expr:
         return _const_test(b, a.value)
     if isinstance(b, ast.Constant):
         return _const_test(a, b.value)
+    if _is_int(a) or _is_int(b):
+        known, other = (a, b) if _is_int(a) else (b, a)
+        return _eq(other, known) if _is_int(other) else _and(_eq(other, known), _type_is(other, "int"))
     return ast.BoolOp(
         ast.Or(),
         [
@@ -310,15 +335,41 @@ def _goal_vars(goal: Goal) -> Iterator[str]:
         yield from _goal_vars(goal.goal)
 
 
+def _seen_sets(clause: Clause) -> dict[int, frozenset[str]]:
+    """For each call in the body (by id), the variables met before it, as the closures' Status has them."""
+    out: dict[int, frozenset[str]] = {}
+
+    def walk(goal: Goal, seen: set[str]) -> set[str]:
+        if isinstance(goal, Call):
+            out[id(goal)] = frozenset(seen)
+            return seen | set(_vars(goal.term))
+        if isinstance(goal, Conj):
+            for g in goal.goals:
+                seen = walk(g, seen)
+            return seen
+        if isinstance(goal, Disj):
+            after = set(seen)
+            for g in goal.goals:
+                after |= walk(g, set(seen))
+            return after
+        if isinstance(goal, Not):
+            return seen | walk(goal.goal, set(seen))
+        return seen
+
+    walk(clause.body, set(_vars(clause.head)))
+    return out
+
+
 def _context(clause: Clause) -> str:
     return f"in rule {format_term(clause.head)} at line {clause.line}"
 
 
 class _Arith(_arith._Builder):  # noqa: SLF001 - arithmetic's own tree builder, reading locals
-    def __init__(self, fn: _Fn, b: Bound) -> None:
+    def __init__(self, fn: _Fn, b: Bound, seen: frozenset[str]) -> None:
         super().__init__(lambda v: None)  # noqa: ARG005 - var() below reads locals, not slots
         self.fn = fn
         self.b = b
+        self.seen = seen
         self.read: dict[str, str] = {}
 
     def global_name(self, value: Any) -> ast.Name:
@@ -332,7 +383,13 @@ class _Arith(_arith._Builder):  # noqa: SLF001 - arithmetic's own tree builder, 
     def var(self, v: Var) -> ast.expr:
         local = self.b.get(v.name) if v.name != "_" else None
         if local is None:
-            return _call("_unbound", _c(v.name))
+            if v.name not in self.seen:  # no slot in the closures: raised where the expression reads it
+                return _call("_unbound", _c(v.name))
+            # A slot in the closures: raised in its turn among the reads, as they do.
+            self.stmts.append(ast.Expr(_call("_unbound", _c(v.name))))
+            return _c(0)
+        if local in _INTS[-1]:
+            return _n(local)
         r = self.read.get(v.name)
         if r is None:
             r = self.read[v.name] = self.fn.local("x")
@@ -354,6 +411,7 @@ class _Fn:
         self.helpers: list[ast.stmt] = []
         self.deps: set[Key] = set()
         self.inlining = 0
+        self.direct: Goal | None = None  # a query's goal when it is one call on its variables
 
     def local(self, hint: str) -> str:
         self.count += 1
@@ -403,9 +461,16 @@ class CodeGen:
         self.entries: dict[Key, _Entry | None] = {}
         self._names: dict[Key, str] = {}
         self._building: set[Key] = set()
+        self._seen: dict[int, tuple[Clause, dict[int, frozenset[str]]]] = {}
+        self.query_goals: dict[int, Goal] = {}
         self.closures_ok = False  # an engine built the closures without error
 
     # names
+
+    def goal_key(self, goal: Goal) -> int:
+        """The id standing for a query's goal in keys (hashing a goal walks all of it); kept alive here."""
+        self.query_goals.setdefault(id(goal), goal)  # alive here, so no other goal gets its id
+        return id(goal)
 
     def spec(self, *what: Any) -> str:
         """The global name of an engine's object: ("pred", ind), ("facts", ind), ("machine",)..."""
@@ -456,6 +521,7 @@ class CodeGen:
         if key in self.entries or key in self._building:
             return
         self._building.add(key)
+        _INTS.append(set())
         try:
             fn, defn = self._build(key)
             module = ast.fix_missing_locations(_Filled().visit(ast.Module([*fn.helpers, defn], [])))
@@ -464,11 +530,12 @@ class CodeGen:
         except Unsupported:
             self.entries[key] = None
         finally:
+            _INTS.pop()
             self._building.discard(key)
 
-    def pred_fn(self, fn: _Fn, ind: str, mode: Mode) -> str:
-        """The name of the generator for ``ind`` in ``mode``; raises Unsupported if it has none."""
-        key = ("p", ind, mode)
+    def pred_fn(self, fn: _Fn, ind: str, mode: Mode, kind: str = "p") -> str:
+        """The name of the generator (kind ``"t"``: list) for ``ind`` in ``mode``; Unsupported if none."""
+        key = (kind, ind, mode)
         self._make(key)
         if key not in self._building and self.entries[key] is None:
             raise Unsupported(ind)
@@ -477,16 +544,22 @@ class CodeGen:
 
     def _build(self, key: Key) -> tuple[_Fn, ast.FunctionDef]:
         kind = key[0]
-        if kind == "p":
+        if kind in {"p", "t"}:
             return self._pred_function(key)
         if kind == "d":
             return self._derive_function(key)
+        if kind == "e":
+            return self._entry_function(key)
+        if kind == "D":
+            return self._derive_all()
         return self._query_function(key)
 
     # functions
 
     def _pred_function(self, key: Key) -> tuple[_Fn, ast.FunctionDef]:
-        _, ind, mode = key
+        """A generator of the predicate's solutions in ``mode`` (kind ``"t"``: a function listing them)."""
+        kind, ind, mode = key
+        listed = kind == "t"
         info = self.info[ind]
         name = self.name_of(key)
         fn = _Fn(self, name, info.clauses[0] if info.clauses else Clause(Atom("$facts")))
@@ -521,15 +594,22 @@ class CodeGen:
             outs = [a for a, bound in zip(head, mode, strict=True) if not bound]
 
             def done(b2: Bound, outs: list[Term] = outs) -> list[ast.stmt]:
-                return [ast.Expr(ast.Yield(_tuple([self.build(o, b2) for o in outs])))]
+                row = _tuple([self.build(o, b2) for o in outs])
+                if listed:
+                    return [ast.Expr(_call(ast.Attribute(_n("out"), "append", ast.Load()), row))]
+                return [ast.Expr(ast.Yield(row))]
 
             body.extend(_emit(steps, self.goals(fn, [clause.body], b, _n("d1"), done)))
         if info.has_facts:
-            body.extend(self._facts_loop(fn, ind, mode))
-        body.extend([ast.Return(None), ast.Expr(ast.Yield(_tuple([])))])  # a generator, always
+            body.extend(self._facts_loop(fn, ind, mode, listed=listed))
+        if listed:
+            body.insert(0, _assign("out", ast.List([], ast.Load())))
+            body.append(ast.Return(_n("out")))
+        else:
+            body.extend([ast.Return(None), ast.Expr(ast.Yield(_tuple([])))])  # a generator, always
         return fn, _def(name, [*params, "depth"], body)
 
-    def _facts_loop(self, fn: _Fn, ind: str, mode: Mode) -> list[ast.stmt]:
+    def _facts_loop(self, fn: _Fn, ind: str, mode: Mode, *, listed: bool = False) -> list[ast.stmt]:
         f = fn.local("f")
         candidates: ast.expr = _n(self.spec("facts", ind))
         if mode and mode[0]:
@@ -537,7 +617,10 @@ class CodeGen:
                 ast.Attribute(_n(self.spec("index", ind)), "get", ast.Load()), _key_of(_n("a0")), _tuple([])
             )
         tests = [_same_test(_n(f"a{i}"), _sub(_n(f), i)) for i, bound in enumerate(mode) if bound]
-        out = ast.Expr(ast.Yield(_tuple([_sub(_n(f), i) for i, bound in enumerate(mode) if not bound])))
+        row = _tuple([_sub(_n(f), i) for i, bound in enumerate(mode) if not bound])
+        out = ast.Expr(
+            _call(ast.Attribute(_n("out"), "append", ast.Load()), row) if listed else ast.Yield(row)
+        )
         return [ast.For(_st(f), candidates, [ast.If(_and(*tests), [out], [])] if tests else [out], [])]
 
     def _derive_function(self, key: Key) -> tuple[_Fn, ast.FunctionDef]:
@@ -555,11 +638,40 @@ class CodeGen:
         body = _emit(steps, self.goals(fn, [clause.body], b, _n("depth"), done))
         return fn, _def(name, ["t", "depth", "made"], [*body, ast.Return(None)])
 
+    def _derive_all(self) -> tuple[_Fn, ast.FunctionDef]:
+        """Every ``assign`` clause in turn, in one function of the tick (an int).
+
+        ``w`` names the clause being solved, for the error when Python's stack runs out.
+        """
+        name = self.name_of(("D",))
+        fn = _Fn(self, name, self.assigns[0] if self.assigns else Clause(Atom("$derive")))
+        _INTS[-1].add("t")
+        body: list[ast.stmt] = []
+        for i, clause in enumerate(self.assigns):
+            fn.clause = clause
+            head = clause.head.args if isinstance(clause.head, Compound) else ()
+            steps: Steps = []
+            b = self.match(fn, _n("t"), head[2], {}, steps)
+
+            def done(b2: Bound, head: tuple[Term, ...] = head) -> list[ast.stmt]:
+                made = ast.Attribute(_n("made"), "append", ast.Load())
+                return [ast.Expr(_call(made, _tuple([self.build(head[0], b2), self.build(head[1], b2)])))]
+
+            body.append(_assign("w", _c(i)))
+            body.extend(_emit(steps, self.goals(fn, [clause.body], b, _c(0), done)))
+        handler = ast.ExceptHandler(_n("RecursionError"), "e", [_raise(_call("_DREC", _n("w"), _n("e")))])
+        return fn, _def(
+            name, ["t", "made"], [_assign("w", _c(0)), ast.Try(body, [handler], [], []), ast.Return(None)]
+        )
+
     def _query_function(self, key: Key) -> tuple[_Fn, ast.FunctionDef]:
-        _, goal, names, bound, style = key
+        _, goal_id, names, bound, style = key
+        goal = self.query_goals[goal_id]
         name = self.name_of(key)
         head = Compound("$query", tuple(Var(n) for n in names)) if names else Atom("$query")
         fn = _Fn(self, name, Clause(head, goal, "<query>", 1, 1))
+        if _is_direct(goal, names):
+            fn.direct = goal
         b: Bound = {n: f"q{i}" for i, n in enumerate(names) if n in bound}
         params = [b[n] for n in names if n in bound]
         shown = [n for n in names if not n.startswith("_")]
@@ -588,6 +700,59 @@ class CodeGen:
         body = self.goals(fn, [goal], b, _n("depth"), done)
         return fn, _def(name, [*params, "depth"], [*pre, *body, *post])
 
+    def _entry_function(self, key: Key) -> tuple[_Fn, ast.FunctionDef]:
+        """A query called positionally, every value an int (a time): the whole call in one function.
+
+        It does what the engine's wrapper of a query function does (the query's
+        own step, deriving when a fluent of the tick is read before its
+        assignments are, the answer as Python values), with the values known to
+        be ints; other values go to the general wrapper, ``S<name>``.
+        """
+        _, goal_id, names, order, style = key
+        goal = self.query_goals[goal_id]
+        name = self.name_of(key)
+        head = Compound("$query", tuple(Var(n) for n in names)) if names else Atom("$query")
+        fn = _Fn(self, name, Clause(head, goal, "<query>", 1, 1))
+        if _is_direct(goal, names):
+            fn.direct = goal
+        params = [f"q{i}" for i in range(len(order))]
+        b: Bound = dict(zip(order, params, strict=True))
+        _INTS[-1].update(params)
+        shown = [n for n in names if not n.startswith("_")]
+        if style == "holds":
+
+            def done(b2: Bound) -> list[ast.stmt]:
+                del b2
+                return [ast.Return(_c(True))]  # noqa: FBT003 - a constant in the tree
+
+            miss: ast.expr = _c(False)  # noqa: FBT003
+        else:
+
+            def done(b2: Bound) -> list[ast.stmt]:
+                return [ast.Return(_tuple([_python_of(self.build(Var(n), b2)) for n in shown]))]
+
+            miss = _c(None)
+        m = _n(self.spec("machine"))
+        not_ints: list[ast.expr] = [ast.UnaryOp(ast.Not(), _type_is(_n(p), "int")) for p in params]
+        slow = ast.If(
+            ast.BoolOp(ast.Or(), not_ints) if len(not_ints) > 1 else not_ints[0],
+            [ast.Return(_call(f"S{name}", *(_n(p) for p in params)))],
+            [],
+        )
+        steps = ast.BinOp(ast.Attribute(m, "max_steps", ast.Load()), ast.Sub(), _c(1))
+        body = self.goals(fn, [goal], b, _c(1), done)
+        attempt = ast.Try(
+            [*body, ast.Return(miss)],
+            [
+                ast.ExceptHandler(_n("_NEED"), None, [ast.Pass()]),
+                ast.ExceptHandler(_n("RecursionError"), "e", [_raise(_call("_QREC", _n("e")))]),
+            ],
+            [],
+            [],
+        )
+        again = [ast.Expr(_call("_DERIVE")), ast.Return(_call(name, *(_n(p) for p in params)))]
+        return fn, _def(name, params, [slow, _assign_attr(m, "budget", steps), attempt, *again])
+
     # terms
 
     def build(self, term: Term, b: Bound) -> ast.expr:
@@ -612,6 +777,8 @@ class CodeGen:
                 return b
             local = fn.local("v")
             steps.append(("let", local, value))
+            if _is_int(value):
+                _INTS[-1].add(local)
             return {**b, pat.name: local}
         if not isinstance(pat, Compound) or _ground(pat):
             steps.append(("test", _const_test(value, from_surface(pat)), None))
@@ -717,7 +884,17 @@ class CodeGen:
                 seen.add(a.name)
             else:
                 raise Unsupported(f"{ind} called with a partly bound argument")
-        if not info.recursive and not info.tabled:
+        # As the closures do: a table only when every argument left unbound is made of
+        # variables not seen before in the clause (else they hold variables there, and
+        # the call is solved lazily), and never for a query that is just this call.
+        tabled = info.tabled and goal is not fn.direct
+        if tabled:
+            met = self.seen_at(fn.clause, goal)
+            tabled = not any(
+                not bound and any(n != "_" and n in met for n in _vars(a))
+                for a, bound in zip(args, mode, strict=True)
+            )
+        if not info.recursive and not tabled:
             size, helpers, deps = fn.size, len(fn.helpers), set(fn.deps)
             fn.inlining += 1
             try:
@@ -727,7 +904,7 @@ class CodeGen:
                 del fn.helpers[helpers:]
             finally:
                 fn.inlining -= 1
-        callee = self.pred_fn(fn, ind, tuple(mode))
+        callee = self.pred_fn(fn, ind, tuple(mode), "t" if tabled else "p")
         ins = [self.build(a, b) for a, bound in zip(args, mode, strict=True) if bound]
         b2 = dict(b)
         targets: list[ast.expr] = []
@@ -738,7 +915,7 @@ class CodeGen:
                 local = b2[o] = fn.local("v")
                 targets.append(_st(local))
         target: ast.expr = ast.Tuple(targets, ast.Store()) if targets else _st("_")
-        if info.tabled:
+        if tabled:
             return self.tabled(fn, ind, tuple(mode), callee, ins, depth, target, k(b2))
         return [ast.For(target, _call(callee, *ins, depth), k(b2), [])]
 
@@ -852,14 +1029,27 @@ class CodeGen:
         fresh = ast.Compare(
             ast.Attribute(table, "version", ast.Load()), [ast.Eq()], [ast.Attribute(m, "version", ast.Load())]
         )
-        get = _call(ast.Attribute(ast.Attribute(table, "rows", ast.Load()), "get", ast.Load()), _n(key))
-        slow = _call("_tabled", table, m, _n(callee), _n(key), depth)
+        table_rows = ast.Attribute(table, "rows", ast.Load())
+        get = _call(ast.Attribute(table_rows, "get", ast.Load()), _n(key))
+        # _tabled, written out: computed (and stored) when new, the table emptied when stale.
+        compute = ast.Assign(
+            [_st(rows), ast.Subscript(table_rows, _n(key), ast.Store())], _call(callee, *ins, depth)
+        )
+        stale = [
+            ast.Expr(_call(ast.Attribute(table_rows, "clear", ast.Load()))),
+            _assign_attr(table, "version", ast.Attribute(m, "version", ast.Load())),
+            compute,
+        ]
         return [
             _assign(key, _tuple(ins)),
             ast.If(
                 fresh,
-                [_assign(rows, get), ast.If(_is(_n(rows), _c(None)), [_assign(rows, slow)], [])],
-                [_assign(rows, slow)],
+                [
+                    _assign(rows, get),
+                    # Answered from the table: one step, as the call took.
+                    ast.If(_is(_n(rows), _c(None)), [compute], self.charge(ind)),
+                ],
+                stale,
             ),
             ast.For(target, _n(rows), body, []),
         ]
@@ -867,7 +1057,8 @@ class CodeGen:
     def fact_call(  # noqa: PLR0913, PLR0917 - a compiler of every kind of goal branches on each
         self, fn: _Fn, ind: str, info: _PredInfo, args: tuple[Term, ...], b: Bound, k: Cont
     ) -> list[ast.stmt]:
-        pre: list[ast.stmt] = []
+        # One step, as the closures' fact goal takes: backtracking over facts is bounded.
+        pre: list[ast.stmt] = self.charge(ind)
         if info.external:
             p = self.spec("pred", ind)
             pre.append(ast.Expr(_call(ast.Attribute(_n(p), "refresh", ast.Load()), _n(self.spec("machine")))))
@@ -895,6 +1086,25 @@ class CodeGen:
             b2 = self.match(fn, _sub(_n(f), i), a, b2, steps)
         return [*pre, ast.For(_st(f), candidates, _emit(steps, k(b2)), [])]
 
+    def seen_at(self, clause: Clause, goal: Call) -> frozenset[str]:
+        """The variables of ``clause`` met before ``goal`` (the closures' known or maybe ones)."""
+        sets = self._seen.get(id(clause))
+        if sets is None or sets[0] is not clause:
+            sets = self._seen[id(clause)] = (clause, _seen_sets(clause))
+        return sets[1].get(id(goal), frozenset())
+
+    def charge(self, ind: str) -> list[ast.stmt]:
+        """One step of the budget, for a call to ``ind``; past ``max_steps``, the closures' error."""
+        p, m = _n(self.spec("pred", ind)), _n(self.spec("machine"))
+        return [
+            ast.AugAssign(ast.Attribute(m, "budget", ast.Store()), ast.Sub(), _c(1)),
+            ast.If(
+                ast.Compare(ast.Attribute(m, "budget", ast.Load()), [ast.Lt()], [_c(0)]),
+                [_raise(_call("_long", m, p))],
+                [],
+            ),
+        ]
+
     def unify(self, fn: _Fn, a: Term, c: Term, b: Bound, k: Cont) -> list[ast.stmt]:
         for target, source in ((a, c), (c, a)):
             if isinstance(target, Var) and target.name != "_" and target.name not in b and _known(source, b):
@@ -910,7 +1120,7 @@ class CodeGen:
     def arith(
         self, fn: _Fn, goal: Call, b: Bound, compute: Callable[[_Arith], ast.expr]
     ) -> tuple[list[ast.stmt], str]:
-        builder = _Arith(fn, b)
+        builder = _Arith(fn, b, self.seen_at(fn.clause, goal))
         try:
             result = compute(builder)
         except _arith.ArithError:
@@ -975,7 +1185,10 @@ class CodeGen:
         if not _known(time, b):
             raise Unsupported("a fluent at an unbound time")
         t = fn.local("t")
-        stmts: list[ast.stmt] = [_assign(t, self.build(time, b))]
+        tv = self.build(time, b)
+        stmts: list[ast.stmt] = [_assign(t, tv)]
+        if _is_int(tv):
+            _INTS[-1].add(t)
         not_int = ast.UnaryOp(ast.Not(), _type_is(_n(t), "int"))
         v, vs = fn.local("v"), fn.local("vs")
         steps = []
@@ -1030,7 +1243,9 @@ class CodeGen:
                 found = [_assign(vs, _call("_assigned", _n(h), _n(t)))]
             found.append(ast.For(_st(v), _n(vs), _emit(steps, k(b2)), []))
         look = [_assign(h, lookup), ast.If(_is_not_none(h), found, [])]
-        if ind == "assign/3":
+        if t in _INTS[-1]:
+            stmts.extend([need, *look])
+        elif ind == "assign/3":
             stmts.append(ast.If(_type_is(_n(t), "int"), [need, *look], []))  # any other time never holds
         else:
             stmts.append(ast.If(not_int, [_raise(_call("_terr", _n(self.value(fn.where(goal))), _n(t)))], []))
@@ -1048,6 +1263,40 @@ class _Filled(ast.NodeTransformer):
         return node
 
 
+def _assign_attr(obj: ast.expr, attr: str, value: ast.expr) -> ast.stmt:
+    return ast.Assign([ast.Attribute(obj, attr, ast.Store())], value)
+
+
+def _python_of(v: ast.expr) -> ast.expr:
+    """``to_python(v)`` of a ground value, the scalar cases written out."""
+    if _is_int(v):
+        return v
+    if (isinstance(v, ast.Constant) and type(v.value) in {int, float}) or (
+        isinstance(v, ast.Constant) and type(v.value) is str and v.value != "[]"
+    ):
+        return v
+    if not isinstance(v, ast.Name):
+        return _call("_tp", v)
+    scalar = ast.BoolOp(
+        ast.Or(),
+        [
+            _type_is(v, "float"),
+            _type_is(v, "int"),
+            _and(_type_is(v, "str"), ast.Compare(v, [ast.NotEq()], [_c("[]")])),
+        ],
+    )
+    return ast.IfExp(scalar, v, _call("_tp", v))
+
+
+def _is_direct(goal: Goal, names: tuple[str, ...]) -> bool:
+    """Whether a query's goal is one call on its variables in order (the engine's direct query)."""
+    if not isinstance(goal, Call) or not isinstance(goal.term, Compound) or "_" in names:
+        return False
+    if goal.indicator in _BUILTIN_NAMES or goal.indicator in _COMPARISONS:
+        return False
+    return tuple(a.name if isinstance(a, Var) else None for a in goal.term.args) == names
+
+
 def _is_not_none(name: str) -> ast.expr:
     return ast.Compare(_n(name), [ast.IsNot()], [_c(None)])
 
@@ -1060,13 +1309,23 @@ def _def(name: str, params: list[str], body: list[ast.stmt]) -> ast.FunctionDef:
 class Space:
     """One engine's namespace for a program's generated code: its own predicates, fluents, tables."""
 
-    def __init__(self, gen: CodeGen, preds: dict[str, Pred], m: Machine, store: dict[Any, _History]) -> None:
-        """Nothing is run yet; functions are defined as they are asked for."""
+    def __init__(
+        self,
+        gen: CodeGen,
+        preds: dict[str, Pred],
+        m: Machine,
+        store: dict[Any, _History],
+        extras: dict[str, Any] | None = None,
+    ) -> None:
+        """Nothing is run yet; functions are defined as they are asked for.
+
+        ``extras`` are the engine's own helpers: ``_DERIVE`` and ``_QREC``.
+        """
         self.gen = gen
         self.preds = preds
         self.m = m
         self.store = store
-        self.ns: dict[str, Any] = {"__builtins__": __builtins__, "math": math}
+        self.ns: dict[str, Any] = {"__builtins__": __builtins__, "math": math, **(extras or {})}
         self.defined: set[Key] = set()
         self.tables: dict[Any, _Table] = {}
         self._specs_done = 0
@@ -1079,6 +1338,13 @@ class Space:
         self._define(key)
         fn: Callable[..., Any] = self.ns[entry.name]
         return fn
+
+    def entry(self, key: Key, slow: Callable[..., Any]) -> Callable[..., Any] | None:
+        """The engine's entry function for ``key`` (kind ``"e"``), ``slow`` taking other values."""
+        if self.gen.entry(key) is None:
+            return None
+        self.ns[f"S{self.gen.name_of(key)}"] = slow
+        return self.function(key)
 
     def _define(self, key: Key) -> None:
         stack = [key]

@@ -46,7 +46,7 @@ from situated.rules.terms import (
     variables,
 )
 
-__all__ = ["Machine", "Pred", "compile_clause", "finalize", "ground_fact"]
+__all__ = ["SAME_ROWS", "Machine", "Pred", "compile_clause", "finalize", "ground_fact"]
 
 Env: TypeAlias = list[Any]
 Result: TypeAlias = "bool | Iterator[None]"
@@ -169,12 +169,19 @@ class Pred:
             self.fact_index.setdefault(index_key(fact[0]), []).append(fact)
 
     def refresh(self, m: Machine) -> None:
-        """Read an external predicate's facts, once a tick."""
+        """Read an external predicate's facts, once a tick; the same rows as last time are kept."""
         if self.external is not None and self.external_tick != m.tick:
             self.external_tick = m.tick
+            rows = self.external()
+            if rows is SAME_ROWS:
+                return
             self.reset_facts()
-            for row in self.external():
+            for row in rows:
                 self.add_fact(row)
+
+
+#: What an external's reader returns when its rows are the very objects it returned last time.
+SAME_ROWS: Any = object()
 
 
 def _no_solutions(args: tuple[Any, ...], depth: int) -> bool:
@@ -250,7 +257,11 @@ def finalize(p: Pred, m: Machine) -> None:  # noqa: C901, PLR0915 - a compiler o
     if not runners:
 
         def solve_facts(args: tuple[Any, ...], depth: int) -> Any:
+            # One step, as the fact goal in a query's own clause would take.
             del depth
+            m.budget -= 1
+            if m.budget < 0:
+                raise too_long(m, p)
             if external is not None:
                 p.refresh(m)
             candidates = fact_candidates(args)
@@ -263,9 +274,14 @@ def finalize(p: Pred, m: Machine) -> None:  # noqa: C901, PLR0915 - a compiler o
         p.solve = solve_facts
         return
 
-    def many(candidates: list[Runner], args: tuple[Any, ...], depth: int) -> Iterator[None]:
+    def many(
+        candidates: list[tuple[Guard | None, Runner]], args: tuple[Any, ...], depth: int
+    ) -> Iterator[None]:
         mark = len(trail)
-        for run in candidates:
+        for guard, run in candidates:
+            # Guards are tested in clause order: a failing one charges its fact goal's step.
+            if guard is not None and not guard(args):
+                continue
             r = run(args, depth)
             if r is True:
                 yield
@@ -287,9 +303,7 @@ def finalize(p: Pred, m: Machine) -> None:  # noqa: C901, PLR0915 - a compiler o
             if m.budget < 0:
                 raise too_long(m, p)
             if facts:
-                if only_guard is not None and not only_guard(args):
-                    return many([], args, depth + 1)
-                return many([only_run], args, depth + 1)
+                return many(runners, args, depth + 1)
             if only_guard is not None and not only_guard(args):
                 return False
             return only_run(args, depth + 1)
@@ -297,7 +311,7 @@ def finalize(p: Pred, m: Machine) -> None:  # noqa: C901, PLR0915 - a compiler o
         p.solve = solve_one
         return
 
-    def solve_rules(args: tuple[Any, ...], depth: int) -> Any:  # noqa: C901 - the hot path, inlined
+    def solve_rules(args: tuple[Any, ...], depth: int) -> Any:
         if depth > max_depth:
             raise too_deep(m, p)
         m.budget -= 1
@@ -310,20 +324,20 @@ def finalize(p: Pred, m: Machine) -> None:  # noqa: C901, PLR0915 - a compiler o
             a0 = deref(args[0])
             if type(a0) is not Ref:
                 candidates = clause_index.get(index_key(a0), var_first)
-        if len(candidates) == 1:
-            guard, run = candidates[0]
+        if facts:
+            return many(candidates, args, depth + 1)
+        # Leading clauses whose first goal finds no fact cannot succeed: they are
+        # passed over in order (each charging its fact goal's step) before any runs.
+        i, n = 0, len(candidates)
+        while i < n:
+            guard, run = candidates[i]
             if guard is not None and not guard(args):
-                return many([], args, depth + 1) if facts else False
-            return run(args, depth + 1) if not facts else many([run], args, depth + 1)
-        # Clauses whose first goal finds no fact cannot succeed: they are left
-        # out before any runs (facts do not change while a query is solved).
-        live = [run for guard, run in candidates if guard is None or guard(args)]
-        if not facts:
-            if not live:
-                return False
-            if len(live) == 1:
-                return live[0](args, depth + 1)
-        return many(live, args, depth + 1)
+                i += 1
+                continue
+            if i == n - 1:
+                return run(args, depth + 1)
+            return many([(None, run), *candidates[i + 1 :]], args, depth + 1)
+        return False
 
     p.solve = solve_rules
 
@@ -718,7 +732,11 @@ class ClauseCompiler:
                 undo(trail, mark)
 
         def fact_goal(env: Env, depth: int) -> Any:
+            # One step, as a call to a predicate: backtracking over facts is bounded by max_steps.
             del depth
+            m.budget -= 1
+            if m.budget < 0:
+                raise too_long(m, pred)
             cands = candidates(env)
             if len(cands) == 1:
                 return match(cands[0], env)
@@ -805,6 +823,10 @@ class ClauseCompiler:
             sols = table.get(key)
             if sols is None:
                 sols = table[key] = compute(key, depth)
+            elif sols is not _PLAIN:  # answered from the table: one step, as the call took
+                m.budget -= 1
+                if m.budget < 0:
+                    raise too_long(m, pred)
             if sols is _PLAIN:
                 return plain(env, depth)
             if len(sols) == 1:
@@ -973,11 +995,13 @@ def _match_all(matchers: list[Matcher | None]) -> Callable[[tuple[Any, ...], Env
 
 
 def compile_clause(
-    clause: Clause, preds: dict[str, Pred], m: Machine, builtins: dict[str, Builtin]
+    clause: Clause, preds: dict[str, Pred], m: Machine, builtins: dict[str, Builtin], *, probe: bool = False
 ) -> tuple[Any, Runner, Guard | None]:
     """(first-argument key, runner, guard) of ``clause``: ``runner(args, depth)`` is a Result.
 
     When there is a guard, the runner may be called only on arguments the guard accepts.
+    With ``probe`` (an ``assign`` clause, called with its fluent and value unbound),
+    the head cannot fail, so the clause may be guarded whatever its head.
     """
     cc = ClauseCompiler(clause, preds, m, builtins)
     key, head = cc.compile_head()
@@ -988,7 +1012,8 @@ def compile_clause(
     template = cc.template
     n_head = len(clause.head.args) if isinstance(clause.head, Compound) else 0
     pad = template[n_head:]
-    return key, _runner(head, body, template, pad), _first_goal_guard(clause, preds, builtins)
+    guard = _first_goal_guard(clause, preds, m, builtins) if probe or head is None else None
+    return key, _runner(head, body, template, pad), guard
 
 
 def _runner(
@@ -1032,14 +1057,17 @@ def _first_goal(goal: Goal) -> Goal:
     return goal
 
 
-def _first_goal_guard(clause: Clause, preds: dict[str, Pred], builtins: dict[str, Builtin]) -> Guard | None:
+def _first_goal_guard(  # noqa: C901 - one test per kind of first argument
+    clause: Clause, preds: dict[str, Pred], m: Machine, builtins: dict[str, Builtin]
+) -> Guard | None:
     """A quick test that the clause can succeed, from its first goal, if that looks up facts.
 
     A clause whose body starts with a call to a predicate made only of facts
     (an input such as ``arrived(T)``) fails when no fact can match the call's
-    first argument. Nothing before that goal can bind, fail or raise (head
-    matching cannot raise), so failing at once is exactly what solving would
-    do, without making the clause's environment.
+    first argument. It is guarded only when its head cannot fail (distinct
+    variables), so nothing before that goal can bind, fail or raise: failing
+    at once, after charging the fact goal's step, is exactly what solving
+    would do, without making the clause's environment.
     """
     first = _first_goal(clause.body)
     if not isinstance(first, Call) or isinstance(first.term, Var):
@@ -1051,11 +1079,18 @@ def _first_goal_guard(clause: Clause, preds: dict[str, Pred], builtins: dict[str
     facts, index = pred.facts, pred.fact_index
     call_args = first.term.args if isinstance(first.term, Compound) else ()
     head_args = clause.head.args if isinstance(clause.head, Compound) else ()
+
+    def fails() -> bool:
+        m.budget -= 1  # the fact goal's step
+        if m.budget < 0:
+            raise too_long(m, pred)
+        return False
+
     if call_args:
         a0 = call_args[0]
         if not _has_vars(a0):
             static = index_key(from_surface(a0))
-            return lambda args: static in index  # noqa: ARG005 - every guard takes the call's arguments
+            return lambda args: static in index or fails()  # noqa: ARG005 - every guard takes the call's arguments
         position = next(
             (i for i, h in enumerate(head_args) if isinstance(a0, Var) and a0.name != "_" and h == a0), None
         )
@@ -1065,15 +1100,15 @@ def _first_goal_guard(clause: Clause, preds: dict[str, Pred], builtins: dict[str
             def keyed(args: tuple[Any, ...]) -> bool:
                 a = args[k]
                 if type(a) is int:  # the usual case, the time: index_key's own key
-                    return (False, a) in index
+                    return (False, a) in index or fails()
                 if type(a) is Ref:
                     a = deref(a)
                     if type(a) is Ref:
-                        return bool(facts)
-                return index_key(a) in index
+                        return bool(facts) or fails()
+                return index_key(a) in index or fails()
 
             return keyed
-    return lambda args: bool(facts)  # noqa: ARG005 - every guard takes the call's arguments
+    return lambda args: bool(facts) or fails()  # noqa: ARG005 - every guard takes the call's arguments
 
 
 def ground_fact(clause: Clause) -> tuple[Any, ...] | None:

@@ -28,6 +28,7 @@ from typing import Any
 from situated.rules._builtins import BUILTINS
 from situated.rules._codegen import CodeGen, NeedsDerivation, Space
 from situated.rules._compile import (
+    SAME_ROWS,
     Guard,
     Machine,
     Pred,
@@ -134,7 +135,12 @@ class Engine:
         # The assign clauses when every one has generated code, else None.
         self._all_fast: list[tuple[Clause, int | None, Callable[..., Any]]] | None = None
         self._queries: dict[str, Query] = {}
+        # Every assign clause in one generated function of the tick, when each has generated code.
+        self._derive_all: Callable[[int, list[Any]], None] | None = None
         self._build(program, externals, codegen=codegen)
+        inputs = self._input_list
+        self._plain_inputs = [(p.facts, p.fact_index) for p in inputs if not p.static_facts]
+        self._static_inputs = [p for p in inputs if p.static_facts]
         self.derive_assignments()
         del m
 
@@ -148,9 +154,8 @@ class Engine:
         return p
 
     def _build(self, program: Program, externals: dict[str, External], *, codegen: bool) -> None:  # noqa: C901, PLR0912 - a compiler of specialised closures branches on every case
-        groups: dict[str, list[Clause]] = {}
-        for c in program.clauses:
-            groups.setdefault(c.indicator, []).append(c)
+        layout = _layout_for(program, externals)
+        groups = layout.groups
         for d in program.declared(DeclKind.INPUT):
             if d.arity is not None:
                 p = self._inputs[d.indicator] = self._pred(d.indicator)
@@ -172,24 +177,33 @@ class Engine:
             if ind == "assign/3":
                 continue
             p = self._preds[ind]
-            facts = [ground_fact(c) for c in clauses]
-            if all(f is not None for f in facts):
-                p.static_facts = [f for f in facts if f is not None]
+            facts = layout.facts[ind]
+            if facts is not None:
+                p.static_facts = list(facts)
                 p.reset_facts()
             else:
                 rules.extend((p, c) for c in clauses)
                 p.has_rules = True
-        mark_recursion(groups, self._preds)
+        for ind, (sites, recursive) in layout.calls.items():
+            p = self._preds[ind]
+            p.call_sites, p.recursive = sites, recursive
         self._rules = rules
         gen = None
         if codegen:
             gen = _codegen_for(program, externals, self._preds, groups, set(self._inputs))
-            self._space = Space(gen, self._preds, self._m, self.fluents.table())
+            extras = {
+                "_DERIVE": self._derive_store,
+                "_QREC": _query_recursion_error,
+                "_DREC": self._derive_recursion_error,
+            }
+            self._space = Space(gen, self._preds, self._m, self.fluents.table(), extras)
         for i, c in enumerate(groups.get("assign/3", [])):
             fast = self._space.function(("d", i)) if self._space is not None else None
             self._assign.append((c, _fixed_time(c), fast))
         if all(fast is not None for _, _, fast in self._assign):
             self._all_fast = [(c, fixed, fast) for c, fixed, fast in self._assign if fast is not None]
+            if self._space is not None and self._assign:
+                self._derive_all = self._space.function(("D",))
         # The closures raise the program's compile-time errors: built at once the
         # first time, and after that (a reset's fresh engine) only if needed.
         if gen is None or not gen.closures_ok:
@@ -202,7 +216,7 @@ class Engine:
             p.runners.append(compile_clause(c, self._preds, self._m, BUILTINS))
         closures = []
         for c, _, _ in self._assign:
-            _, runner, guard = compile_clause(c, self._preds, self._m, BUILTINS)
+            _, runner, guard = compile_clause(c, self._preds, self._m, BUILTINS, probe=True)
             closures.append((runner, guard))
         for p in self._preds.values():
             finalize(p, self._m)
@@ -222,17 +236,16 @@ class Engine:
             raise ValueError(f"tick {tick!r} must be an integer after the current tick {m.tick}")
         # The previous tick's assignments become history, derived if nobody asked yet.
         if m.derived != m.version:
-            self.derive_assignments()
+            self._derive_store()
         if self._derived_keys:
             self._derived_keys = []
-        for p in self._input_list:
-            facts = p.facts
-            if len(facts) != len(p.static_facts):
-                if p.static_facts:
-                    p.reset_facts()
-                else:  # in place: compiled calls hold the list and the index
-                    facts.clear()
-                    p.fact_index.clear()
+        for facts, index in self._plain_inputs:
+            if facts:  # in place: compiled calls hold the list and the index
+                facts.clear()
+                index.clear()
+        for p in self._static_inputs:
+            if len(p.facts) != len(p.static_facts):
+                p.reset_facts()
         m.tick = tick
         m.version += 1
 
@@ -273,6 +286,94 @@ class Engine:
             else:
                 rows.append(fact)
 
+    def fact_adder(self, name: str, arity: int) -> Callable[..., None]:  # noqa: C901 - the hot path, inlined
+        """:meth:`add_fact` for ``name/arity`` as a function of the arguments, given positionally.
+
+        ``engine.fact_adder("robot_pos", 2)((1.0, 2.0), 5)`` is
+        ``engine.add_fact("robot_pos", ((1.0, 2.0), 5))``, without looking the
+        predicate up on every call.
+        """
+        p = self._inputs_by_name.get((name, arity))
+        if p is None or arity != 2:
+            if p is None:
+                self.add_fact(name, (None,) * arity)  # raises: not declared
+
+            def add(*args: object) -> None:
+                self.add_fact(name, args)
+
+            return add
+        facts, index, m = p.facts, p.fact_index, self._m
+        last: list[Any] = [None, None]  # the last 2-tuple of floats given, and its term
+
+        def add2(a0: Any, a1: Any) -> None:
+            ta = type(a0)
+            if ta is tuple:
+                if a0 is last[0]:
+                    v0 = last[1]
+                elif len(a0) == 2 and type(a0[0]) is float and type(a0[1]) is float:
+                    v0 = last[1] = (",", a0[0], a0[1])
+                    last[0] = a0
+                else:
+                    v0 = _input_value(a0)
+            elif ta is str or ta is int or ta is float:
+                v0 = a0
+            else:
+                v0 = _input_value(a0)
+            v1 = a1 if type(a1) is int else _input_value(a1)
+            if self._derived_keys:
+                self._invalidate()
+            else:
+                m.version += 1
+            fact = (v0, v1)
+            facts.append(fact)
+            tk = type(v0)
+            key = v0 if tk is str else (v0[0], len(v0)) if tk is tuple else (tk is float, v0)
+            rows = index.get(key)
+            if rows is None:
+                index[key] = [fact]
+            else:
+                rows.append(fact)
+
+        return add2
+
+    def fluent_setter(self, fluent: object) -> Callable[[object], None]:
+        """:meth:`assign_input` for the input fluent ``fluent``, as a function of the value.
+
+        Given the very tuple of two floats as last time, it reuses that value's
+        term: the fluent's two values are then one object, and comparing them is quick.
+        """
+        if fluent not in self.input_fluents:
+            self.assign_input(fluent, None)  # raises: not declared
+        store, m = self.fluents, self._m
+        key = from_python(fluent)
+        last: list[Any] = [None, None]
+
+        def assign(value: object) -> None:
+            tv = type(value)
+            if tv is float or tv is int or tv is str:
+                v: Any = value
+            elif tv is tuple:
+                if value is last[0]:
+                    v = last[1]
+                else:
+                    v = last[1] = _input_value(value)
+                    # Only a tuple of atoms and numbers cannot change inside.
+                    last[0] = value if all(type(x) in _SCALARS for x in value) else None  # type: ignore[attr-defined]
+            else:
+                v = _input_value(value)
+            if self._derived_keys:
+                self._invalidate()
+            else:
+                m.version += 1
+            h = store._histories.get(key)  # noqa: SLF001 - FluentStore.add, the usual case written out
+            if h is not None and h.times[-1] < m.tick:
+                h.times.append(m.tick)
+                h.values.append(v)
+            else:
+                store.add(key, v, m.tick)
+
+        return assign
+
     def assign_input(self, fluent: object, value: object) -> None:
         """Assign ``value`` to the declared input fluent ``fluent`` at the current tick."""
         if fluent not in self.input_fluents:
@@ -289,6 +390,12 @@ class Engine:
         else:
             self._m.version += 1
         self.fluents.add(fluent, v, self._m.tick)
+
+    def derive(self) -> None:
+        """:meth:`derive_assignments`, without making the list of what was new."""
+        m = self._m
+        if m.derived != m.version:
+            self._derive_store()
 
     def _invalidate(self) -> None:
         """Inputs changed: forget this tick's derived assignments and cached answers."""
@@ -308,25 +415,51 @@ class Engine:
         m = self._m
         if m.derived == m.version:
             return []
+        return [(to_python(f), to_python(v)) for f, v in self._derive_store()]
+
+    def _derive_store(self) -> list[tuple[Any, Any]]:
+        """Derive this tick's assignments now and store them; the new ones, as runtime terms."""
+        m = self._m
         if self._derived_keys:
             self._invalidate()
         before = m.derived
         m.derived = m.version  # what the clauses read (inputs, history) is all there
         try:
-            made = self._derive(m)
+            run = self._derive_all
+            if run is not None:
+                m.budget = m.max_steps
+                made: list[tuple[Any, Any]] = []
+                run(m.tick, made)
+            else:
+                made = self._derive(m)
         except BaseException:
             m.derived = before
             raise
+        if not made:
+            m.derived = m.version
+            return made
         t = m.tick
-        new: list[tuple[object, object]] = []
-        for f, v in made:
-            if self.fluents.add(f, v, t):
-                self._derived_keys.append(f)
-                new.append((to_python(f), to_python(v)))
+        table = self.fluents.table()
+        keys = self._derived_keys
+        new = []
+        for fv in made:
+            f, v = fv
+            h = table.get(f)  # FluentStore.add, the usual case written out
+            if h is not None and h.times[-1] < t:
+                h.times.append(t)
+                h.values.append(v)
+            elif not self.fluents.add(f, v, t):
+                continue
+            keys.append(f)
+            new.append(fv)
         if new:
             m.version += 1  # the fluents changed: tables and answers made before are stale
         m.derived = m.version
         return new
+
+    def _derive_recursion_error(self, i: int, error: RecursionError) -> RuleRuntimeError:
+        clause = self._assign[i][0]
+        return _recursion_error(clause.source, clause.line, clause.column, error)
 
     def _derive(self, m: Machine) -> list[tuple[Any, Any]]:  # noqa: C901, PLR0912 - the hot path, inlined
         t = m.tick
@@ -486,6 +619,49 @@ def _codegen_for(
 _QUERY_GOALS: dict[str, Goal] = {}
 
 
+class _Layout:
+    """What an engine's build reads off its program alone, worked out once per program."""
+
+    __slots__ = ("calls", "facts", "groups")
+
+    def __init__(self, program: Program, externals: Mapping[str, External]) -> None:
+        self.groups: dict[str, list[Clause]] = {}
+        for c in program.clauses:
+            self.groups.setdefault(c.indicator, []).append(c)
+        # The ground facts of a predicate made only of them, else None.
+        self.facts: dict[str, tuple[tuple[Any, ...], ...] | None] = {}
+        for ind, clauses in self.groups.items():
+            if ind != "assign/3":
+                facts = [ground_fact(c) for c in clauses]
+                ok = all(f is not None for f in facts)
+                self.facts[ind] = tuple(f for f in facts if f is not None) if ok else None
+        preds: dict[str, Pred] = {}
+        names = [ind for ind in self.groups if ind != "assign/3"] + list(externals)
+        names += [d.indicator for d in program.declared(DeclKind.INPUT) if d.arity is not None]
+        for ind in names:
+            if ind not in preds:
+                name, _, arity = ind.rpartition("/")
+                preds[ind] = Pred(name, int(arity))
+        mark_recursion(self.groups, preds)
+        # (call sites, recursive) of each predicate.
+        self.calls = {ind: (p.call_sites, p.recursive) for ind, p in preds.items()}
+
+
+_LAYOUTS: dict[int, tuple[Program, frozenset[str], _Layout]] = {}
+
+
+def _layout_for(program: Program, externals: Mapping[str, External]) -> _Layout:
+    names = frozenset(externals)
+    hit = _LAYOUTS.get(id(program))
+    if hit is not None and hit[0] is program and hit[1] == names:
+        return hit[2]
+    layout = _Layout(program, externals)
+    if len(_LAYOUTS) >= _CACHE_SIZE:
+        _LAYOUTS.clear()
+    _LAYOUTS[id(program)] = (program, names, layout)
+    return layout
+
+
 def _checked(program: Program, externals: Mapping[str, External]) -> list[Diagnostic]:
     names = frozenset(externals)
     hit = _CHECKS.get(id(program))
@@ -536,16 +712,44 @@ def _input_value(value: object) -> Any:
     return term
 
 
-def _external_rows(fn: External, p: Pred) -> Callable[[], Iterator[tuple[Any, ...]]]:
-    def rows() -> Iterator[tuple[Any, ...]]:
-        for row in fn():
+_SCALARS = (str, int, float)
+
+
+def _external_rows(fn: External, p: Pred) -> Callable[[], Any]:
+    """The external's rows as runtime terms, or ``SAME_ROWS`` when they are unchanged.
+
+    Rows that are the very tuples of atoms and numbers returned last time (a
+    list kept by the caller, say) cannot have changed, so they are not
+    converted again.
+    """
+    last: list[Any] = []
+    kept = [False]
+
+    def rows() -> Any:
+        got = fn()
+        if kept[0] and type(got) is list and len(got) == len(last):
+            for a, b in zip(got, last, strict=True):
+                if a is not b:
+                    break
+            else:
+                return SAME_ROWS
+        raw = list(got)
+        out = []
+        for row in raw:
             if len(row) != p.arity:
                 raise RuleRuntimeError(
                     p.source, p.line, p.column, f"external {p.indicator} returned the row {row!r}"
                 )
-            yield tuple(from_python(a) for a in row)
+            out.append(tuple(from_python(a) for a in row))
+        last[:] = raw
+        kept[0] = all(type(row) is tuple and all(type(a) in _SCALARS for a in row) for row in raw)
+        return out
 
     return rows
+
+
+def _query_recursion_error(error: RecursionError) -> RuleRuntimeError:
+    return _recursion_error("<query>", 1, 1, error)
 
 
 def _recursion_error(source: str, line: int, column: int, error: RecursionError) -> RuleRuntimeError:
@@ -609,6 +813,7 @@ class Query:
         # Generated code, for the names last bound: (names, bound in order, [holds, first, all]).
         space = engine._space  # noqa: SLF001 - the query is the engine's own helper
         self._space = space if m.max_steps >= 1 and m.max_depth >= 0 else None
+        self._goal_id = space.gen.goal_key(goal) if space is not None else 0
         self._fast_names: Any = None
         self._fast_order: tuple[str, ...] = ()
         self._one: str | None = None
@@ -666,7 +871,7 @@ class Query:
         if len(set(names)) != len(names):
             raise ValueError(f"{', '.join(names)}: a variable named twice")
         order = tuple(n for n in self.variables if n in names)
-        key = ("q", self.goal, self.variables, frozenset(order), _STYLES[mode])
+        key = ("q", self._goal_id, self.variables, frozenset(order), _STYLES[mode])
         fast = self._space.function(key) if self._space is not None else None
         shown = self._shown_names
 
@@ -677,8 +882,12 @@ class Query:
             answer = self.first(**bindings)
             return None if answer is None else tuple(answer[n] for n in shown)
 
-        if fast is None or len(order) != 1 or len(names) != 1:
+        if fast is None or len(order) != len(names):
             return slow
+        entry_key = ("e", self._goal_id, self.variables, names, _STYLES[mode])
+        assert self._space is not None  # noqa: S101 - fast came from it
+        if len(names) != 1:
+            return self._space.entry(entry_key, slow) or slow
         engine = self.engine
         m = engine._m  # noqa: SLF001 - the query is the engine's own helper
         first = mode == _FIRST
@@ -710,7 +919,8 @@ class Query:
                 out.append(x if tx is float or tx is int or (tx is str and x != "[]") else to_python(x))
             return tuple(out)
 
-        return run
+        # An int (a time) is what is given nearly always: then one generated function does all.
+        return self._space.entry(entry_key, run) or run
 
     def _closures(self) -> Runner:
         """The goal compiled to closures (the reference), when first needed."""
@@ -837,7 +1047,7 @@ class Query:
             self._fast = [None, None, None]
         fast = self._fast[mode]
         if fast is None:
-            key = ("q", self.goal, self.variables, frozenset(self._fast_order), _STYLES[mode])
+            key = ("q", self._goal_id, self.variables, frozenset(self._fast_order), _STYLES[mode])
             fast = self._fast[mode] = self._space.function(key) or _UNSUITED
         return fast
 

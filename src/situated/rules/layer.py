@@ -150,13 +150,15 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         t = FIRST_TICK if state.tick == 0 else state.tick + self.period
         try:
             engine = state.engine
-            if engine._m.tick < t:  # noqa: SLF001 - _enter_command, inlined
+            m = engine._m  # noqa: SLF001 - _enter_command and Engine.derive, inlined
+            if m.tick < t:
                 engine.begin_tick(t)
                 state.io.percept_in(percept, t)
             if state.commanded < t:
                 state.io.command_in(command, t)
                 state.commanded = t
-            engine.derive_assignments()
+            if m.derived != m.version:
+                engine._derive_store()  # noqa: SLF001
             out: CB = state.io.command_out(t)
         except RuleError as err:
             raise SituatedError(str(err)) from None
@@ -166,14 +168,28 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         """Store this tick's assignments as history; the belief is the same, grown store."""
         try:
             t = self._enter_command(state, percept, command)
-            state.engine.derive_assignments()
+            state.engine.derive()
         except RuleError as err:
             raise SituatedError(str(err)) from None
         state.tick = t
         return state
 
     def step(self, state: RuleBelief, percept: PB, command: CA) -> tuple[CB, RuleBelief]:
-        """Both at once: the command down, then the tick becomes history."""
-        down = self.command(state, percept, command)
-        state.tick = FIRST_TICK if state.tick == 0 else state.tick + self.period
+        """Both at once: the command down, then the tick becomes history (:meth:`command`, inlined)."""
+        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
+        try:
+            engine = state.engine
+            m = engine._m  # noqa: SLF001 - the layer drives its own engine
+            if m.tick < t:
+                engine.begin_tick(t)
+                state.io.percept_in(percept, t)
+            if state.commanded < t:
+                state.io.command_in(command, t)
+                state.commanded = t
+            if m.derived != m.version:
+                engine._derive_store()  # noqa: SLF001
+            down: CB = state.io.command_out(t)
+        except RuleError as err:
+            raise SituatedError(str(err)) from None
+        state.tick = t
         return down, state
