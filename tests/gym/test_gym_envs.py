@@ -70,6 +70,42 @@ def test_vector_env_matches_single_env():
             break
 
 
+def _vector_run(vec: DeliveryVectorEnv, steps: int) -> list[np.ndarray]:
+    """All the vector env returns over ``steps`` random steps after a seeded reset, and a second reset."""
+    rng = np.random.default_rng(7)
+    out = [vec.reset(seed=3)[0]]
+    for t in range(steps):
+        obs, reward, term, trunc, _ = vec.step(rng.integers(0, 3, size=vec.num_envs))
+        out += [obs, reward, term, trunc]
+        if t == steps // 2:
+            out.append(vec.reset(seed=4)[0])
+    return out
+
+
+def test_vector_env_serial_and_parallel_kernels_agree(monkeypatch):
+    """The serial step (restarts in the kernel) and the threaded one (start_envs first) agree bit for bit."""
+    import situated.gym._vector as vector_module
+
+    serial = _vector_run(DeliveryVectorEnv(70, "default", max_steps=9), 120)
+    monkeypatch.setattr(vector_module, "PARALLEL_ENVS", 64)
+    threaded = _vector_run(DeliveryVectorEnv(70, "default", max_steps=9), 120)
+    assert len(serial) == len(threaded)
+    assert all(np.array_equal(a, b) for a, b in zip(serial, threaded, strict=True))
+    again = _vector_run(DeliveryVectorEnv(70, "default", max_steps=9), 120)
+    assert all(np.array_equal(a, b) for a, b in zip(threaded, again, strict=True))
+
+
+def test_vector_env_restarts_at_the_worlds_current_start():
+    """A start pose set on the world after the env was made is where its sub-environments restart."""
+    vec = DeliveryVectorEnv(2, "default", max_steps=1)
+    vec.reset(seed=0)
+    start = vec.world.start
+    vec.world.start = type(start)(start.x + 1.0, start.y, start.heading)
+    vec.step(np.ones(2, dtype=np.int64))
+    obs, reward, _, _, _ = vec.step(np.ones(2, dtype=np.int64))
+    assert (reward == 0).all() and np.allclose(obs[:, 1], start.x + 1.0)
+
+
 def test_vector_env_from_make_vec():
     """make_vec with the vector entry point builds the native env, which autoresets at the next step."""
     vec = gym.make_vec(

@@ -289,8 +289,8 @@ def _jit_uncounted(fn: F) -> F:
     return cast("F", numba.njit(cache=True, nogil=True, error_model="numpy", **_NO_REFCOUNTS)(fn))
 
 
-# The robot loop's copies of hits and _vectors_at (the vector env's kernels keep the calls): a call
-# passes the walls array field by field, up to twice a tick.
+# The robot loop's and the vector env's copies of hits and _vectors_at: a call passes the walls
+# array field by field, up to twice a tick.
 _hits_inline = _inline_copy(hits)
 _vectors_inline = _inline_copy(_vectors_at)
 
@@ -723,9 +723,10 @@ def build_grid(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     return cells, rows
 
 
-# Inlined into both loops: a call would pass 16 arrays, reference counts and all, per sub-environment.
+# Inlined into both loops, and inlining in turn the wall index lookup and the wall tests (as the robot
+# loop does): calls passed the arrays field by field, with reference counts, and cost four fifths of a step.
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _env_step(  # noqa: PLR0913, PLR0915, PLR0917 - one sub-environment's whole step, read top to bottom
+def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-environment's whole step, read top to bottom
     i: int,
     actions: np.ndarray,
     restart: np.ndarray,
@@ -748,6 +749,13 @@ def _env_step(  # noqa: PLR0913, PLR0915, PLR0917 - one sub-environment's whole 
     speed, turn, wangle, wlen = cfg[0], cfg[1], cfg[2], cfg[3]
     arrive_within, max_steps = cfg[4], cfg[5]
     r_tick, r_progress, r_arrive, r_crash = cfg[6], cfg[7], cfg[8], cfg[9]
+    # cell_range, inlined (one world: row 0 of the grid).
+    ox = gf[0, G_OX]
+    oy = gf[0, G_OY]
+    cell = gf[0, G_CELL]
+    gnx = gi[0, G_NX]
+    gny = gi[0, G_NY]
+    goff = gi[0, G_OFF]
     x = pose[i, 0]
     y = pose[i, 1]
     h = pose[i, 2]
@@ -764,13 +772,20 @@ def _env_step(  # noqa: PLR0913, PLR0915, PLR0917 - one sub-environment's whole 
             nh = h - turn
             if nh < 0.0:
                 nh = normalize(nh)
-        mvx, mvy, _, _ = _vectors_at(nh, table, 0, speed, wangle, wlen)
+        mvx, mvy, _, _ = _vectors_inline(nh, table, 0, speed, wangle, wlen)
         nx = x + mvx
         ny = y + mvy
-        lo, near, _ = cell_range(x, y, 0, gf, gi, cells)
+        fi = math.floor((x - ox) / cell)
+        fj = math.floor((y - oy) / cell)
+        lo = 0
+        near = 0
+        if fi >= 0 and fj >= 0 and fi < gnx and fj < gny:
+            c = goff + int(fi) * gny + int(fj)
+            lo = cells[c, 0]
+            near = cells[c, 1]
         hit = False
         if near > lo:
-            hit, _ = hits(x, y, nx, ny, speed, walls, lo, near)
+            hit, _ = _hits_inline(x, y, nx, ny, speed, walls, lo, near)
         if hit:
             crashed = True
         else:
@@ -780,11 +795,18 @@ def _env_step(  # noqa: PLR0913, PLR0915, PLR0917 - one sub-environment's whole 
             pose[i, 0] = x
             pose[i, 1] = y
             pose[i, 2] = h
-    _, _, wvx, wvy = _vectors_at(h, table, 0, speed, wangle, wlen)
-    lo, _, hi = cell_range(x, y, 0, gf, gi, cells)
+    _, _, wvx, wvy = _vectors_inline(h, table, 0, speed, wangle, wlen)
+    fi = math.floor((x - ox) / cell)
+    fj = math.floor((y - oy) / cell)
+    lo = 0
+    hi = 0
+    if fi >= 0 and fj >= 0 and fi < gnx and fj < gny:
+        c = goff + int(fi) * gny + int(fj)
+        lo = cells[c, 0]
+        hi = cells[c + 1, 0]
     on = False
     if hi > lo:
-        on, _ = hits(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
+        on, _ = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
     steps = state[i, 2] if fresh else state[i, 2] + 1
     state[i, 0] = crashed
     state[i, 1] = on
@@ -808,12 +830,58 @@ def _env_step(  # noqa: PLR0913, PLR0915, PLR0917 - one sub-environment's whole 
             r_tick + r_progress * (dist[i] - d) + (r_arrive if arrived else 0.0) + (r_crash if crash else 0.0)
         )
     dist[i] = d
-    terminated[i] = arrived or crash
-    truncated[i] = not fresh and not terminated[i] and steps >= max_steps
-    restart[i] = terminated[i] or truncated[i]
+    ended = arrived or crash
+    cut = not fresh and not ended and steps >= max_steps
+    terminated[i] = ended
+    truncated[i] = cut
+    restart[i] = ended or cut
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _start_env(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
+    i: int,
+    pose: np.ndarray,
+    state: np.ndarray,
+    goal: np.ndarray,
+    goals: np.ndarray,
+    start: np.ndarray,
+    g: int,
+) -> None:
+    pose[i, 0] = start[0]
+    pose[i, 1] = start[1]
+    pose[i, 2] = start[2]
+    state[i, 0] = 0
+    state[i, 1] = 0
+    state[i, 2] = 0
+    goal[i, 0] = goals[g, 0]
+    goal[i, 1] = goals[g, 1]
 
 
 @_jit
+def start_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
+    restart: np.ndarray,
+    pose: np.ndarray,
+    state: np.ndarray,
+    goal: np.ndarray,
+    goals: np.ndarray,
+    start: np.ndarray,
+    picks: np.ndarray,
+    at: int,
+) -> int:
+    """Put each sub-environment with ``restart`` set at pose ``start``, with goal ``goals[picks[at]]``.
+
+    Sub-environments take the picks in index order from ``at`` on; the
+    return value is the first pick not taken. The caller makes sure
+    ``picks`` has one left for every sub-environment.
+    """
+    for i in range(restart.shape[0]):
+        if restart[i]:
+            _start_env(i, pose, state, goal, goals, start, picks[at])
+            at += 1
+    return at
+
+
+@_jit_uncounted
 def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     actions: np.ndarray,
     restart: np.ndarray,
@@ -831,20 +899,30 @@ def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     reward: np.ndarray,
     terminated: np.ndarray,
     truncated: np.ndarray,
-) -> None:
-    """One step of N ``DeliveryEnv`` bodies: act on ``actions`` (0 left, 1 straight, 2 right), sense, observe.
+    goals: np.ndarray,
+    start: np.ndarray,
+    picks: np.ndarray,
+    at: int,
+) -> int:
+    """:func:`start_envs`, then one step of N ``DeliveryEnv`` bodies: act on ``actions``, sense, observe.
 
+    Actions are 0 left, 1 straight, 2 right.
     ``pose`` rows are x, y, heading; ``state`` rows are crashed, whisker on,
     steps taken; ``cfg`` is speed, turn, whisker angle, whisker length,
     arrival distance, step limit, and the rewards per tick, per unit gained,
     for arriving and for crashing; ``table`` is :func:`vector_table` for
     them; ``gf``, ``gi``, ``cells`` and ``walls`` are the wall index. A
-    sub-environment with ``restart`` set has just been reset: it stands
-    still, and gets its first observation with reward 0. On
-    return ``restart`` says which ended (and restart at the next step), and
-    ``dist`` holds each goal's new distance.
+    sub-environment with ``restart`` set is first reset as
+    :func:`start_envs` does (``goals``, ``start``, ``picks``, ``at``; the
+    return value is the first pick not taken): it stands still, and gets its
+    first observation with reward 0. On return ``restart`` says which ended
+    (and restart at the next step), and ``dist`` holds each goal's new
+    distance.
     """
     for i in range(pose.shape[0]):
+        if restart[i]:
+            _start_env(i, pose, state, goal, goals, start, picks[at])
+            at += 1
         _env_step(
             i,
             actions,
@@ -864,6 +942,7 @@ def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
             terminated,
             truncated,
         )
+    return at
 
 
 @_pjit
@@ -885,7 +964,7 @@ def step_envs_parallel(  # noqa: PLR0913, PLR0917 - plain arrays in, plain array
     terminated: np.ndarray,
     truncated: np.ndarray,
 ) -> None:
-    """:func:`step_envs`, the two cores sharing the sub-environments (for many of them)."""
+    """:func:`step_envs` without its :func:`start_envs` part, the two cores sharing the sub-environments."""
     for i in numba.prange(pose.shape[0]):
         _env_step(
             i,

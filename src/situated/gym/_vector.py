@@ -24,8 +24,16 @@ __all__ = ["DeliveryVectorEnv"]
 
 F32 = npt.NDArray[np.float32]
 
-PARALLEL_ENVS = 64
-"""From this many sub-environments a step is shared between threads; below, waking a thread costs more."""
+PARALLEL_ENVS = 32768
+"""From this many sub-environments a step is shared between threads.
+
+Waking the second thread costs about 50 us here, a serial step of 1,024
+sub-environments about 80 us, and a thread that waits for a straggler loses
+what the split saved: measured alternately, the parallel kernel was slower at
+1,024 and at 8,192 sub-environments.
+"""
+PICK_BLOCK = 65536
+"""Goal picks drawn from the generator at a time."""
 
 
 class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDArray[Any]]):
@@ -99,41 +107,84 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         self._goal = np.zeros((num_envs, 2))
         self._dist = np.zeros(num_envs)
         self._restart = np.zeros(num_envs, dtype=np.bool_)
-
-    def _start(self, which: npt.NDArray[np.bool_]) -> None:
-        s = self.world.start
-        self._pose[which] = (s.x, s.y, s.heading)
-        self._state[which] = 0
-        picks = self.np_random.integers(len(self._goals), size=int(which.sum()))
-        self._goal[which] = self._goals[picks]
+        self._picks = np.zeros(0, dtype=np.int64)  # goal indices drawn ahead (see _step)
+        self._pick_at = 0
+        self._start_pose = resolved.start
+        self._start = np.array([self._start_pose.x, self._start_pose.y, self._start_pose.heading])
 
     def _step(
         self, actions: npt.NDArray[np.int64]
     ) -> tuple[F32, npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
+        """Restart the sub-environments flagged in ``_restart`` (goals from ``np_random``), then step all.
+
+        Goals are drawn ahead in blocks and handed out by the kernel, in
+        sub-environment order: drawing and mask-assigning them here at every
+        step that ended an episode took longer than the step itself.
+        """
         n = self.num_envs
+        if self._pick_at + n > self._picks.shape[0]:
+            self._picks = self.np_random.integers(len(self._goals), size=max(PICK_BLOCK, n))
+            self._pick_at = 0
+        if self.world.start is not self._start_pose:  # the world's start pose was set anew
+            self._start_pose = self.world.start
+            self._start = np.array([self._start_pose.x, self._start_pose.y, self._start_pose.heading])
+        # Fresh arrays each step: a caller may keep what a step returned.
         obs = np.empty((n, 6), dtype=np.float32)
         reward = np.empty(n)
         terminated = np.empty(n, dtype=np.bool_)
         truncated = np.empty(n, dtype=np.bool_)
-        kernel = k.step_envs_parallel if n >= PARALLEL_ENVS else k.step_envs
-        kernel(
-            actions,
-            self._restart,
-            self._pose,
-            self._state,
-            self._goal,
-            self._dist,
-            self._cfg,
-            self._table,
-            self._gf,
-            self._gi,
-            self._cells,
-            self._walls,
-            obs,
-            reward,
-            terminated,
-            truncated,
-        )
+        if n >= PARALLEL_ENVS:
+            self._pick_at = k.start_envs(
+                self._restart,
+                self._pose,
+                self._state,
+                self._goal,
+                self._goals,
+                self._start,
+                self._picks,
+                self._pick_at,
+            )
+            k.step_envs_parallel(
+                actions,
+                self._restart,
+                self._pose,
+                self._state,
+                self._goal,
+                self._dist,
+                self._cfg,
+                self._table,
+                self._gf,
+                self._gi,
+                self._cells,
+                self._walls,
+                obs,
+                reward,
+                terminated,
+                truncated,
+            )
+        else:
+            self._pick_at = k.step_envs(
+                actions,
+                self._restart,
+                self._pose,
+                self._state,
+                self._goal,
+                self._dist,
+                self._cfg,
+                self._table,
+                self._gf,
+                self._gi,
+                self._cells,
+                self._walls,
+                obs,
+                reward,
+                terminated,
+                truncated,
+                self._goals,
+                self._start,
+                self._picks,
+                self._pick_at,
+            )
         return obs, reward, terminated, truncated, {}
 
     def reset(
@@ -141,8 +192,9 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
     ) -> tuple[F32, dict[str, Any]]:
         """Start every sub-environment; the same seed draws the same goals."""
         super().reset(seed=seed, options=options)
+        self._picks = self._picks[:0]  # draw afresh from the (re)seeded generator
+        self._pick_at = 0
         self._restart[:] = True
-        self._start(self._restart)
         obs, *_ = self._step(np.full(self.num_envs, -1, dtype=np.int64))
         return obs, {}
 
@@ -150,8 +202,6 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         self, actions: npt.NDArray[np.int64]
     ) -> tuple[F32, npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[Any], dict[str, Any]]:
         """Steer every robot one tick (restarting those that ended at the previous step)."""
-        if self._restart.any():
-            self._start(self._restart)
         return self._step(np.asarray(actions, dtype=np.int64).reshape(self.num_envs))
 
     def render(self) -> tuple[npt.NDArray[np.uint8], ...] | None:
