@@ -133,58 +133,30 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         reward = np.empty(n)
         terminated = np.empty(n, dtype=np.bool_)
         truncated = np.empty(n, dtype=np.bool_)
+        step_arrays = (
+            actions,
+            self._restart,
+            self._pose,
+            self._state,
+            self._goal,
+            self._dist,
+            self._cfg,
+            self._table,
+            self._gf,
+            self._gi,
+            self._cells,
+            self._walls,
+            obs,
+            reward,
+            terminated,
+            truncated,
+        )
+        restart_from = (self._goals, self._start, self._picks, self._pick_at)
         if n >= PARALLEL_ENVS:
-            self._pick_at = k.start_envs(
-                self._restart,
-                self._pose,
-                self._state,
-                self._goal,
-                self._goals,
-                self._start,
-                self._picks,
-                self._pick_at,
-            )
-            k.step_envs_parallel(
-                actions,
-                self._restart,
-                self._pose,
-                self._state,
-                self._goal,
-                self._dist,
-                self._cfg,
-                self._table,
-                self._gf,
-                self._gi,
-                self._cells,
-                self._walls,
-                obs,
-                reward,
-                terminated,
-                truncated,
-            )
+            self._pick_at = k.start_envs(self._restart, self._pose, self._state, self._goal, *restart_from)
+            k.step_envs_parallel(*step_arrays)
         else:
-            self._pick_at = k.step_envs(
-                actions,
-                self._restart,
-                self._pose,
-                self._state,
-                self._goal,
-                self._dist,
-                self._cfg,
-                self._table,
-                self._gf,
-                self._gi,
-                self._cells,
-                self._walls,
-                obs,
-                reward,
-                terminated,
-                truncated,
-                self._goals,
-                self._start,
-                self._picks,
-                self._pick_at,
-            )
+            self._pick_at = k.step_envs(*step_arrays, *restart_from)
         return obs, reward, terminated, truncated, {}
 
     def reset(
