@@ -175,21 +175,8 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         return state
 
     def step(self, state: RuleBelief, percept: PB, command: CA) -> tuple[CB, RuleBelief]:
-        """Both at once: the command down, then the tick becomes history (:meth:`command`, inlined)."""
-        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
-        try:
-            engine = state.engine
-            m = engine._m  # noqa: SLF001 - the layer drives its own engine
-            if m.tick < t:
-                engine.begin_tick(t)
-                state.io.percept_in(percept, t)
-            if state.commanded < t:
-                state.io.command_in(command, t)
-                state.commanded = t
-            if m.derived != m.version:
-                engine._derive_store()  # noqa: SLF001
-            down: CB = state.io.command_out(t)
-        except RuleError as err:
-            raise SituatedError(str(err)) from None
+        """Both at once: the command down (:meth:`command`), then the tick becomes history."""
+        t = self._tick_of(state)
+        down = self.command(state, percept, command)
         state.tick = t
         return down, state
