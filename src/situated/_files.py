@@ -1,35 +1,124 @@
-"""Writing output files whole or not at all."""
+"""Writing output files whole or not at all, and only where a regular file belongs.
+
+Every file situated writes (plots, traces, tables, exports) goes through
+:func:`atomic_write`:
+
+* only regular files are written: a folder, a device (``/dev/full``), a FIFO
+  or a socket at the path is refused, never replaced;
+* a symbolic link is followed: the file it points to is replaced and the link
+  stays, as a shell's ``>`` would do (a link to something that is not a regular
+  file is refused like the thing itself);
+* the new content goes to a temporary file beside the target and is moved over
+  it only once complete, so an error half-way leaves the old file as it was;
+* any error from the operating system (a missing folder, no permission, a
+  read-only or full file system, ``/proc``) is a :class:`SituatedError`: one
+  line naming the path.
+"""
 
 from __future__ import annotations
 
 import os
-import tempfile
+import secrets
+import stat
 from collections.abc import Callable
 from pathlib import Path
 
 from situated.errors import SituatedError
 
-__all__ = ["atomic_write"]
+__all__ = ["atomic_write", "check_output"]
+
+#: What each kind of non-regular file is called in an error.
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISSOCK, "a socket"),
+)
+_TRIES = 16
+
+
+def _why(err: OSError) -> str:
+    return err.strerror or str(err) or type(err).__name__
+
+
+def _target(path: Path) -> tuple[Path, int | None]:
+    """The regular file writing ``path`` replaces (symlinks followed), and its mode if it exists."""
+    # os.path.realpath, not Path.resolve: on Python 3.11 that raises RuntimeError on a symlink loop,
+    # where realpath leaves the loop for stat() below to report.
+    target = Path(os.path.realpath(path))
+    try:
+        st = target.stat()
+    except FileNotFoundError:
+        folder = target.parent
+        if not folder.is_dir():
+            raise SituatedError(f"{path}: folder {str(folder)!r} does not exist") from None
+        return target, None
+    except OSError as err:  # a symlink loop, a folder that cannot be searched, ...
+        raise SituatedError(f"{path}: cannot write: {_why(err)}") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a regular file")
+        via = f" (the link points to {target})" if path.is_symlink() else ""
+        raise SituatedError(f"{path}: is {kind}{via}; only a regular file is written")
+    return target, stat.S_IMODE(st.st_mode)
+
+
+def _create_beside(path: Path, target: Path) -> tuple[int, Path]:
+    """Create a new, empty temporary file in ``target``'s folder; its descriptor and path.
+
+    Not ``tempfile.mkstemp``: that creates the file private (0600), and the
+    only way to give it the usual mode afterwards is to read the umask, which
+    changes it for every thread for a moment. ``os.open`` with mode 0666
+    lets the kernel apply the umask itself.
+    """
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0)
+    for _ in range(_TRIES):
+        tmp = target.with_name(f".{target.name}.{secrets.token_hex(4)}.part")
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+        except OSError as err:
+            raise SituatedError(
+                f"{path}: cannot create a file in {str(target.parent)!r}: {_why(err)}"
+            ) from None
+    raise SituatedError(f"{path}: cannot create a temporary file in {str(target.parent)!r}")
+
+
+def check_output(path: Path) -> None:
+    """Fail now, with the error :func:`atomic_write` would give later, if ``path`` cannot be written.
+
+    Creates and removes a temporary file beside the target, so a missing
+    folder, a folder without write permission, a read-only file system or
+    ``/proc`` is found before a long run rather than after it.
+    """
+    target, _ = _target(path)
+    fd, tmp = _create_beside(path, target)
+    os.close(fd)
+    tmp.unlink(missing_ok=True)
 
 
 def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
-    """Call ``write`` on a temporary file beside ``path``, then move it into place.
+    """Call ``write`` on a temporary file beside ``path``'s target, then move it into place.
 
-    ``path`` ends up either complete or as it was before: an error half-way
-    never leaves a truncated file behind.
+    ``path`` ends up either complete or as it was before. An existing file
+    keeps its permissions; a new one gets the mode any new file gets.
     """
-    folder = path.parent
-    if not folder.is_dir():
-        raise SituatedError(f"{path}: folder {str(folder)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
-    os.close(fd)
+    target, mode = _target(path)
+    fd, tmp = _create_beside(path, target)
     try:
-        write(Path(tmp))
-        # mkstemp creates the file private (0600); give it the mode any new file gets.
-        umask = os.umask(0)
-        os.umask(umask)
-        Path(tmp).chmod(0o666 & ~umask)
-        Path(tmp).replace(path)
+        try:
+            if mode is not None:
+                os.fchmod(fd, mode)
+            write(tmp)
+            os.fsync(fd)  # the data is on disk before the name points at it
+            os.close(fd)
+            fd = -1
+            tmp.replace(target)
+        except OSError as err:
+            raise SituatedError(f"{path}: cannot write: {_why(err)}") from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        if fd >= 0:
+            os.close(fd)
+        tmp.unlink(missing_ok=True)
         raise

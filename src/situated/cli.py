@@ -2,24 +2,63 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import sys
+import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
 import click
 
+from situated._files import check_output
 from situated.body import VirtualBody
 from situated.delivery import BodyPercept, PlanReport, delivery_robot, plan_finished
 from situated.errors import SituatedError
-from situated.runner import Runner
+from situated.runner import Runner, RunResult
 from situated.scenario import Scenario, load_scenario
 
-__all__ = ["main"]
+__all__ = ["Ending", "main"]
 
+#: Exit statuses: bad input (one line), an internal error (one line; --debug shows the traceback),
+#: Ctrl-C, and standard output closed early (``situated ... | head -1``), as for a process killed by
+#: SIGINT or SIGPIPE.
 EXIT_USAGE = 2
+EXIT_INTERNAL = 1
+EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
+DEBUG_ENV = "SITUATED_DEBUG"
+DEBUG_HINT = f"run 'situated --debug ...' or set {DEBUG_ENV}=1 for the traceback"
+
+
+class Ending(Enum):
+    """Why a run stopped."""
+
+    FINISHED = "finished"
+    """The plan is finished: its last location was reached."""
+    GAVE_UP = "gave_up"
+    """The plan is finished: the robot gave up on its last location."""
+    CRASHED = "crashed"
+    """The robot crashed into a wall."""
+    TICK_LIMIT = "tick_limit"
+    """``--steps`` ticks ran before the plan was finished."""
+
+    @property
+    def phrase(self) -> str:
+        """The ending as ``situated run`` prints it."""
+        return _PHRASES[self]
+
+
+_PHRASES = {
+    Ending.FINISHED: "plan finished",
+    Ending.GAVE_UP: "gave up",
+    Ending.CRASHED: "crashed",
+    Ending.TICK_LIMIT: "tick limit reached",
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -31,6 +70,7 @@ class RunSummary:
     ticks: int
     crashed: bool
     final: BodyPercept | None
+    ending: Ending
 
     def as_json(self) -> dict[str, Any]:
         """The ``--json`` object."""
@@ -42,17 +82,29 @@ class RunSummary:
             "gave_up": [{"location": name, "tick": t} for name, t in self.gave_up],
             "ticks": self.ticks,
             "crashed": self.crashed,
+            "outcome": self.ending.value,
             "final": final,
         }
 
 
-def summarise(runner: Runner[PlanReport]) -> RunSummary:
-    """Read arrivals, give-ups and the final pose off a finished run's traces."""
+def ending_of(result: RunResult[PlanReport], crashed: bool) -> Ending:
+    """Why a run stopped, from the top layer's last report and the body."""
+    report = result.report
+    if crashed:
+        return Ending.CRASHED
+    if report is None or not report.done:
+        return Ending.TICK_LIMIT
+    return Ending.GAVE_UP if report.gave_up is not None else Ending.FINISHED
+
+
+def summarise(runner: Runner[PlanReport], result: RunResult[PlanReport]) -> RunSummary:
+    """Read arrivals, give-ups, the final pose and why the run stopped off a finished run."""
     reports = runner.boundaries[-1].percepts
     arrived = [(r.arrived, t) for t, r in reports.items() if r.arrived is not None]
     gave_up = [(r.gave_up, t) for t, r in reports.items() if r.gave_up is not None]
     body = runner.body.sense()
-    return RunSummary(arrived, gave_up, runner.tick, bool(body.crashed), body)
+    crashed = bool(body.crashed)
+    return RunSummary(arrived, gave_up, runner.tick, crashed, body, ending_of(result, crashed))
 
 
 def _parse_plan(text: str | None, scenario: Scenario) -> tuple[str, ...]:
@@ -113,8 +165,29 @@ LAZY_COMMANDS: dict[str, str] = {
 LAZY_EXTRAS: dict[str, str] = {"serve": "web", "sweep": "sweep"}
 
 
+@dataclass(slots=True)
+class CliOptions:
+    """The options of ``situated`` itself that :func:`main` needs after a command has failed."""
+
+    debug: bool = False
+
+
+def _set_debug(ctx: click.Context, _param: click.Parameter, value: bool) -> None:
+    if isinstance(ctx.obj, CliOptions):
+        ctx.obj.debug = value
+
+
 @click.group(cls=LazyGroup, lazy=LAZY_COMMANDS, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="situated")
+@click.option(
+    "--debug",
+    is_flag=True,
+    is_eager=True,
+    expose_value=False,
+    envvar=DEBUG_ENV,
+    callback=_set_debug,
+    help=f"Show the traceback of an internal error (or set {DEBUG_ENV}=1).",
+)
 def cli() -> None:
     """Situated robots: bodies, controllers and hierarchies of layers (Poole & Mackworth, ch. 2)."""
 
@@ -139,7 +212,13 @@ def cli() -> None:
     help="Write every boundary's traces as CSV (or Parquet for .parquet).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object with the outcome.")
-@click.option("--middle-period", type=click.IntRange(min=1), default=1, show_default=True)
+@click.option(
+    "--middle-period",
+    type=click.IntRange(min=1),
+    default=1,
+    show_default=True,
+    help="Body ticks per middle-layer tick.",
+)
 @click.option(
     "--top-period",
     type=click.IntRange(min=1),
@@ -186,6 +265,10 @@ def run(
     """
     scenario = load_scenario(world)
     names = _parse_plan(plan, scenario)
+    # A path that cannot be written is found before the run, not after it.
+    for out in (None if no_plot else plot_path, trace_path):
+        if out is not None:
+            check_output(out)
     top: VirtualBody[PlanReport, None]
     if controller == "rules" or middle_rules or top_rules:
         top, names = _rule_robot(
@@ -201,8 +284,8 @@ def run(
             top_period=top_period * middle_period,
         )
     runner = Runner(top)
-    runner.run(steps, plan_finished)
-    summary = summarise(runner)
+    result = runner.run(steps, plan_finished)
+    summary = summarise(runner, result)
     # Outputs are written only after the run succeeded, each one whole or not at all.
     if trace_path is not None:
         from situated.tables import table_columns, write_table
@@ -262,9 +345,11 @@ def _print_summary(
     for name, t in summary.gave_up:
         click.echo(f"  tick {t:5d}  gave up on {name}")
     f = summary.final
-    end = "crashed" if summary.crashed else "stopped"
-    if f is not None:
-        click.echo(f"{end} after {summary.ticks} ticks at ({f.x:.2f}, {f.y:.2f}) heading {f.compass:.1f}")
+    why = summary.ending.phrase
+    if summary.ending is Ending.GAVE_UP and summary.gave_up:
+        why = f"gave up on {summary.gave_up[-1][0]}"
+    where = "" if f is None else f", at ({f.x:.2f}, {f.y:.2f}) heading {f.compass:.1f}"
+    click.echo(f"stopped after {summary.ticks} ticks: {why}{where}")
     if plot is not None:
         click.echo(f"plot: {plot}")
     if trace is not None:
@@ -295,7 +380,9 @@ def rules_check(files: tuple[Path, ...]) -> None:
 
 @rules.command("simulate")
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--from", "from_tick", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option(
+    "--from", "from_tick", type=click.IntRange(min=0), default=0, show_default=True, help="First tick to run."
+)
 @click.option("--to", "to_tick", type=click.IntRange(min=0), required=True, help="Last tick to run.")
 @click.option(
     "--show", "shows", multiple=True, required=True, help="A goal whose bindings to print each tick."
@@ -316,27 +403,78 @@ def rules_simulate(files: tuple[Path, ...], from_tick: int, to_tick: int, shows:
         raise SituatedError(str(err)) from None
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; errors are one line on stderr with exit status 2."""
+def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911 - one status per kind of failure
+    """Run the command line and return its exit status; no error ever shows a traceback by default.
+
+    Bad input is one line on stderr and status 2. Anything unexpected is one
+    line and status 1, with the traceback under ``--debug`` or
+    ``SITUATED_DEBUG=1``. Ctrl-C is status 130; a closed standard output
+    (``situated run | head -1``) ends the command quietly with status 141.
+    """
+    options = CliOptions()
+    args = sys.argv[1:] if argv is None else list(argv)
     try:
-        code = cli.main(
-            args=list(argv) if argv is not None else None,
-            prog_name="situated",
-            standalone_mode=False,
-        )
+        # Not cli.main(): it turns Ctrl-C and a closed pipe into its own exits, with output of its own.
+        with cli.make_context("situated", args, obj=options) as ctx:
+            code = cli.invoke(ctx)
+        sys.stdout.flush()  # a closed pipe shows here rather than as a traceback at exit
     except click.exceptions.Exit as done:
         return int(done.exit_code)
     except click.ClickException as err:
-        click.echo(f"situated: error: {err.format_message()}", err=True)
-        return EXIT_USAGE
-    except click.exceptions.Abort:
-        click.echo("situated: aborted", err=True)
-        return 1
+        return _fail(f"error: {err.format_message()}", EXIT_USAGE)
     except SituatedError as err:
-        click.echo(f"situated: error: {err}", err=True)
-        return EXIT_USAGE
-    # Without standalone mode click returns a command's exit status instead of exiting.
+        return _fail(f"error: {err}", EXIT_USAGE)
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    except (KeyboardInterrupt, click.exceptions.Abort):
+        _traceback(options)
+        return _fail("interrupted", EXIT_INTERRUPTED)
+    except MemoryError:
+        _traceback(options)
+        return _fail(f"error: out of memory ({DEBUG_HINT})", EXIT_INTERNAL)
+    except OSError as err:
+        _traceback(options)
+        if err.filename is None:
+            return _internal(err)
+        # The system refused a file: the environment, like bad input, is the user's to fix.
+        return _fail(f"error: {err.filename}: {err.strerror or err}", EXIT_USAGE)
+    except Exception as err:  # noqa: BLE001 - the one place every unexpected error is reported
+        _traceback(options)
+        return _internal(err)
+    # Commands return None, or an exit status.
     return code if isinstance(code, int) else 0
+
+
+def _one_line(text: str) -> str:
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
+def _fail(message: str, code: int) -> int:
+    with contextlib.suppress(OSError):  # stderr is gone too: the status is all that is left
+        click.echo(f"situated: {_one_line(message)}", err=True)
+    return code
+
+
+def _internal(err: BaseException) -> int:
+    what = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
+    return _fail(f"internal error: {_one_line(what)} ({DEBUG_HINT})", EXIT_INTERNAL)
+
+
+def _traceback(options: CliOptions) -> None:
+    if options.debug:
+        traceback.print_exc()
+
+
+def _silence_stdout() -> None:
+    """Point standard output at /dev/null, so that the interpreter's last flush does not fail again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        return  # not a real file (a test's capture): nothing will be flushed at exit
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
 
 
 if __name__ == "__main__":

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from enum import Enum
 from typing import Any, TypeVar
 
 from situated.delivery import PlanReport, plan_finished
@@ -16,7 +18,9 @@ from situated.world import World
 
 __all__ = [
     "GENERATED_PLAN",
+    "Ending",
     "Outcome",
+    "ending_of",
     "generated_world",
     "mean",
     "outcome_of",
@@ -39,6 +43,21 @@ def generated_world(seed: int) -> World:
     return random_world(seed)
 
 
+class Ending(Enum):
+    """How an episode ended: exactly one of these, so their shares add up to the whole."""
+
+    DONE = "done"
+    """Every location of the plan was reached, without a crash."""
+    CRASHED = "crashed"
+    """The robot crashed into a wall."""
+    LOST = "lost"
+    """The controller reported arriving somewhere the body was not (noise experiment only)."""
+    GAVE_UP = "gave up"
+    """The plan was finished, but at least one location was given up on."""
+    OUT_OF_TIME = "out of time"
+    """The episode's tick limit came before the end of the plan."""
+
+
 @dataclass(frozen=True, slots=True)
 class Outcome:
     """How one episode ended."""
@@ -49,6 +68,7 @@ class Outcome:
     reached: int
     """Locations reached."""
     ticks: int
+    ending: Ending
 
     def row(self) -> dict[str, Scalar]:
         """The outcome as table columns."""
@@ -57,6 +77,7 @@ class Outcome:
             "crashed": self.crashed,
             "reached": self.reached,
             "ticks": self.ticks,
+            "ending": self.ending.value,
         }
 
 
@@ -65,7 +86,22 @@ def outcome_of(runner: Runner[PlanReport], plan_length: int) -> Outcome:
     reports = runner.boundaries[-1].percepts.data
     reached = sum(1 for r in reports if r.arrived is not None)
     crashed = bool(runner.body.sense().crashed)
-    return Outcome(reached == plan_length and not crashed, crashed, reached, runner.tick)
+    success = reached == plan_length and not crashed
+    finished = bool(reports) and reports[-1].done
+    return Outcome(
+        success, crashed, reached, runner.tick, ending_of(crashed=crashed, success=success, finished=finished)
+    )
+
+
+def ending_of(*, crashed: bool, success: bool, finished: bool, lost: bool = False) -> Ending:
+    """The one ending of an episode; ``lost``: it reported an arrival where the body was not."""
+    if crashed:
+        return Ending.CRASHED
+    if success:
+        return Ending.DONE
+    if lost:
+        return Ending.LOST
+    return Ending.GAVE_UP if finished else Ending.OUT_OF_TIME
 
 
 def run_until_done(runner: Runner[PlanReport], steps: int) -> None:
@@ -78,12 +114,23 @@ def workers_default() -> int:
     return max(1, min(2, os.cpu_count() or 1))
 
 
+def _ignore_ctrl_c() -> None:
+    # Ctrl-C reaches the whole process group; the parent stops the workers, which would
+    # otherwise each print a KeyboardInterrupt traceback of their own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_all(task: Callable[[T], R], jobs: Sequence[T], workers: int) -> list[R]:
-    """``task`` on every job, in order; in ``workers`` processes when more than one."""
+    """``task`` on every job, in order; in ``workers`` processes when more than one.
+
+    A ``multiprocessing`` pool rather than ``concurrent.futures``: leaving its
+    ``with`` block on an error or Ctrl-C terminates the workers at once,
+    where a ``ProcessPoolExecutor`` would first finish the jobs already queued.
+    """
     if workers <= 1 or len(jobs) < 2:
         return [task(j) for j in jobs]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(task, jobs, chunksize=max(1, len(jobs) // (8 * workers))))
+    with multiprocessing.Pool(workers, initializer=_ignore_ctrl_c) as pool:
+        return pool.map(task, jobs, chunksize=max(1, len(jobs) // (8 * workers)))
 
 
 def mean(values: Iterable[Any]) -> float:

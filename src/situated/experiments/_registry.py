@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from situated._files import atomic_write
+from situated._files import atomic_write, check_output
 from situated.errors import SituatedError
 from situated.tables import Scalar, write_table
 
@@ -92,10 +92,16 @@ def run_experiment(
         raise SituatedError(f"table format: expected csv or parquet, got {fmt!r}")
     if out.exists() and not out.is_dir():
         raise SituatedError(f"--out {out}: exists and is not a folder")
-    result = experiment.run(quick=quick, workers=workers)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise SituatedError(f"--out {out}: cannot create the folder: {err.strerror or err}") from None
     table = out / f"{name}.{fmt}"
     plot = out / f"{name}.png"
+    # Both outputs are checked before the episodes run, not after.
+    check_output(table)
+    check_output(plot)
+    result = experiment.run(quick=quick, workers=workers)
     write_table(table, result.columns)
     _write_plot(plot, result.draw)
     return Written(result, plot, table)

@@ -18,6 +18,7 @@ from situated.tables import Scalar
 
 from ._episodes import GENERATED_PLAN, generated_world, mean, outcome_of, run_all, run_until_done
 from ._registry import Result
+from ._summary import MISSING_NOTE, endings_present, number, share_cells, text_table
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -53,15 +54,31 @@ def run(quick: bool, workers: int) -> Result:
     rows = run_all(_episode, jobs, workers)
     columns: dict[str, list[Scalar]] = {k: [r[k] for r in rows] for k in rows[0]}
     stats = _stats(rows)
-    summary = [f"{len(worlds)} generated worlds, plan {', '.join(GENERATED_PLAN)}; latency in ticks"]
-    summary.append("latency  " + "  ".join(f"{a:>28}" for a in ARCHITECTURES))
+    return Result(
+        columns,
+        tuple(_summary(rows, latencies, len(worlds))),
+        lambda fig: _draw(fig, stats, latencies, len(worlds)),
+    )
+
+
+def _summary(rows: list[dict[str, Scalar]], latencies: list[int], n: int) -> list[str]:
+    """A line per latency and architecture: the share of each ending, and mean ticks of completed runs."""
+    endings = endings_present(str(r["ending"]) for r in rows)
+    lines = [
+        f"{n} generated worlds, plan {', '.join(GENERATED_PLAN)}; latency in ticks; share of runs by ending;"
+    ]
+    lines.append(f"ticks: mean over completed runs ({MISSING_NOTE})")
+    table = []
     for lat in latencies:
-        cells = []
         for a in ARCHITECTURES:
-            ok, crash, ticks = stats[a, lat]
-            cells.append(f"ok {ok:4.0%} crash {crash:4.0%} ticks {ticks:5.0f}")
-        summary.append(f"{lat:7d}  " + "  ".join(f"{c:>28}" for c in cells))
-    return Result(columns, tuple(summary), lambda fig: _draw(fig, stats, latencies, len(worlds)))
+            group = [r for r in rows if r["architecture"] == a and r["latency"] == lat]
+            ticks = mean(r["ticks"] for r in group if r["success"])
+            table.append(
+                [a, str(lat), *share_cells((str(r["ending"]) for r in group), endings), number(ticks, ".0f")]
+            )
+    header = ["architecture", "latency", *(e.value for e in endings), "ticks"]
+    lines.extend(text_table(header, table))
+    return lines
 
 
 def _stats(rows: list[dict[str, Scalar]]) -> dict[tuple[str, int], tuple[float, float, float]]:

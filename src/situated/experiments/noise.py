@@ -22,8 +22,9 @@ from situated.layer import Layer
 from situated.runner import Runner
 from situated.tables import Scalar
 
-from ._episodes import GENERATED_PLAN, generated_world, mean, run_all
+from ._episodes import GENERATED_PLAN, ending_of, generated_world, mean, run_all
 from ._registry import Result
+from ._summary import endings_present, number, share_cells, text_table
 from .state import LEG
 
 if TYPE_CHECKING:
@@ -81,6 +82,7 @@ def _episode(job: _Job) -> tuple[dict[str, Scalar], list[float]]:
     runner: Runner[PlanReport] = Runner(top)
     errors = []
     claimed = reached = 0
+    finished = False
     for _ in range(STEPS):
         x, y = body.x, body.y  # where the body truly is when it senses this tick
         report = runner.step()
@@ -90,16 +92,20 @@ def _episode(job: _Job) -> tuple[dict[str, Scalar], list[float]]:
             goal = world.location(report.arrived)
             reached += math.hypot(goal.x - x, goal.y - y) < ARRIVED
         if report is not None and plan_finished(report):
+            finished = report.done
             break
     crashed = bool(body.crashed)
+    success = reached == len(GENERATED_PLAN) and not crashed
     row: dict[str, Scalar] = {"agent": job.agent.value, "level": job.level, "world": job.world}
-    row["success"] = reached == len(GENERATED_PLAN) and not crashed
+    row["success"] = success
     row["crashed"] = crashed
     row["claimed"] = claimed
     row["reached"] = reached
     row["ticks"] = runner.tick
     row["mean_pose_error"] = mean(errors)
     row["final_pose_error"] = errors[-1] if errors else math.nan
+    ending = ending_of(crashed=crashed, success=success, finished=finished, lost=claimed > reached)
+    row["ending"] = ending.value
     return row, errors[:CURVE]
 
 
@@ -124,12 +130,18 @@ def run(quick: bool, workers: int) -> Result:
         )
         for k, g in groups.items()
     }
-    summary = [f"{len(worlds)} generated worlds; level 1 = {_describe(BASE)}; walls bump; leg limit {LEG}"]
+    summary = [
+        f"{len(worlds)} generated worlds; level 1 = {_describe(BASE)}; walls bump; leg limit {LEG}",
+        "share of runs by ending (lost: it said it had arrived where it was not);",
+        "error: mean distance between the believed and the true position (units)",
+    ]
+    endings = endings_present(str(r["ending"]) for r in rows)
+    table = []
     for a in Agent:
-        cells = ", ".join(
-            f"{lv:g}: ok {stats[a.value, lv][0]:.0%} err {stats[a.value, lv][2]:.1f}" for lv in levels
-        )
-        summary.append(f"{a.value:>15}  {cells}")
+        for lv in levels:
+            cells = share_cells((str(r["ending"]) for r in groups[a.value, lv]), endings)
+            table.append([a.value, f"{lv:g}", *cells, number(stats[a.value, lv][2], ".1f")])
+    summary.extend(text_table(["controller", "level", *(e.value for e in endings), "error"], table))
     mean_curves = {k: _mean_curve(v) for k, v in curves.items()}
     return Result(columns, tuple(summary), lambda fig: _draw(fig, stats, mean_curves, levels, len(worlds)))
 

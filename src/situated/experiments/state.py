@@ -19,6 +19,7 @@ from situated.tables import Scalar
 
 from ._episodes import GENERATED_PLAN, generated_world, mean, outcome_of, run_all, run_until_done
 from ._registry import Result
+from ._summary import MISSING_NOTE, endings_present, number, share_cells, text_table
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -74,17 +75,7 @@ def run(quick: bool, workers: int) -> Result:
     for r in rows:
         if r["world"] not in SHIPPED:
             gen[str(r["agent"])].append(r)
-    summary = [f"leg limit {LEG} ticks; {len(seeds)} generated worlds"]
-    for a in Agent:
-        shipped = "; ".join(
-            f"{w}: {_ending(by[a.value, w])} in {by[a.value, w]['ticks']} ticks" for w in SHIPPED
-        )
-        g = gen[a.value]
-        ok, crash = mean(r["success"] for r in g), mean(r["crashed"] for r in g)
-        ticks = mean(r["ticks"] for r in g if r["success"])
-        summary.append(
-            f"{a.value:>15}  {shipped}; generated: ok {ok:.0%}, crash {crash:.0%}, ticks {ticks:.0f}"
-        )
+    summary = _summary(rows, by, gen, len(seeds))
     paths = {a: _trap_path(a) for a in Agent}
     rates = {
         a: (mean(r["success"] for r in gen[a.value]), mean(r["crashed"] for r in gen[a.value])) for a in Agent
@@ -92,8 +83,32 @@ def run(quick: bool, workers: int) -> Result:
     return Result(columns, tuple(summary), lambda fig: _draw(fig, paths, rates, len(seeds)))
 
 
-def _ending(row: dict[str, Scalar]) -> str:
-    return "done" if row["success"] else "crashed" if row["crashed"] else "failed"
+def _summary(
+    rows: list[dict[str, Scalar]],
+    by: dict[tuple[str, str], dict[str, Scalar]],
+    gen: dict[str, list[dict[str, Scalar]]],
+    n: int,
+) -> list[str]:
+    """One line per controller: how each shipped world ended, and the generated worlds' endings."""
+    endings = endings_present(str(r["ending"]) for r in rows if r["world"] not in SHIPPED)
+    lines = [
+        f"leg limit {LEG} ticks; in {n} generated worlds: share of runs by ending, and",
+        f"ticks: mean over completed runs ({MISSING_NOTE})",
+    ]
+    table = []
+    for a in Agent:
+        shipped = [f"{by[a.value, w]['ending']} at tick {by[a.value, w]['ticks']}" for w in SHIPPED]
+        g = gen[a.value]
+        ticks = mean(r["ticks"] for r in g if r["success"])
+        table.append(
+            [a.value, *shipped, *share_cells((str(r["ending"]) for r in g), endings), number(ticks, ".0f")]
+        )
+    lines.extend(
+        text_table(
+            ["controller", *(f"{w} world" for w in SHIPPED), *(e.value for e in endings), "ticks"], table
+        )
+    )
+    return lines
 
 
 def _draw(
