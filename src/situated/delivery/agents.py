@@ -14,7 +14,7 @@
 * :class:`BeliefLayer`: its belief state is a model of the world: an estimate
   of its pose, and a map of the walls its whisker has felt, which it plans
   routes through. It escapes the trap world, where the seed's controller
-  circles until it gives up.
+  crashes into the wall between it and the goal.
 
 Each sits under the seed's :class:`~situated.delivery.TopLayer` (the pipeline
 replaces both layers); :func:`agent_robot` builds any of them.
@@ -437,7 +437,7 @@ class BeliefLayer(Layer[BeliefState, BodyPercept, Steer, Progress, "Point | None
     is off), and leaves it only when it is nearer the goal than where it met
     the wall *and* its map shows no felt wall on the way. The seed's
     controller, which has no memory, turns back to the goal as soon as the
-    whisker is off, and so circles inside the trap world for ever.
+    whisker is off, and so never gets out of the trap world (it crashes there).
     """
 
     name = "belief"

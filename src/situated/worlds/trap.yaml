@@ -1,5 +1,10 @@
-# A world where the seed's controller cannot reach its goal: the whisker keeps
-# turning it left, and it circles inside the walls until it gives up.
+# A world where the seed's controller cannot reach its goal. The goal lies
+# east, behind a walled room whose only door, a corridor, faces the start.
+# The robot drives through the corridor to the room's east wall; the whisker
+# turns it left off the wall, the goal turns it back, and it meets the wall
+# again on its blind left side (the whisker points right) and crashes, at
+# tick 101 (`situated run trap`). A controller that remembers the walls it
+# has felt gets out: see docs/experiments/state.md.
 walls:
   - [[10, 51], [60, 51]]
   - [[30, 10], [30, 20]]
