@@ -431,3 +431,12 @@ def test_every_command_and_option_has_help(path, command):
         if isinstance(p, click.Option) and not p.hidden and not (p.help or "").strip()
     ]
     assert bare == [], f"situated {path}: options without help: {bare}"
+
+
+@pytest.mark.parametrize("args", [[], ["rules"]])
+def test_a_bare_group_shows_its_help(capsys, args):
+    """`situated` or `situated rules` alone prints the group's help, as click does, rather than an error."""
+    code, _, err = run_cli(capsys, *args)
+    assert code == 2
+    assert err.startswith("Usage: situated")
+    assert "Commands:" in err and "situated: error" not in err

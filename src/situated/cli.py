@@ -403,7 +403,7 @@ def rules_simulate(files: tuple[Path, ...], from_tick: int, to_tick: int, shows:
         raise SituatedError(str(err)) from None
 
 
-def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911 - one status per kind of failure
+def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line and return its exit status; no error ever shows a traceback by default.
 
     Bad input is one line on stderr and status 2. Anything unexpected is one
@@ -418,32 +418,37 @@ def main(argv: Sequence[str] | None = None) -> int:  # noqa: PLR0911 - one statu
         with cli.make_context("situated", args, obj=options) as ctx:
             code = cli.invoke(ctx)
         sys.stdout.flush()  # a closed pipe shows here rather than as a traceback at exit
-    except click.exceptions.Exit as done:
-        return int(done.exit_code)
-    except click.ClickException as err:
-        return _fail(f"error: {err.format_message()}", EXIT_USAGE)
-    except SituatedError as err:
-        return _fail(f"error: {err}", EXIT_USAGE)
-    except BrokenPipeError:
-        _silence_stdout()
-        return EXIT_BROKEN_PIPE
-    except (KeyboardInterrupt, click.exceptions.Abort):
-        _traceback(options)
-        return _fail("interrupted", EXIT_INTERRUPTED)
-    except MemoryError:
-        _traceback(options)
-        return _fail(f"error: out of memory ({DEBUG_HINT})", EXIT_INTERNAL)
-    except OSError as err:
-        _traceback(options)
-        if err.filename is None:
-            return _internal(err)
-        # The system refused a file: the environment, like bad input, is the user's to fix.
-        return _fail(f"error: {err.filename}: {err.strerror or err}", EXIT_USAGE)
-    except Exception as err:  # noqa: BLE001 - the one place every unexpected error is reported
-        _traceback(options)
-        return _internal(err)
+    except (Exception, KeyboardInterrupt) as err:  # noqa: BLE001 - the one place every failure is reported
+        return _status(err, options)
     # Commands return None, or an exit status.
     return code if isinstance(code, int) else 0
+
+
+def _status(err: BaseException, options: CliOptions) -> int:  # noqa: PLR0911 - one status per kind of failure
+    """Report ``err`` in one line (and its traceback under --debug); the exit status for it."""
+    if isinstance(err, click.exceptions.Exit):
+        return int(err.exit_code)
+    if isinstance(err, click.exceptions.NoArgsIsHelpError):
+        err.show()  # a bare `situated` or `situated rules`: the help, as click shows it
+        return err.exit_code
+    if isinstance(err, click.ClickException):
+        return _fail(f"error: {err.format_message()}", EXIT_USAGE)
+    if isinstance(err, SituatedError):
+        return _fail(f"error: {err}", EXIT_USAGE)
+    if isinstance(err, BrokenPipeError):
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    if options.debug:
+        traceback.print_exception(err)
+    if isinstance(err, KeyboardInterrupt | click.exceptions.Abort):
+        return _fail("interrupted", EXIT_INTERRUPTED)
+    if isinstance(err, MemoryError):
+        return _fail(f"error: out of memory ({DEBUG_HINT})", EXIT_INTERNAL)
+    if isinstance(err, OSError) and err.filename is not None:
+        # The system refused a file: the environment, like bad input, is the user's to fix.
+        return _fail(f"error: {err.filename}: {err.strerror or err}", EXIT_USAGE)
+    what = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
+    return _fail(f"internal error: {what} ({DEBUG_HINT})", EXIT_INTERNAL)
 
 
 def _one_line(text: str) -> str:
@@ -454,16 +459,6 @@ def _fail(message: str, code: int) -> int:
     with contextlib.suppress(OSError):  # stderr is gone too: the status is all that is left
         click.echo(f"situated: {_one_line(message)}", err=True)
     return code
-
-
-def _internal(err: BaseException) -> int:
-    what = f"{type(err).__name__}: {err}" if str(err) else type(err).__name__
-    return _fail(f"internal error: {_one_line(what)} ({DEBUG_HINT})", EXIT_INTERNAL)
-
-
-def _traceback(options: CliOptions) -> None:
-    if options.debug:
-        traceback.print_exc()
 
 
 def _silence_stdout() -> None:
