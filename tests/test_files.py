@@ -14,7 +14,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from situated import SituatedError
-from situated._files import atomic_write, check_output
+from situated._files import atomic_write, check_output, read_input
 
 
 def _fifo(path: Path) -> None:
@@ -212,3 +212,44 @@ def test_a_new_file_gets_the_mode_the_umask_gives(tmp_path: Path):
     finally:
         os.umask(umask)
     assert stat.S_IMODE((tmp_path / "new.png").stat().st_mode) == 0o644
+
+
+@pytest.mark.parametrize("kind", ["fifo", "folder", "device"])
+def test_an_input_that_is_not_a_regular_file_is_refused_without_blocking(tmp_path: Path, kind: str):
+    """Reading a FIFO, a folder or a device as an input file is one line, and never waits for a writer."""
+    if kind == "fifo":
+        path = tmp_path / "world.yaml"
+        os.mkfifo(path)
+    elif kind == "folder":
+        path = tmp_path
+    else:
+        path = Path("/dev/zero")
+    with pytest.raises(SituatedError, match="must be a regular file") as err:
+        read_input(path, what="world file", limit=1000)
+    assert "\n" not in str(err.value)
+
+
+@given(size=st.integers(min_value=0, max_value=3000), limit=st.integers(min_value=0, max_value=3000))
+def test_an_input_is_read_whole_or_refused_by_its_size(tmp_path_factory, size: int, limit: int):
+    """An input file up to the limit is read whole; one byte over is refused with its size."""
+    path = tmp_path_factory.mktemp("in") / "f.pl"
+    path.write_text("a" * size)
+    if size <= limit:
+        assert read_input(path, what="rule file", limit=limit) == "a" * size
+    else:
+        with pytest.raises(SituatedError, match=f"at most {limit:,}"):
+            read_input(path, what="rule file", limit=limit)
+
+
+def test_an_input_that_is_not_utf8_names_its_line_and_column(tmp_path: Path):
+    """Bytes that are not UTF-8 are reported at the line and column where they stand."""
+    path = tmp_path / "w.yaml"
+    path.write_bytes(b"walls: []\nlocations:\n  o1\xff: [1, 2]\n")
+    with pytest.raises(SituatedError, match=r"w\.yaml:3:5: not UTF-8"):
+        read_input(path, what="world file", limit=1000)
+
+
+def test_a_missing_input_is_one_line(tmp_path: Path):
+    """A missing input file says so, naming the path."""
+    with pytest.raises(SituatedError, match="no such world file"):
+        read_input(tmp_path / "nope.yaml", what="world file", limit=10)

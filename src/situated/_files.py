@@ -1,4 +1,4 @@
-"""Writing output files whole or not at all, and only where a regular file belongs.
+"""Writing output files whole or not at all, and reading input files within bounds.
 
 Every file situated writes (plots, traces, tables, exports) goes through
 :func:`atomic_write`:
@@ -25,7 +25,7 @@ from pathlib import Path
 
 from situated.errors import SituatedError
 
-__all__ = ["atomic_write", "check_output"]
+__all__ = ["atomic_write", "check_output", "read_input"]
 
 #: What each kind of non-regular file is called in an error.
 _KINDS = (
@@ -122,3 +122,45 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
             os.close(fd)
         tmp.unlink(missing_ok=True)
         raise
+
+
+def read_input(path: Path, *, what: str, limit: int) -> str:
+    """The text of the regular file ``path``, at most ``limit`` bytes of UTF-8; one-line errors otherwise.
+
+    A FIFO or a device would block or never end (``/dev/zero``), so only a
+    regular file is read, and never more than ``limit`` bytes of it: what a
+    command reads is bounded before it is parsed.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise SituatedError(f"{path}: no such {what}") from None
+    except OSError as err:
+        raise SituatedError(f"{path}: cannot read: {_why(err)}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = next((name for test, name in _KINDS if test(st.st_mode)), "not a regular file")
+            raise SituatedError(f"{path}: is {kind}; a {what} must be a regular file")
+        if st.st_size > limit:
+            raise SituatedError(f"{path}: {st.st_size:,} bytes; a {what} may have at most {limit:,}")
+        chunks: list[bytes] = []
+        size = 0
+        # Read to the end rather than trusting st_size: the file may grow while it is read.
+        while chunk := os.read(fd, 1 << 20):
+            size += len(chunk)
+            if size > limit:
+                raise SituatedError(f"{path}: over {limit:,} bytes; a {what} may have at most {limit:,}")
+            chunks.append(chunk)
+    except OSError as err:
+        raise SituatedError(f"{path}: cannot read: {_why(err)}") from None
+    finally:
+        os.close(fd)
+    data = b"".join(chunks)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        column = err.start - (data.rfind(b"\n", 0, err.start) + 1) + 1
+        bad = data[err.start]
+        raise SituatedError(f"{path}:{line}:{column}: not UTF-8 text (byte 0x{bad:02x})") from None
