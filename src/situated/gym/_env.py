@@ -198,7 +198,9 @@ def _generated(seed: int) -> World:
 class DeliveryGoalEnv(DeliveryEnv):
     """The goal variant: the action is a goal position for the middle layer; the agent learns the top layer.
 
-    **Action** ``Box(2)``: a goal position within the world's bounds. Each step
+    **Action** ``Box(2)``: a goal position within the world's bounds (the
+    same space for the env's life, so ``action_space.seed`` holds across
+    resets; generated worlds all share one arena's bounds). Each step
     runs the middle layer and the body for ``ticks_per_action`` ticks (fewer if
     the episode ends), with the seed's semantics.
 
@@ -230,9 +232,9 @@ class DeliveryGoalEnv(DeliveryEnv):
             body=body,
             arrive_within=self.middle_config.arrive_within,
         )
-        self._set_action_space()
-
-    def _set_action_space(self) -> None:
+        # Built once: a space made anew at each reset would lose the seed its user gave it
+        # (``env.action_space.seed(0)``). Every generated world is the same arena, so its bounds hold
+        # for all of them.
         x0, y0, x1, y1 = self.bounds
         self.action_space = spaces.Box(  # type: ignore[assignment]
             low=np.array([x0, y0], dtype=np.float32),
@@ -243,8 +245,6 @@ class DeliveryGoalEnv(DeliveryEnv):
     def _new_world(self, world: World) -> None:
         super()._new_world(world)
         self.middle = MiddleLayer(self.body, self.middle_config)
-        if hasattr(self, "ticks_per_action"):
-            self._set_action_space()
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -80,6 +80,7 @@ class DeliveryParallelEnv(ParallelEnv[str, Obs, np.int64]):  # type: ignore[misc
         self._bodies = {a: DeliveryBody(resolved, self.body_config) for a in self.possible_agents}
         self._goals: dict[str, Point] = {}
         self._dist: dict[str, float] = {}
+        self._rng: np.random.Generator | None = None
 
     @functools.cache  # noqa: B019 - one space per agent for the env's lifetime, as PettingZoo asks
     def observation_space(self, agent: str) -> spaces.Space[Any]:
@@ -114,9 +115,13 @@ class DeliveryParallelEnv(ParallelEnv[str, Obs, np.int64]):  # type: ignore[misc
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Obs], dict[str, dict[str, Any]]]:
-        """Place the robots and draw their goals; the same seed draws the same goals."""
+        """Place the robots and draw their goals; the same seed draws the same goals, and then the same."""
         del options
-        rng = np.random.default_rng(seed)
+        if seed is not None or self._rng is None:
+            # Reseeded only when asked, as Gymnasium's reset does: a later reset() goes on drawing from
+            # the seeded stream, so a seeded run of several episodes repeats.
+            self._rng = np.random.default_rng(seed)
+        rng = self._rng
         self.agents = list(self.possible_agents)
         names = sorted(self.world.locations)
         start = self.world.start
