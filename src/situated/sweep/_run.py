@@ -5,8 +5,12 @@ from __future__ import annotations
 import math
 import os
 import random
+import signal
+import sys
+import threading
+import time
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
@@ -17,28 +21,33 @@ from situated.world import Pose, World
 
 from ._spec import PARAMETERS, Episode
 
-__all__ = ["COLUMNS", "done_ids", "run_episodes", "run_task", "write_results"]
+__all__ = ["COLUMNS", "Submit", "done_ids", "run_episodes", "run_task", "write_results"]
 
 Row = dict[str, Any]
+Submit = Callable[[list[Episode]], Future[list[Row]]]
+"""Starts one task (a batch of episodes) and returns its rows' future."""
 
 #: The table's columns after the parameters.
 COLUMNS = ("reached", "n_reached", "ticks", "crashed", "timed_out", "path_length", "whisker_ticks", "error")
 
 
-def load_world(key: str) -> World:
-    """The world an episode names."""
+def load_world(key: str) -> tuple[World, tuple[str, ...]]:
+    """The world an episode names, and its own plan (a generated world's: all its locations)."""
     if key.startswith("generate:"):
         from situated.batch import worlds
 
         _, kind, size, seed = key.split(":")
         if kind == "random_world":
-            return worlds.random_world(int(seed))
-        if kind == "office_floor":
-            return worlds.office_floor(int(size), int(size), seed=int(seed))
-        return worlds.maze(int(size), int(size), seed=int(seed))
+            world = worlds.random_world(int(seed))
+        elif kind == "office_floor":
+            world = worlds.office_floor(int(size), int(size), seed=int(seed))
+        else:
+            world = worlds.maze(int(size), int(size), seed=int(seed))
+        return world, tuple(sorted(world.locations))
     from situated.scenario import load_scenario
 
-    return load_scenario(key).world
+    scenario = load_scenario(key)
+    return scenario.world, scenario.plan or tuple(sorted(scenario.world.locations))
 
 
 def _base_row(ep: Episode) -> Row:
@@ -62,8 +71,6 @@ def _robot(ep: Episode, world: World, default_plan: tuple[str, ...]) -> Any:
     body = BodyConfig(p["speed"], p["turn"], p["whisker_angle"], p["whisker_length"])
     middle = MiddleConfig(p["straight_within"], p["arrive_within"], p["give_up_after"])
     plan = ep.plan if ep.plan is not None else default_plan
-    if not plan:
-        plan = tuple(sorted(world.locations))
     start = world.start
     if ep.start_jitter > 0:
         rng = random.Random(ep.seed)  # noqa: S311 - simulation seeds, not secrets
@@ -75,16 +82,11 @@ def _robot(ep: Episode, world: World, default_plan: tuple[str, ...]) -> Any:
     return RobotSpec(tuple(plan), 0, start, body, middle, ep.max_ticks)
 
 
-def run_task(episodes: Sequence[Episode]) -> list[Row]:  # noqa: C901 - one row per outcome, read top to bottom
+def run_task(episodes: Sequence[Episode]) -> list[Row]:
     """Run episodes that share a world as one batch; an episode that fails gets its error in its row."""
     rows = [_base_row(ep) for ep in episodes]
     try:
-        world = load_world(episodes[0].world)
-        default_plan: tuple[str, ...] = ()
-        if not episodes[0].world.startswith("generate:"):
-            from situated.scenario import load_scenario
-
-            default_plan = load_scenario(episodes[0].world).plan
+        world, default_plan = load_world(episodes[0].world)
     except (SituatedError, OSError, ValueError) as err:
         for row in rows:
             row["error"] = f"{type(err).__name__}: {err}"
@@ -178,7 +180,7 @@ def run_episodes(
     episodes: Sequence[Episode],
     output: Path,
     *,
-    submit: Callable[[list[Episode]], Future[list[Row]]],
+    submit: Submit,
     chunk: int,
     progress: Callable[[int], None],
 ) -> None:
@@ -196,9 +198,16 @@ def run_episodes(
 
 
 def write_results(output: Path, episodes: Sequence[Episode]) -> int:
-    """Join the parts into ``output`` (atomically), keeping one row per episode of the sweep; return rows."""
+    """Join the parts into ``output`` (atomically), a row per episode in the sweep's order; return rows.
+
+    Done in Arrow, not row by row in Python: a million rows stay a few hundred MB.
+    """
+    import numpy as np
     import pyarrow as pa
+    import pyarrow.compute as pc
     import pyarrow.parquet as pq
+
+    from situated._files import atomic_write
 
     tables = []
     d = parts_dir(output)
@@ -206,38 +215,81 @@ def write_results(output: Path, episodes: Sequence[Episode]) -> int:
     if output.is_file():
         tables.append(pq.read_table(output))
     tables += [pq.read_table(f) for f in files]
-    table = pa.concat_tables(tables, promote_options="default") if tables else pa.table({})
-    wanted = {ep.id for ep in episodes}
-    rows = [r for r in table.to_pylist() if r["episode"] in wanted]
-    seen: set[str] = set()
-    unique = []
-    for r in rows:
-        if r["episode"] not in seen:
-            seen.add(r["episode"])
-            unique.append(r)
-    tmp = output.with_name(f".{output.name}.tmp")
-    pq.write_table(pa.Table.from_pylist(unique), tmp)
-    tmp.replace(output)
+    if tables:
+        table = pa.concat_tables(tables, promote_options="default")
+        order = pc.index_in(table.column("episode"), value_set=pa.array([ep.id for ep in episodes]))
+        keep = pc.is_valid(order)
+        table, order = table.filter(keep), order.filter(keep)
+        # A stable sort: of an episode's rows (in the old table and in a part), the first stays.
+        by_order = pc.sort_indices(order).to_numpy()
+        position = order.to_numpy()[by_order]
+        first = np.ones(len(position), dtype=np.bool_)
+        first[1:] = position[1:] != position[:-1]
+        table = table.take(pa.array(by_order[first]))
+    else:
+        table = pa.table({})
+    atomic_write(output, lambda tmp: pq.write_table(table, tmp))
     for f in files:
         f.unlink()
     if d.is_dir():
         for f in d.iterdir():
             f.unlink()
         d.rmdir()
-    return len(unique)
+    return int(table.num_rows)
 
 
-def local_pool(workers: int) -> Iterator[Callable[[list[Episode]], Future[list[Row]]]]:
+#: How often a worker checks that its sweep is still there, where the kernel cannot tell it.
+PARENT_POLL_SECONDS = 1.0
+_PR_SET_PDEATHSIG = 1  # from <linux/prctl.h>
+
+
+def die_with_parent(parent: int) -> None:
+    """Worker initializer: end this worker when the sweep process ``parent`` ends, even by SIGKILL.
+
+    A killed sweep cannot shut its pool down, and its workers (each with the
+    engine and a world loaded) would run on. On Linux the kernel sends the
+    worker SIGKILL when its parent dies (``PR_SET_PDEATHSIG``); a thread that
+    watches the parent's pid covers other systems, and a parent that died
+    before either was in place.
+    """
+    if sys.platform == "linux":
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # pragma: no cover - a libc without prctl; the thread remains
+            pass
+    if os.getppid() != parent:
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="sweep-parent", daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_SECONDS)
+    os._exit(1)  # no clean-up to do: the sweep that wanted the results is gone
+
+
+def local_pool(workers: int) -> Generator[Submit, None, None]:
     """A process pool's submit function (a generator, so the pool closes after use)."""
     import multiprocessing
 
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(
+        workers,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=die_with_parent,
+        initargs=(os.getpid(),),
+    ) as pool:
         yield lambda task: pool.submit(run_task, task)
 
 
-def ray_pool(address: str | None) -> Iterator[Callable[[list[Episode]], Future[list[Row]]]]:
+def ray_pool(address: str | None) -> Generator[Submit, None, None]:
     """Ray's: a local Ray when ``address`` is ``None``, else the cluster at ``address``."""
-    import ray
+    try:
+        import ray
+    except ModuleNotFoundError as err:
+        raise SituatedError(f"'situated sweep --ray' needs {err.name}: pip install 'situated[ray]'") from None
 
     if address is None:
         ray.init(
@@ -263,7 +315,7 @@ def summary_plot(output: Path, plot: Path, varied: Sequence[str]) -> None:
     import matplotlib.pyplot as plt
     import pyarrow.parquet as pq
 
-    rows = pq.read_table(output).to_pylist()
+    rows = pq.read_table(output, columns=sorted({"error", "ticks", "n_reached", *varied})).to_pylist()
     ok = [r for r in rows if r["error"] is None]
     panels = list(varied) or ["ticks"]
     fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.2), squeeze=False)
@@ -282,7 +334,9 @@ def summary_plot(output: Path, plot: Path, varied: Sequence[str]) -> None:
         ax.set_ylabel("mean locations reached")
     fig.suptitle(f"{len(rows)} episodes, {len(rows) - len(ok)} errors")
     fig.tight_layout()
-    tmp = plot.with_name(f".{plot.name}.tmp.png")
-    fig.savefig(tmp)
-    plt.close(fig)
-    tmp.replace(plot)
+    from situated._files import atomic_write
+
+    try:
+        atomic_write(plot, lambda tmp: fig.savefig(tmp, format="png"))
+    finally:
+        plt.close(fig)

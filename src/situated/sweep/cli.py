@@ -2,18 +2,77 @@
 
 from __future__ import annotations
 
+import importlib.util
+import os
+import stat
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Generator, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
 
 from situated.errors import SituatedError
 
-from ._run import local_pool, ray_pool, run_episodes, summary_plot, write_results
-from ._spec import expand, load_spec
-
 __all__ = ["sweep"]
+
+#: What every sweep needs, from the ``sweep`` extra: the engine (numpy, numba), the table (pyarrow), the lock.
+NEEDS = ("numpy", "numba", "pyarrow", "filelock")
+
+for _name in NEEDS:
+    # Checked, not imported: numba takes a second to import, and the workers import it anyway. A
+    # ModuleNotFoundError here is what `situated`'s lazy command group turns into its one-line
+    # "needs the extra" error, as for `situated serve`.
+    if importlib.util.find_spec(_name) is None:
+        raise ModuleNotFoundError(f"No module named {_name!r}", name=_name)
+
+from ._run import Submit, done_ids, local_pool, ray_pool, run_episodes, summary_plot, write_results  # noqa: E402 - after the check
+from ._spec import Episode, expand, load_spec  # noqa: E402
+
+
+def check_output(out: Path) -> None:
+    """Refuse, before any episode runs, an output that could not be written at the end."""
+    target = Path(os.path.realpath(out))
+    if not target.parent.is_dir():
+        raise SituatedError(f"{out}: folder {str(out.parent)!r} does not exist")
+    try:
+        mode = target.stat().st_mode
+    except FileNotFoundError:
+        return
+    except OSError as err:
+        raise SituatedError(f"{out}: cannot write: {err.strerror or err}") from None
+    if not stat.S_ISREG(mode):
+        raise SituatedError(f"{out}: not a regular file; a sweep writes its table only to a regular file")
+
+
+@contextmanager
+def output_lock(shown: Path, out: Path) -> Iterator[None]:
+    """Hold ``OUT.lock`` beside the real ``out`` for the whole sweep: no other sweep writes its files.
+
+    ``filelock`` takes an advisory lock (``flock``) on the file: the kernel
+    lets it go when the holder ends, even by SIGKILL, so a killed sweep never
+    leaves a stale lock. The empty lock file itself stays.
+    """
+    from filelock import FileLock, Timeout
+
+    path = out.with_name(out.name + ".lock")
+    try:
+        # Created here first: filelock would create missing folders, and report a folder it cannot
+        # write in (such as /proc) as a lock it could not acquire.
+        os.close(os.open(path, os.O_WRONLY | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666))
+    except OSError as err:
+        raise SituatedError(f"{shown}: cannot create its lock file {path}: {err.strerror or err}") from None
+    lock = FileLock(path, blocking=False)
+    try:
+        lock.acquire()
+    except Timeout:
+        raise SituatedError(
+            f"{shown}: another sweep is writing it (it holds {path}); wait for it or choose another --output"
+        ) from None
+    try:
+        yield
+    finally:
+        lock.release()
 
 
 @click.command()
@@ -48,33 +107,60 @@ def sweep(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.
     """Run the episodes of SPEC.yaml; write one Parquet row per episode and a summary plot.
 
     A sweep that is stopped and run again skips the episodes it already did.
+    Two sweeps cannot write the same output at once: the second is refused.
     """
     spec = load_spec(spec_file)
-    episodes = expand(spec, spec_file.parent)
-    out = output or (spec_file.parent / spec.output if spec.output else spec_file.with_suffix(".parquet"))
-    pool = (
+    shown = output or (spec_file.parent / spec.output if spec.output else spec_file.with_suffix(".parquet"))
+    check_output(shown)
+    # The real path: the lock, the parts and the table are the same files however the output is named.
+    out = Path(os.path.realpath(shown))
+    plot = out.with_suffix(".png")
+    if not no_plot:
+        check_output(plot)
+    with output_lock(shown, out):
+        episodes = expand(spec, spec_file.parent)
+        _refuse_other_rows(shown, out, episodes)
+        _run(episodes, out, ray_address, workers, chunk)
+        rows = write_results(out, episodes)
+        import pyarrow.parquet as pq
+
+        errors = rows - pq.read_table(out, columns=["error"]).column("error").null_count
+        if not no_plot:
+            varied = [n for n, v in spec.varied().items() if not isinstance(v, list) or len(v) > 1]
+            try:
+                summary_plot(out, plot, varied)
+            except (OSError, ValueError) as err:
+                raise SituatedError(f"{plot}: cannot write the plot: {err}") from None
+    click.echo(f"{rows} episodes ({errors} with errors) -> {shown}")
+
+
+def _refuse_other_rows(shown: Path, out: Path, episodes: list[Episode]) -> None:
+    """Refuse an output that holds rows this sweep would drop: another sweep's results are not lost."""
+    done = done_ids(out)
+    if not done:
+        return
+    other = len(done - {ep.id for ep in episodes})
+    if other:
+        raise SituatedError(
+            f"{shown}: holds {other:,} rows of another sweep (or of another version of this one);"
+            " choose another --output, or delete it to start again"
+        )
+
+
+def _run(episodes: list[Episode], out: Path, ray_address: str | None, workers: int, chunk: int) -> None:
+    pool: Generator[Submit, None, None] = (
         local_pool(workers)
         if ray_address is None
         else ray_pool(None if ray_address == "local" else ray_address)
     )
     submit = next(pool)
     try:
-        with click.progressbar(length=len(episodes), label="episodes", file=sys.stderr) as bar:
-            advance: Callable[[int], None] = bar.update
-            run_episodes(episodes, out, submit=submit, chunk=chunk, progress=advance)
+        # A bar only for a person watching: to a file or a pipe it would be a bare label.
+        if sys.stderr.isatty():
+            with click.progressbar(length=len(episodes), label="episodes", file=sys.stderr) as bar:
+                advance: Callable[[int], None] = bar.update
+                run_episodes(episodes, out, submit=submit, chunk=chunk, progress=advance)
+        else:
+            run_episodes(episodes, out, submit=submit, chunk=chunk, progress=lambda _: None)
     finally:
-        close = getattr(pool, "close", None)  # the pools are generators: closing shuts them down
-        if close is not None:
-            close()
-    rows = write_results(out, episodes)
-    errors = 0
-    import pyarrow.parquet as pq
-
-    errors = sum(e is not None for e in pq.read_table(out, columns=["error"]).column("error").to_pylist())
-    if not no_plot:
-        varied = [n for n, v in spec.parameters.items() if not isinstance(v, list) or len(v) > 1]
-        try:
-            summary_plot(out, out.with_suffix(".png"), varied)
-        except (OSError, ValueError) as err:
-            raise SituatedError(f"{out.with_suffix('.png')}: cannot write the plot: {err}") from None
-    click.echo(f"{rows} episodes ({errors} with errors) -> {out}")
+        pool.close()  # the pools are generators: closing shuts them down
