@@ -16,6 +16,7 @@ import yaml
 from situated.cli import main
 from situated.sweep import MAX_EPISODES, Episode, SweepSpec, count, expand, load_spec
 from situated.sweep._run import run_task
+from situated.sweep.cli import MAX_WORKERS
 
 SPEC = """\
 worlds: [default, trap]
@@ -132,6 +133,14 @@ def test_the_limit_itself_is_allowed():
         {"seeds": list(range(MAX_EPISODES // 10)), "parameters": {"turn": list(range(10))}}
     )
     assert count(spec) == MAX_EPISODES
+
+
+def test_more_workers_than_cpus_is_refused(tmp_path, capsys):
+    """A worker count beyond the CPUs (each worker costs memory, none adds speed) is one line, exit 2."""
+    spec = write(tmp_path, "worlds: [default]")
+    assert main(["sweep", str(spec), "--workers", str(MAX_WORKERS + 1)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--workers" in err
 
 
 @pytest.mark.parametrize("kind", ["a folder", "a character device"])

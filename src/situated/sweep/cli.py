@@ -29,6 +29,9 @@ for _name in NEEDS:
 from ._run import Submit, done_ids, local_pool, ray_pool, run_episodes, summary_plot, write_results  # noqa: E402 - after the check
 from ._spec import Episode, expand, load_spec  # noqa: E402
 
+#: Each worker holds the engine and a world (about 160 MB); more workers than CPUs only add memory.
+MAX_WORKERS = max(2, os.cpu_count() or 1)
+
 
 def check_output(out: Path) -> None:
     """Refuse, before any episode runs, an output that could not be written at the end."""
@@ -92,7 +95,13 @@ def output_lock(shown: Path, out: Path) -> Iterator[None]:
     metavar="[ADDRESS]",
     help="Run on Ray: a local Ray, or the cluster at ADDRESS.",
 )
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True, help="Local processes.")
+@click.option(
+    "--workers",
+    type=click.IntRange(min=1, max=MAX_WORKERS),
+    default=2,
+    show_default=True,
+    help="Local processes (at most the number of CPUs, or 2).",
+)
 @click.option(
     "--chunk",
     type=click.IntRange(min=1),
