@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import stat
 import sys
 from collections.abc import Callable, Generator, Iterator
 from contextlib import contextmanager
@@ -12,6 +11,7 @@ from pathlib import Path
 
 import click
 
+from situated._files import check_output
 from situated.errors import SituatedError
 
 __all__ = ["sweep"]
@@ -31,21 +31,6 @@ from ._spec import Episode, expand, load_spec  # noqa: E402
 
 #: Each worker holds the engine and a world (about 160 MB); more workers than CPUs only add memory.
 MAX_WORKERS = max(2, os.cpu_count() or 1)
-
-
-def check_output(out: Path) -> None:
-    """Refuse, before any episode runs, an output that could not be written at the end."""
-    target = Path(os.path.realpath(out))
-    if not target.parent.is_dir():
-        raise SituatedError(f"{out}: folder {str(out.parent)!r} does not exist")
-    try:
-        mode = target.stat().st_mode
-    except FileNotFoundError:
-        return
-    except OSError as err:
-        raise SituatedError(f"{out}: cannot write: {err.strerror or err}") from None
-    if not stat.S_ISREG(mode):
-        raise SituatedError(f"{out}: not a regular file; a sweep writes its table only to a regular file")
 
 
 @contextmanager
