@@ -15,7 +15,12 @@ optional)::
     controller: {straight_within: 11, arrive_within: 3, give_up_after: 200}
 
 Files are validated; a bad one is reported in one line naming the file, the
-key path and what was expected.
+key path or line and what was expected. Files are bounded: at most
+:data:`MAX_WORLD_FILE_BYTES` bytes, :data:`situated.world.MAX_WALLS` walls
+(obstacle edges included), :data:`situated.world.MAX_LOCATIONS` locations, and
+no more YAML values than :data:`situated._yaml.MAX_VALUES` once aliases are
+expanded; coordinates and distances are at most
+:data:`situated.world.MAX_COORDINATE` in size.
 """
 
 from __future__ import annotations
@@ -23,24 +28,37 @@ from __future__ import annotations
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Final
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from situated._yaml import load_yaml
 from situated.delivery import BodyConfig, MiddleConfig
 from situated.errors import SituatedError
 from situated.geometry import Point, Segment
-from situated.world import Pose, World
+from situated.world import MAX_COORDINATE, MAX_DISTANCE, MAX_LOCATIONS, MAX_WALLS, Pose, World
 
-__all__ = ["SHIPPED_WORLDS", "Scenario", "load_scenario", "parse_scenario"]
+__all__ = [
+    "MAX_GIVE_UP_AFTER",
+    "MAX_WORLD_FILE_BYTES",
+    "SHIPPED_WORLDS",
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+]
 
 #: Names accepted in place of a file path.
 SHIPPED_WORLDS = ("default", "trap")
+#: The largest world file read, in bytes (a 100,000-wall world takes about 3 MB).
+MAX_WORLD_FILE_BYTES: Final = 16 * 1024 * 1024
+#: The most ticks a leg may be given before giving up (more than any run takes).
+MAX_GIVE_UP_AFTER: Final = 10**12
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-XY = tuple[Finite, Finite]
+Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE, allow_inf_nan=False)]
+Distance = Annotated[float, Field(ge=0, le=MAX_DISTANCE, allow_inf_nan=False)]
+Degrees = Annotated[float, Field(ge=0, le=360, allow_inf_nan=False)]
+XY = tuple[Coordinate, Coordinate]
 
 
 class _Strict(BaseModel):
@@ -48,27 +66,27 @@ class _Strict(BaseModel):
 
 
 class _Start(_Strict):
-    x: Finite = 0.0
-    y: Finite = 0.0
+    x: Coordinate = 0.0
+    y: Coordinate = 0.0
     heading: Finite = 90.0
 
 
 class _Obstacle(_Strict):
-    name: str | None = None
+    name: Annotated[str, Field(min_length=1)] | None = None
     corners: list[XY] = Field(min_length=2)
 
 
 class _Robot(_Strict):
-    speed: NonNegative = 1.0
-    turn: NonNegative = 18.0
-    whisker_angle: NonNegative = 30.0
-    whisker_length: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 6.0
+    speed: Distance = 1.0
+    turn: Degrees = 18.0
+    whisker_angle: Degrees = 30.0
+    whisker_length: Annotated[float, Field(gt=0, le=MAX_DISTANCE, allow_inf_nan=False)] = 6.0
 
 
 class _Controller(_Strict):
-    straight_within: NonNegative = 11.0
-    arrive_within: NonNegative = 3.0
-    give_up_after: Annotated[int, Field(ge=1, strict=True)] | None = 200
+    straight_within: Annotated[float, Field(ge=0, le=180, allow_inf_nan=False)] = 11.0
+    arrive_within: Distance = 3.0
+    give_up_after: Annotated[int, Field(ge=1, le=MAX_GIVE_UP_AFTER, strict=True)] | None = 200
 
 
 class _WorldFile(_Strict):
@@ -108,6 +126,27 @@ def _describe(err: ValidationError, source: str) -> str:
     return f"{source}: {where}: {first['msg'].lower()}{shown}"
 
 
+def _check_sizes(spec: _WorldFile, source: str) -> None:
+    """Refuse a world beyond the limits, and two obstacles of one name, naming the key."""
+    walls = len(spec.walls) + sum(len(ob.corners) if len(ob.corners) > 2 else 1 for ob in spec.obstacles)
+    if walls > MAX_WALLS:
+        raise SituatedError(
+            f"{source}: walls and obstacles: {walls:,} walls; a world may hold at most {MAX_WALLS:,}"
+        )
+    if len(spec.locations) > MAX_LOCATIONS:
+        raise SituatedError(
+            f"{source}: locations: {len(spec.locations):,}; a world may hold at most {MAX_LOCATIONS:,}"
+        )
+    named: dict[str, int] = {}
+    for i, ob in enumerate(spec.obstacles):
+        if ob.name is None:
+            continue
+        first = named.setdefault(ob.name, i)
+        if first != i:
+            again = f"there is already an obstacle named {ob.name!r} (obstacles.{first})"
+            raise SituatedError(f"{source}: obstacles.{i}.name: {again}")
+
+
 def parse_scenario(data: Any, source: str) -> Scenario:
     """Build a scenario from parsed YAML ``data``; ``source`` names it in errors."""
     if data is None:
@@ -118,24 +157,46 @@ def parse_scenario(data: Any, source: str) -> Scenario:
         spec = _WorldFile.model_validate(data)
     except ValidationError as err:
         raise SituatedError(_describe(err, source)) from None
-    world = World(
-        [Segment(Point(*a), Point(*b)) for a, b in spec.walls],
-        {name: Point(*xy) for name, xy in spec.locations.items()},
-        Pose(spec.start.x, spec.start.y, spec.start.heading),
-    )
-    for ob in spec.obstacles:
-        world.add_obstacle(ob.corners, ob.name)
+    _check_sizes(spec, source)
     for i, name in enumerate(spec.plan):
         if name not in spec.locations:
             known = ", ".join(sorted(spec.locations)) or "none"
             raise SituatedError(f"{source}: plan.{i}: unknown location {name!r} (the world has: {known})")
-    return Scenario(
-        world,
-        tuple(spec.plan),
-        BodyConfig(**spec.robot.model_dump()),
-        MiddleConfig(**spec.controller.model_dump()),
-        source,
-    )
+    try:
+        world = World(
+            [Segment(Point(*a), Point(*b)) for a, b in spec.walls],
+            {name: Point(*xy) for name, xy in spec.locations.items()},
+            Pose(spec.start.x, spec.start.y, spec.start.heading),
+        )
+        for ob in spec.obstacles:
+            world.add_obstacle(ob.corners, ob.name)
+        body = BodyConfig(**spec.robot.model_dump())
+        middle = MiddleConfig(**spec.controller.model_dump())
+    except SituatedError as err:  # the schema should have caught it; still name the file
+        raise SituatedError(f"{source}: {err}") from None
+    return Scenario(world, tuple(spec.plan), body, middle, source)
+
+
+def _read(path: Path) -> str:
+    """The file's text, refusing one too large before reading it all (it may be a device or a pipe)."""
+    source = str(path)
+    try:
+        with path.open("rb") as f:
+            raw = f.read(MAX_WORLD_FILE_BYTES + 1)
+    except FileNotFoundError:
+        shipped = ", ".join(SHIPPED_WORLDS)
+        raise SituatedError(f"{source}: no such world file (shipped worlds: {shipped})") from None
+    except OSError as err:
+        raise SituatedError(f"{source}: cannot read: {err.strerror or err}") from None
+    if len(raw) > MAX_WORLD_FILE_BYTES:
+        raise SituatedError(
+            f"{source}: more than {MAX_WORLD_FILE_BYTES // 2**20} MiB; a world file may be at most that large"
+        )
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        why = f"not UTF-8 text ({err.reason} at byte {err.start:,})"
+        raise SituatedError(f"{source}: cannot read: {why}") from None
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -146,18 +207,5 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     else:
         path = Path(name_or_path)
         source = str(path)
-        try:
-            text = path.read_text("utf-8")
-        except FileNotFoundError:
-            shipped = ", ".join(SHIPPED_WORLDS)
-            raise SituatedError(f"{source}: no such world file (shipped worlds: {shipped})") from None
-        except (OSError, UnicodeDecodeError) as err:
-            raise SituatedError(f"{source}: cannot read: {err}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        line = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
-        problem = getattr(err, "problem", None) or "malformed YAML"
-        raise SituatedError(f"{source}{line}: malformed YAML: {problem}") from None
-    return parse_scenario(data, source)
+        text = _read(path)
+    return parse_scenario(load_yaml(text, source), source)

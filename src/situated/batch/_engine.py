@@ -28,6 +28,7 @@ Bools = npt.NDArray[np.bool_]
 #: The steering commands by the codes in :attr:`Batch.commands` (-1 is no command).
 COMMANDS = (Steer.LEFT, Steer.STRAIGHT, Steer.RIGHT)
 _MAX_CELLS = 4_000_000  # per world; a sparse, huge world gets coarser cells instead
+_MARGIN_CELLS = 128  # cells of grid at least round the robots and their locations, when not all walls fit
 _SORT_FROM = 256  # robots; fewer share little, and the sort would cost more than it saves
 _CELL_PER_REACH = 0.5  # cells half the whisker's reach: fewer candidates a query, and more empty cells
 
@@ -157,14 +158,21 @@ class _WorldIndex:
     world: World
     version: int = -1
     wall_table: object = None
-    cells: I64 = field(default_factory=lambda: np.zeros((1, 2), dtype=np.int64))
+    cells: I64 = field(default_factory=lambda: np.zeros((2, 2), dtype=np.int64))
     rows: F64 = field(default_factory=lambda: np.zeros((0, k.N_WALL)))
     grid: tuple[float, float, float, int, int] = (0.0, 0.0, 1.0, 0, 0)
     names: dict[str, int] = field(default_factory=dict)
     """Location name -> global index; append-only, so plans' indices stay valid."""
 
 
-def _grid_shape(segs: F64, reach: float) -> tuple[float, float, float, int, int]:
+def _grid_shape(segs: F64, reach: float, around: F64) -> tuple[float, float, float, int, int]:
+    """The grid (origin, cell, columns, rows) over the walls, or over those near ``around`` (x, y rows).
+
+    Cells are ``reach * _CELL_PER_REACH`` wide if that makes at most
+    ``_MAX_CELLS`` of them over all the walls. Otherwise (a wall far away, or
+    a huge one) the grid covers only the walls near the points ``around``,
+    where the robots are and go, and a sparse, huge world gets coarser cells.
+    """
     if segs.shape[0] == 0:
         return 0.0, 0.0, 1.0, 0, 0
     lox = float(min(segs[:, 0].min(), segs[:, 2].min())) - reach
@@ -172,6 +180,14 @@ def _grid_shape(segs: F64, reach: float) -> tuple[float, float, float, int, int]
     loy = float(min(segs[:, 1].min(), segs[:, 3].min())) - reach
     hiy = float(max(segs[:, 1].max(), segs[:, 3].max())) + reach
     cell = reach * _CELL_PER_REACH
+    if (hix - lox) * (hiy - loy) / (cell * cell) > _MAX_CELLS and around.shape[0]:
+        ax0, ay0 = (float(v) for v in around.min(axis=0))
+        ax1, ay1 = (float(v) for v in around.max(axis=0))
+        margin = max(ax1 - ax0, ay1 - ay0, _MARGIN_CELLS * cell)
+        box = (max(lox, ax0 - margin), min(hix, ax1 + margin), max(loy, ay0 - margin), min(hiy, ay1 + margin))
+        if box[0] > box[1] or box[2] > box[3]:  # no wall near: a grid of empty cells where the robots are
+            box = (ax0 - margin, ax1 + margin, ay0 - margin, ay1 + margin)
+        lox, hix, loy, hiy = box
     if (hix - lox) * (hiy - loy) / (cell * cell) > _MAX_CELLS:
         cell = math.sqrt((hix - lox) * (hiy - loy) / _MAX_CELLS)
     ox, oy = lox - cell, loy - cell
@@ -179,26 +195,33 @@ def _grid_shape(segs: F64, reach: float) -> tuple[float, float, float, int, int]
 
 
 def wall_index(
-    world: World, move: float, whisker: float
+    world: World, move: float, whisker: float, around: F64 | None = None
 ) -> tuple[tuple[float, float, float, int, int], I64, F64]:
     """The world's walls by grid cell, for moves up to ``move`` long and whiskers up to ``whisker``.
 
     Returns the grid (origin x, origin y, cell size, columns, rows), each
     cell's (first wall row, end of its near rows) and the wall rows (see
     :func:`_kernel.build_grid`). A move is tested against its cell's near
-    rows only, a whisker against all of them; outside the grid there is no
-    wall within reach.
+    rows only, a whisker against all of them; outside the grid, against the
+    walls that reach beyond it (the cell after the grid's). Where walls lie
+    far apart, the grid covers the neighbourhood of the world's start and
+    locations and of the points ``around`` (x, y rows), such as the robots'
+    positions.
     """
     rows = world.wall_table.rows
     segs = np.asarray([r[:4] for r in rows], dtype=np.float64).reshape(len(rows), 4)
     # The same margin as the single-robot body: missing a wall is never an option.
     near = move * 1.01 + 1e-6
     reach = max(move, whisker) * 1.01 + 1e-6
-    grid = _grid_shape(segs, reach)
+    points = [(world.start.x, world.start.y), *((p.x, p.y) for p in world.locations.values())]
+    spots = np.asarray(points, dtype=np.float64).reshape(len(points), 2)
+    if around is not None:
+        spots = np.concatenate([spots, np.asarray(around, dtype=np.float64).reshape(-1, 2)])
+    grid = _grid_shape(segs, reach, spots)
     ox, oy, cell, nx, ny = grid
     if not nx:
-        return grid, np.zeros((1, 2), dtype=np.int64), np.zeros((0, k.N_WALL))
-    cells, walls = k.build_grid(segs, reach, near, cell, ox, oy, nx, ny)
+        return grid, np.zeros((2, 2), dtype=np.int64), np.zeros((0, k.N_WALL))
+    cells, walls, _ = k.build_grid(segs, reach, near, cell, ox, oy, nx, ny)
     return grid, cells, walls
 
 
@@ -344,7 +367,7 @@ class Batch:
         fp = self._fpar[mine]
         move = float(fp[:, k.SPEED].max(initial=1.0))
         whisker = float(fp[:, k.WLEN].max(initial=1.0))
-        idx.grid, idx.cells, idx.rows = wall_index(idx.world, move, whisker)
+        idx.grid, idx.cells, idx.rows = wall_index(idx.world, move, whisker, self._fst[mine][:, [k.X, k.Y]])
 
     def _join_grids(self) -> None:
         nw = len(self._index)
@@ -360,7 +383,7 @@ class Batch:
             self._gi[w] = (nx, ny, cells)
             cells_parts.append(idx.cells[:-1] + row_off)
             rows.append(idx.rows)
-            cells += nx * ny
+            cells += nx * ny + 1  # and the cell for points outside the grid
             row_off += idx.rows.shape[0]
         cells_parts.append(np.asarray([[row_off, row_off]], dtype=np.int64))
         self._cells = np.ascontiguousarray(np.concatenate(cells_parts))

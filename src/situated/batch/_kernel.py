@@ -184,16 +184,17 @@ def cell_range(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situ
 ) -> tuple[int, int, int]:
     """World ``w``'s wall rows for the cell holding (x, y): ``lo:near`` for a move, ``lo:hi`` for a whisker.
 
-    Outside the grid there is no wall within reach: the range is empty.
+    Outside the grid, the range is the world's last cell: the walls that reach
+    beyond the grid (usually none).
     """
     cell = gf[w, G_CELL]
     fi = math.floor((x - gf[w, G_OX]) / cell)
     fj = math.floor((y - gf[w, G_OY]) / cell)
     nx = gi[w, G_NX]
     ny = gi[w, G_NY]
-    if fi < 0 or fj < 0 or fi >= nx or fj >= ny:
-        return 0, 0, 0
-    c = gi[w, G_OFF] + int(fi) * ny + int(fj)
+    c = gi[w, G_OFF] + nx * ny
+    if fi >= 0 and fj >= 0 and fi < nx and fj < ny:
+        c = gi[w, G_OFF] + int(fi) * ny + int(fj)
     return cells[c, 0], cells[c, 1], cells[c + 1, 0]
 
 
@@ -357,6 +358,7 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
     gnx = gi[w, G_NX]
     gny = gi[w, G_NY]
     goff = gi[w, G_OFF]
+    gout = goff + gnx * gny  # the cell for points outside the grid
     gx = loc_xy[goal, 0] if goal >= 0 else 0.0
     gy = loc_xy[goal, 1] if goal >= 0 else 0.0
     log = cmd_log.shape[1] >= t_end - t0
@@ -372,14 +374,12 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
         # (1) The body senses: the whisker, at the current pose, in the cell cell_range finds.
         fi = math.floor((x - ox) / cell)
         fj = math.floor((y - oy) / cell)
-        lo = 0
-        near = 0
-        hi = 0
+        c = gout
         if 0 <= fi < gnx and 0 <= fj < gny:
             c = goff + int(fi) * gny + int(fj)
-            lo = cells[c, 0]
-            near = cells[c, 1]
-            hi = cells[c + 1, 0]
+        lo = cells[c, 0]
+        near = cells[c, 1]
+        hi = cells[c + 1, 0]
         whisker = False
         if hi > lo:
             whisker, weak = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
@@ -638,6 +638,20 @@ def gather_events(
 
 
 @_jit
+def _y_span(ax: float, ay: float, bx: float, by: float, xlo: float, xhi: float) -> tuple[float, float]:  # noqa: PLR0913, PLR0917 - plain numbers, as in situated.geometry
+    """The lowest and highest y of segment AB's points with x in [xlo, xhi] (all of AB's if none)."""
+    if ax > bx:
+        ax, ay, bx, by = bx, by, ax, ay
+    lo = max(xlo, ax)
+    hi = min(xhi, bx)
+    if bx == ax or lo > hi:
+        return min(ay, by), max(ay, by)
+    ya = ay + (by - ay) * ((lo - ax) / (bx - ax))
+    yb = ay + (by - ay) * ((hi - ax) / (bx - ax))
+    return min(ya, yb), max(ya, yb)
+
+
+@_jit
 def _grid_pass(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     segs: np.ndarray,
     reach: float,
@@ -649,44 +663,85 @@ def _grid_pass(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     nx: int,
     fill: np.ndarray,
     rows: np.ndarray,
-) -> None:
+) -> int:
     """Count each cell's walls within ``near`` and within ``reach`` into ``fill``, or, given room, write them.
 
     Counting: ``fill[c, 0]`` and ``fill[c, 1]`` gain the near and the other
     walls. Writing: ``fill[c]`` holds where the cell's next near and next
-    other wall go, and each wall's row is written there.
+    other wall go, and each wall's row is written there. Cell ``nx * ny``
+    is the one for points outside the grid: it lists, as near, every wall
+    that may reach beyond the grid. Only cells along a wall are examined
+    (returned: how many), so a wall costs in proportion to its length within
+    the grid, not to its bounding box.
     """
     diag = cell * 0.7072 + 1e-6
-    slack2 = (reach + diag) * (reach + diag)
+    slack = reach + diag
+    slack2 = slack * slack
     near2 = (near + diag) * (near + diag)
     write = rows.shape[0] > 0
+    # A wall this far inside the grid's edge (and half a cell more, for rounding) is out of reach from beyond.
+    in_lox = ox + 0.5 * cell + reach
+    in_hix = ox + nx * cell - 0.5 * cell - reach
+    in_loy = oy + 0.5 * cell + reach
+    in_hiy = oy + ny * cell - 0.5 * cell - reach
+    examined = 0
     for k in range(segs.shape[0]):
         cx, cy, dx, dy = segs[k, 0], segs[k, 1], segs[k, 2], segs[k, 3]
-        i0 = max(0, math.floor((min(cx, dx) - reach - ox) / cell))
-        i1 = min(nx - 1, math.floor((max(cx, dx) + reach - ox) / cell))
-        j0 = max(0, math.floor((min(cy, dy) - reach - oy) / cell))
-        j1 = min(ny - 1, math.floor((max(cy, dy) + reach - oy) / cell))
+        minx, maxx, miny, maxy = min(cx, dx), max(cx, dx), min(cy, dy), max(cy, dy)
+        i0 = max(0, math.floor((minx - reach - ox) / cell))
+        i1 = min(nx - 1, math.floor((maxx + reach - ox) / cell))
+        j0 = max(0, math.floor((miny - reach - oy) / cell))
+        j1 = min(ny - 1, math.floor((maxy + reach - oy) / cell))
+        # Where a column is taller than the wall's neighbourhood in it can be, only the cells
+        # within slack of the wall's part in the column's strip are examined (a cell of margin).
+        narrow = j1 - j0 > 2.0 * slack / cell + 4.0
+        outside = not (minx >= in_lox and maxx <= in_hix and miny >= in_loy and maxy <= in_hiy)
         for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                d2 = _dist2(ox + (i + 0.5) * cell, oy + (j + 0.5) * cell, cx, cy, dx, dy)
+            px = ox + (i + 0.5) * cell
+            ja = j0
+            jb = j1
+            if narrow:
+                ylo, yhi = _y_span(cx, cy, dx, dy, px - slack, px + slack)
+                ja = max(j0, math.floor((ylo - slack - oy) / cell) - 1)
+                jb = min(j1, math.floor((yhi + slack - oy) / cell) + 1)
+            for j in range(ja, jb + 1):
+                examined += 1
+                d2 = _dist2(px, oy + (j + 0.5) * cell, cx, cy, dx, dy)
                 if d2 > slack2:
                     continue
-                c = i * ny + j
-                side = 0 if d2 <= near2 else 1
-                if not write:
-                    fill[c, side] += 1
-                    continue
-                r = fill[c, side]
-                fill[c, side] = r + 1
-                rows[r, 0] = cx
-                rows[r, 1] = cy
-                rows[r, 2] = dx
-                rows[r, 3] = dy
-                rows[r, 4] = min(cx, dx)
-                rows[r, 5] = max(cx, dx)
-                rows[r, 6] = min(cy, dy)
-                rows[r, 7] = max(cy, dy)
-                rows[r, 8] = math.sqrt((dx - cx) * (dx - cx) + (dy - cy) * (dy - cy))
+                _grid_put(fill, rows, i * ny + j, 0 if d2 <= near2 else 1, write, cx, cy, dx, dy)
+        if outside:
+            _grid_put(fill, rows, nx * ny, 0, write, cx, cy, dx, dy)
+    return examined
+
+
+@_jit
+def _grid_put(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
+    fill: np.ndarray,
+    rows: np.ndarray,
+    c: int,
+    side: int,
+    write: bool,
+    cx: float,
+    cy: float,
+    dx: float,
+    dy: float,
+) -> None:
+    """Count the wall CD in cell ``c``'s ``side`` (0 near, 1 other), or write its row there."""
+    if not write:
+        fill[c, side] += 1
+        return
+    r = fill[c, side]
+    fill[c, side] = r + 1
+    rows[r, 0] = cx
+    rows[r, 1] = cy
+    rows[r, 2] = dx
+    rows[r, 3] = dy
+    rows[r, 4] = min(cx, dx)
+    rows[r, 5] = max(cx, dx)
+    rows[r, 6] = min(cy, dy)
+    rows[r, 7] = max(cy, dy)
+    rows[r, 8] = math.sqrt((dx - cx) * (dx - cx) + (dy - cy) * (dy - cy))
 
 
 def build_grid(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
@@ -698,20 +753,22 @@ def build_grid(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     oy: float,
     nx: int,
     ny: int,
-) -> tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, int]:
     """Index walls ``segs`` (rows cx, cy, dx, dy) by grid cell, in compressed sparse rows.
 
     A cell lists every wall that may be within ``reach`` of one of its points
     (the whisker's length), those that may be within ``near`` (a move's
     length) first. A point of a cell is within a distance of a wall only if
     the cell's centre is within that distance plus half the cell's diagonal
-    (with a margin for rounding). Returns ``cells``, ``nx * ny + 1`` rows of
-    (first wall row, end of the near walls), and the wall rows, one per
-    (cell, wall) pair, each with its bounding box and length.
+    (with a margin for rounding). One more cell, ``nx * ny``, is for points
+    outside the grid: it lists every wall that may reach beyond the grid, all
+    as near. Returns ``cells``, ``nx * ny + 2`` rows of (first wall row, end
+    of the near walls), the wall rows, one per (cell, wall) pair, each with its
+    bounding box and length, and the number of cells examined.
     """
-    n = nx * ny
+    n = nx * ny + 1
     counts = np.zeros((n, 2), dtype=np.int64)
-    _grid_pass(segs, reach, near, cell, ox, oy, ny, nx, counts, np.empty((0, N_WALL)))
+    examined = _grid_pass(segs, reach, near, cell, ox, oy, ny, nx, counts, np.empty((0, N_WALL)))
     cells = np.zeros((n + 1, 2), dtype=np.int64)
     cells[1:, 0] = np.cumsum(counts.sum(axis=1))
     cells[:-1, 1] = cells[:-1, 0] + counts[:, 0]
@@ -720,7 +777,7 @@ def build_grid(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     if rows.shape[0]:
         fill = cells[:-1].copy()
         _grid_pass(segs, reach, near, cell, ox, oy, ny, nx, fill, rows)
-    return cells, rows
+    return cells, rows, int(examined)
 
 
 # Inlined into both loops, and inlining in turn the wall index lookup and the wall tests (as the robot
@@ -756,6 +813,7 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
     gnx = gi[0, G_NX]
     gny = gi[0, G_NY]
     goff = gi[0, G_OFF]
+    gout = goff + gnx * gny  # the cell for points outside the grid
     x = pose[i, 0]
     y = pose[i, 1]
     h = pose[i, 2]
@@ -777,12 +835,11 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
         ny = y + mvy
         fi = math.floor((x - ox) / cell)
         fj = math.floor((y - oy) / cell)
-        lo = 0
-        near = 0
+        c = gout
         if fi >= 0 and fj >= 0 and fi < gnx and fj < gny:
             c = goff + int(fi) * gny + int(fj)
-            lo = cells[c, 0]
-            near = cells[c, 1]
+        lo = cells[c, 0]
+        near = cells[c, 1]
         hit = False
         if near > lo:
             hit, _ = _hits_inline(x, y, nx, ny, speed, walls, lo, near)
@@ -798,12 +855,11 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
     _, _, wvx, wvy = _vectors_inline(h, table, 0, speed, wangle, wlen)
     fi = math.floor((x - ox) / cell)
     fj = math.floor((y - oy) / cell)
-    lo = 0
-    hi = 0
+    c = gout
     if fi >= 0 and fj >= 0 and fi < gnx and fj < gny:
         c = goff + int(fi) * gny + int(fj)
-        lo = cells[c, 0]
-        hi = cells[c + 1, 0]
+    lo = cells[c, 0]
+    hi = cells[c + 1, 0]
     on = False
     if hi > lo:
         on, _ = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)

@@ -12,7 +12,7 @@ from mypy_extensions import mypyc_attr
 from situated.body import Body
 from situated.errors import SituatedError
 from situated.geometry import SegmentGrid, SegmentTable, normalize_heading, segment_hits_any
-from situated.world import World
+from situated.world import MAX_DISTANCE, World
 
 __all__ = ["BodyConfig", "BodyPercept", "DeliveryBody", "Steer"]
 
@@ -45,10 +45,11 @@ class BodyPercept(NamedTuple):
     """A move crossed a wall; the body no longer moves."""
 
 
-def _require(name: str, value: float, *, positive: bool = False) -> None:
-    if not math.isfinite(value) or value < 0 or (positive and value == 0):
+def _require(name: str, value: float, *, positive: bool = False, most: float = math.inf) -> None:
+    if not math.isfinite(value) or value < 0 or (positive and value == 0) or value > most:
         kind = "a positive" if positive else "a non-negative"
-        raise SituatedError(f"{name}: expected {kind} finite number, got {value!r}")
+        bound = f" of at most {most:,.0f}" if most < math.inf else ""
+        raise SituatedError(f"{name}: expected {kind} finite number{bound}, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -64,11 +65,11 @@ class BodyConfig:
     whisker_length: float = 6.0
 
     def __post_init__(self) -> None:
-        """Reject non-finite and negative numbers."""
-        _require("speed", self.speed)
+        """Reject non-finite and negative numbers, and distances over :data:`situated.world.MAX_DISTANCE`."""
+        _require("speed", self.speed, most=MAX_DISTANCE)
         _require("turn", self.turn)
         _require("whisker_angle", self.whisker_angle)
-        _require("whisker_length", self.whisker_length, positive=True)
+        _require("whisker_length", self.whisker_length, positive=True, most=MAX_DISTANCE)
 
     def __reduce__(self) -> tuple[Any, ...]:
         """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
@@ -99,7 +100,7 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         # The vectors of the heading they were last looked up for; most ticks keep the heading.
         self._vector_heading = math.nan
         self._mx = self._my = self._wx = self._wy = 0.0
-        self._grid = SegmentGrid(1.0, {})
+        self._grid = SegmentGrid(1.0)
         self._grid_version = -1
         # The walls near the grid cell (_ci, _cj); the robot stays in one cell for a few ticks.
         self._near: SegmentTable | None = None
@@ -149,7 +150,7 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         self._grid_version = self.world.version
         self._ci = math.floor(self.x / grid.cell)
         self._cj = math.floor(self.y / grid.cell)
-        self._near = grid.cells.get((self._ci, self._cj))
+        self._near = grid.near_cell(self._ci, self._cj)
 
     def _walls_near(self, x: float, y: float) -> SegmentTable | None:
         """The walls that may be within reach of (x, y): :meth:`SegmentGrid.near`, remembering the cell."""
@@ -159,7 +160,7 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         if i != self._ci or j != self._cj:
             self._ci = i
             self._cj = j
-            self._near = self._grid.cells.get((i, j))
+            self._near = self._grid.near_cell(i, j)
         return self._near
 
     def sense(self) -> BodyPercept:
