@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from hypothesis import strategies as st
 
 from situated import Point, Segment, Trace
@@ -32,4 +34,34 @@ wall_lists = st.lists(
 )
 location_maps = st.dictionaries(
     st.sampled_from(["a", "b", "c", "d"]), st.tuples(far_coord, far_coord), min_size=1, max_size=4
+)
+
+# Walls of every size, for the wall index: short ones among the query points near the origin,
+# far ones anywhere in the world's range, and long ones passing near the origin from far away.
+WORLD_LIMIT = 1e6  # situated.world.MAX_COORDINATE
+_anywhere = st.floats(min_value=-WORLD_LIMIT, max_value=WORLD_LIMIT, allow_nan=False)
+_near = st.floats(min_value=-30, max_value=30, allow_nan=False)
+
+
+def _through(ox: float, oy: float, angle: float, r0: float, r1: float) -> Segment:
+    """A wall from ``r0`` on one side of (ox, oy) to ``r1`` on the other, along ``angle`` degrees."""
+    c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+
+    def clip(v: float) -> float:
+        return max(-WORLD_LIMIT, min(WORLD_LIMIT, v))
+
+    return Segment(Point(clip(ox - r0 * c), clip(oy - r0 * s)), Point(clip(ox + r1 * c), clip(oy + r1 * s)))
+
+
+index_walls = st.one_of(
+    st.builds(Segment, st.builds(Point, _near, _near), st.builds(Point, _near, _near)),
+    st.builds(Segment, st.builds(Point, _anywhere, _anywhere), st.builds(Point, _anywhere, _anywhere)),
+    st.builds(
+        _through,
+        _near,
+        _near,
+        st.floats(0, 360),
+        st.floats(0, WORLD_LIMIT * 1.5),
+        st.floats(0, WORLD_LIMIT * 1.5),
+    ),
 )

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from situated.delivery.middle import _DEGREES
 from situated.geometry import (
+    LONG_WALL_CELLS,
     Point,
     Segment,
     SegmentGrid,
@@ -19,7 +20,9 @@ from situated.geometry import (
     normalize_heading,
     segment_hits_any,
 )
-from strategies import coord, headings, points, segments
+from strategies import coord, headings, index_walls, points, segments
+
+REACH = 6.0 * 1.01 + 1e-6  # the book's robot: a whisker of 6 and a move of 1
 
 
 def exact_intersect(s: Segment, t: Segment) -> bool:
@@ -116,6 +119,90 @@ def test_grid_never_misses_a_wall_within_reach(walls, p, length, angle, cell):
     near = grid.near(p.x, p.y)
     via_grid = near is not None and segment_hits_any(p.x, p.y, ex, ey, near)
     assert via_grid == segment_hits_any(p.x, p.y, ex, ey, table)
+
+
+def bounding_box_grid(
+    table: SegmentTable, reach: float, size: float
+) -> dict[tuple[int, int], tuple[object, ...]]:
+    """The grid as first written: every cell of each wall's bounding box (plus reach) examined."""
+    slack = reach + size * 0.7072 + 1e-6
+    cells: dict[tuple[int, int], list[object]] = {}
+    for row in table.rows:
+        ax, ay, bx, by, minx, maxx, miny, maxy = row
+        for i in range(math.floor((minx - reach) / size), math.floor((maxx + reach) / size) + 1):
+            for j in range(math.floor((miny - reach) / size), math.floor((maxy + reach) / size) + 1):
+                cx, cy = (i + 0.5) * size, (j + 0.5) * size
+                vx, vy = bx - ax, by - ay
+                length2 = vx * vx + vy * vy
+                u = 0.0 if length2 == 0 else max(0.0, min(1.0, ((cx - ax) * vx + (cy - ay) * vy) / length2))
+                if math.hypot(cx - (ax + u * vx), cy - (ay + u * vy)) <= slack:
+                    cells.setdefault((i, j), []).append(row)
+    return {key: tuple(rows) for key, rows in cells.items()}
+
+
+short = st.floats(-80, 80, allow_nan=False)
+
+
+@settings(deadline=None, max_examples=60)
+@given(
+    st.lists(st.builds(Segment, st.builds(Point, short, short), st.builds(Point, short, short)), max_size=6),
+    st.sampled_from([(1.01 + 1e-6, 1.0), (REACH, 3.03), (20.0, 10.0), (40.0, 3.0)]),
+)
+def test_grid_lists_exactly_what_the_bounding_box_scan_listed(walls, reach_and_cell):
+    """Examining only the cells along a wall lists each cell's walls as scanning its bounding box did.
+
+    Walls too long to list cell by cell are sorted in when a cell is looked
+    up, after the others: the same walls, in another order.
+    """
+    reach, cell = reach_and_cell
+    table = SegmentTable.of(tuple(walls))
+    grid = SegmentGrid.of(table, reach=reach, cell=cell)
+    expected = bounding_box_grid(table, reach, cell)
+    if not grid.long:
+        assert {key: t.rows for key, t in grid.cells.items()} == expected
+    ring = {(i + di, j + dj) for i, j in expected for di in (-1, 0, 1) for dj in (-1, 0, 1)}
+    for i, j in ring:
+        listed = grid.near_cell(i, j)
+        assert sorted(listed.rows if listed is not None else ()) == sorted(expected.get((i, j), ()))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(index_walls, max_size=6),
+    st.lists(
+        st.tuples(st.floats(-40, 40), st.floats(-40, 40), st.floats(0, 6), st.floats(0, 360)), max_size=8
+    ),
+    st.sampled_from([1.0, 3.03, 12.0]),
+)
+def test_grid_finds_what_testing_every_wall_finds_whatever_the_walls_size(walls, tests, cell):
+    """Whatever the walls' length or distance (long ones sorted in on lookup), the grid answers as all do."""
+    table = SegmentTable.of(tuple(walls))
+    grid = SegmentGrid.of(table, reach=REACH, cell=cell)
+    for px, py, length, angle in tests:
+        ex = px + length * math.cos(math.radians(angle))
+        ey = py + length * math.sin(math.radians(angle))
+        near = grid.near(px, py)
+        via_grid = near is not None and segment_hits_any(px, py, ex, ey, near)
+        assert via_grid == segment_hits_any(px, py, ex, ey, table)
+
+
+@settings(deadline=None)
+@given(index_walls, st.sampled_from([1.0, 3.03, 12.0]))
+def test_adding_any_wall_examines_a_bounded_number_of_cells(wall, cell):
+    """However long or far a wall is, indexing it examines at most LONG_WALL_CELLS cells."""
+    grid = SegmentGrid.of(SegmentTable.of((wall,)), reach=REACH, cell=cell)
+    assert grid.examined <= LONG_WALL_CELLS
+    assert len(grid.cells) <= LONG_WALL_CELLS
+
+
+def test_a_long_wall_is_listed_where_it_passes():
+    """A diagonal wall two million units long is in the cells it crosses, and in no cell far from it."""
+    wall = Segment(Point(-1e6, -1e6), Point(1e6, 1e6))
+    grid = SegmentGrid.of(SegmentTable.of((wall,)), reach=REACH, cell=3.03)
+    assert grid.examined == 0 and grid.long
+    on = grid.near(500.0, 500.0)
+    assert on is not None and on.rows == SegmentTable.of((wall,)).rows
+    assert grid.near(500.0, 600.0) is None
 
 
 @given(headings)

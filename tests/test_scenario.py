@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
 
 from situated import Point, SituatedError
-from situated.scenario import load_scenario
+from situated._yaml import MAX_VALUES
+from situated.scenario import MAX_WORLD_FILE_BYTES, load_scenario
 
 
 def test_default_world_is_the_books_layout():
@@ -55,6 +57,17 @@ def test_obstacles_become_their_edges(tmp_path: Path):
         ("walls: [\n", r"w\.yaml:\d+:\d+: malformed YAML"),
         ("- just a list\n", r"expected a mapping"),
         ("controller: {give_up_after: 2.5}\n", r"controller\.give_up_after"),
+        ("locations: {a: [1e308, 1e308]}\n", r"locations\.a\.0: .*less than or equal to 1000000"),
+        ("locations: {a: [0, -1.0e+7]}\n", r"locations\.a\.1: .*greater than or equal to -1000000"),
+        ("walls: [[[0, 50], [1e308, 50]]]\n", r"walls\.0\.1\.0: .*less than or equal to 1000000"),
+        ("obstacles: [{corners: [[0, 0], [2e6, 0]]}]\n", r"obstacles\.0\.corners\.1\.0"),
+        ("start: {x: 1000001}\n", r"start\.x: .*less than or equal to 1000000"),
+        ("robot: {speed: 1e308}\n", r"robot\.speed: .*less than or equal to 1000000"),
+        ("robot: {whisker_length: 1.0e+7}\n", r"robot\.whisker_length: .*less than or equal"),
+        ("robot: {turn: 1e308}\n", r"robot\.turn: .*less than or equal to 360"),
+        ("controller: {arrive_within: 1e308}\n", r"controller\.arrive_within"),
+        ("controller: {give_up_after: 100000000000000000000}\n", r"controller\.give_up_after: .*less than"),
+        ("obstacles: [{name: '', corners: [[0, 0], [1, 1]]}]\n", r"obstacles\.0\.name"),
     ],
 )
 def test_bad_world_files_give_one_line_errors(tmp_path: Path, text: str, message: str):
@@ -72,3 +85,104 @@ def test_missing_file_names_the_shipped_worlds():
         SituatedError, match=r"nowhere\.yaml: no such world file \(shipped worlds: default, trap\)"
     ):
         load_scenario("nowhere.yaml")
+
+
+def one_line_error(path: Path, text: str | bytes) -> str:
+    """Load ``text`` written to ``path``; return the one-line error it must give."""
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text)
+    with pytest.raises(SituatedError) as info:
+        load_scenario(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}")
+    return message
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [
+        (
+            "locations:\n  a: [0, 0]\n  b: [1, 1]\n  a: [2, 2]\n",
+            r":4:3: duplicate key 'a' \(first given at line 2\)",
+        ),
+        ("locations: {a: [0, 0]}\nplan: [a]\nplan: [a, a]\n", r":3:1: duplicate key 'plan'"),
+        ("robot:\n  speed: 1\n  turn: 10\n  speed: 2\n", r":4:3: duplicate key 'speed'"),
+        ("locations: {a: [0, 0], a: [0, 1]}\n", r":1:24: duplicate key 'a'"),
+    ],
+)
+def test_duplicate_keys_are_refused_with_their_line(tmp_path: Path, text: str, where: str):
+    """Any key given twice in one mapping is an error naming the file and the second key's line."""
+    assert re.search(where, one_line_error(tmp_path / "w.yaml", text))
+
+
+def test_two_obstacles_of_one_name_name_the_file_and_key(tmp_path: Path):
+    """A repeated obstacle name is reported with the file, the key and where the first one is."""
+    text = (
+        "obstacles:\n  - {name: box, corners: [[0, 0], [1, 0], [1, 1]]}\n"
+        "  - {name: box, corners: [[5, 5], [6, 5], [6, 6]]}\n"
+    )
+    message = one_line_error(tmp_path / "w.yaml", text)
+    assert message.endswith(
+        "w.yaml: obstacles.1.name: there is already an obstacle named 'box' (obstacles.0)"
+    )
+
+
+def test_an_alias_bomb_is_refused_at_its_line(tmp_path: Path):
+    """A thousand aliases of a thousand-corner obstacle (17 KB) are refused where the count goes over."""
+    corners = ", ".join(f"[{i}, {i % 7}]" for i in range(1000))
+    text = f"obstacles:\n  - &box {{corners: [{corners}]}}\n" + "  - *box\n" * 1000
+    assert len(text) < 20_000
+    message = one_line_error(tmp_path / "w.yaml", text)
+    assert f"more than {MAX_VALUES:,} values" in message
+    laughs = "a: &a [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n" + "".join(
+        f"{b}: &{b} [{', '.join([f'*{a}'] * 10)}]\n" for a, b in zip("abcdefgh", "bcdefghi", strict=True)
+    )
+    assert f"more than {MAX_VALUES:,} values" in one_line_error(tmp_path / "laughs.yaml", laughs)
+
+
+def test_aliases_and_merge_keys_within_the_limits_work(tmp_path: Path):
+    """Anchors, aliases and merge keys still mean what YAML says they mean."""
+    f = tmp_path / "w.yaml"
+    f.write_text(
+        "robot: &fast {speed: 2, turn: 10}\n"
+        "controller: {<<: {arrive_within: 4, give_up_after: 50}, give_up_after: 60}\n"
+        "walls: [&w [[0, 10], [5, 10]], *w]\n"
+        "locations: {a: [1, 2]}\n"
+    )
+    sc = load_scenario(f)
+    assert (sc.body.speed, sc.body.turn, sc.middle.arrive_within, sc.middle.give_up_after) == (2, 10, 4, 60)
+    assert len(sc.world.walls) == 2
+
+
+def test_too_many_walls_or_too_large_a_file_is_refused(tmp_path: Path):
+    """A world beyond the wall limit (here by aliases) or a file beyond the size limit is one line."""
+    corners = ", ".join(f"[{i}, 0]" for i in range(1000))
+    text = (
+        f"obstacles:\n  - &box {{corners: [{corners}]}}\n" + "  - *box\n" * 100 + "locations: {a: [0, 0]}\n"
+    )
+    message = one_line_error(tmp_path / "w.yaml", text)
+    assert message.endswith("walls and obstacles: 101,000 walls; a world may hold at most 100,000")
+    big = tmp_path / "big.yaml"
+    with big.open("wb") as f:
+        f.truncate(MAX_WORLD_FILE_BYTES + 1)
+    with pytest.raises(SituatedError, match=r"big\.yaml: more than 16 MiB"):
+        load_scenario(big)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (b"walls: [\xff]\n", r"cannot read: not UTF-8 text"),
+        ("a: 1\n---\nb: 2\n", r":2:1: expected a single document"),
+        ("walls: !!set {a: null}\n", r":1:8: unsupported tag"),
+        ("locations: !!python/object:os.getcwd {}\n", r"unsupported tag|constructor"),
+        ("walls: &a [*a]\n", r"unknown \(or recursive\) alias \*a"),
+        ("walls: " + "[" * 100 + "]" * 100 + "\n", r"nested more than 64 deep"),
+    ],
+)
+def test_other_yaml_trouble_is_one_line(tmp_path: Path, text: str | bytes, message: str):
+    """Bad bytes, several documents, odd tags, recursive aliases and deep nesting each give one line."""
+    assert re.search(message, one_line_error(tmp_path / "w.yaml", text))

@@ -37,8 +37,10 @@ MAX_DISTANCE: Final = 1e6
 MAX_WALLS: Final = 100_000
 #: The most named locations a world may hold.
 MAX_LOCATIONS: Final = 100_000
-# Edits adding more walls than this share of the world rebuild the wall grids instead of editing them.
+# Edits adding more than _REBUILD_FROM walls, and more than this share of the world's, rebuild the
+# wall grids when next asked for instead of editing them.
 _REBUILD_SHARE: Final = 4
+_REBUILD_FROM: Final = 64
 
 
 @dataclass(frozen=True)
@@ -257,7 +259,7 @@ class World:
             self._walls[wall_id] = seg
             self._rows[wall_id] = row
             rows.append(row)
-        if len(rows) * _REBUILD_SHARE > count:
+        if len(rows) > _REBUILD_FROM and len(rows) * _REBUILD_SHARE > count:
             self._grids.clear()  # building afresh costs no more than adding this many
         for grid in self._grids.values():
             grid.add(rows)
