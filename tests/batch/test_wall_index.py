@@ -5,14 +5,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from situated import Point, Runner, Segment, World
+from situated import Point, Runner, Segment, SituatedError, World
 from situated.batch import COMMANDS, Batch, RobotSpec
 from situated.batch import _kernel as k
 from situated.batch._engine import wall_index
-from situated.batch.worlds import maze, office_floor
+from situated.batch.worlds import maze, office_floor, random_world
 from situated.delivery import delivery_robot, plan_finished
 from situated.scenario import load_scenario
 from strategies import index_walls
@@ -74,7 +75,7 @@ def test_a_cell_lists_every_wall_within_reach_whatever_the_walls_size(walls, poi
     """
     world = World(walls)
     (ox, oy, cell, nx, ny), cells, rows = wall_index(world, move, whisker)
-    assert nx * ny <= 4_000_000
+    assert nx * ny <= 4_100_000  # 4,000,000 and the edges' rounding
     gf = np.array([[ox, oy, cell]])
     gi = np.array([[nx, ny, 0]], dtype=np.int64)
     for wall in walls:  # and points on the walls themselves
@@ -135,3 +136,15 @@ def test_large_worlds_keep_queries_small():
         near = cells[:-1, 1] - cells[:-1, 0]
         every = cells[1:, 0] - cells[:-1, 0]
         assert near.mean() < 1.0 and every.mean() < 4.0 and every.max() <= 8
+
+
+def test_generated_worlds_beyond_the_limits_are_refused_before_they_are_built():
+    """An office floor, maze or random world too large for a world is one line, before any wall is made."""
+    with pytest.raises(
+        SituatedError, match=r"office floor of 10000 x 10000 rooms would have 400,000,000 walls"
+    ):
+        office_floor(10_000, 10_000)
+    with pytest.raises(SituatedError, match=r"maze of 100000 x 100000 cells would have"):
+        maze(100_000, 100_000)
+    with pytest.raises(SituatedError, match=r"would have 200,000 locations"):
+        random_world(0, goals=200_000)

@@ -28,7 +28,8 @@ Bools = npt.NDArray[np.bool_]
 #: The steering commands by the codes in :attr:`Batch.commands` (-1 is no command).
 COMMANDS = (Steer.LEFT, Steer.STRAIGHT, Steer.RIGHT)
 _MAX_CELLS = 4_000_000  # per world; a sparse, huge world gets coarser cells instead
-_MARGIN_CELLS = 128  # cells of grid at least round the robots and their locations, when not all walls fit
+_WINDOW_FROM = 1 << 18  # cells; a grid over all walls larger than this covers only those near the robots
+_MARGIN_CELLS = 128  # cells of grid at least round the robots and their locations, when it does
 _SORT_FROM = 256  # robots; fewer share little, and the sort would cost more than it saves
 _CELL_PER_REACH = 0.5  # cells half the whisker's reach: fewer candidates a query, and more empty cells
 
@@ -168,10 +169,11 @@ class _WorldIndex:
 def _grid_shape(segs: F64, reach: float, around: F64) -> tuple[float, float, float, int, int]:
     """The grid (origin, cell, columns, rows) over the walls, or over those near ``around`` (x, y rows).
 
-    Cells are ``reach * _CELL_PER_REACH`` wide if that makes at most
-    ``_MAX_CELLS`` of them over all the walls. Otherwise (a wall far away, or
-    a huge one) the grid covers only the walls near the points ``around``,
-    where the robots are and go, and a sparse, huge world gets coarser cells.
+    Cells are ``reach * _CELL_PER_REACH`` wide. Where that makes more than
+    ``_WINDOW_FROM`` of them over all the walls (a wall far away, or a huge
+    one), the grid covers only the walls near the points ``around``, where the
+    robots are and go; and a grid that would still have more than
+    ``_MAX_CELLS`` (a sparse, huge world) gets coarser cells.
     """
     if segs.shape[0] == 0:
         return 0.0, 0.0, 1.0, 0, 0
@@ -180,7 +182,7 @@ def _grid_shape(segs: F64, reach: float, around: F64) -> tuple[float, float, flo
     loy = float(min(segs[:, 1].min(), segs[:, 3].min())) - reach
     hiy = float(max(segs[:, 1].max(), segs[:, 3].max())) + reach
     cell = reach * _CELL_PER_REACH
-    if (hix - lox) * (hiy - loy) / (cell * cell) > _MAX_CELLS and around.shape[0]:
+    if (hix - lox) * (hiy - loy) / (cell * cell) > _WINDOW_FROM and around.shape[0]:
         ax0, ay0 = (float(v) for v in around.min(axis=0))
         ax1, ay1 = (float(v) for v in around.max(axis=0))
         margin = max(ax1 - ax0, ay1 - ay0, _MARGIN_CELLS * cell)

@@ -7,12 +7,23 @@ from __future__ import annotations
 
 import random
 
+from situated.errors import SituatedError
 from situated.geometry import Point, Segment
-from situated.world import Pose, World
+from situated.world import MAX_LOCATIONS, MAX_WALLS, Pose, World
 
 from ._bulk import bulk_world
 
 __all__ = ["maze", "office_floor", "random_world"]
+
+
+def _check_size(what: str, walls: int, locations: int) -> None:
+    """Refuse, before building anything, a world beyond the limits every world keeps to."""
+    if walls > MAX_WALLS:
+        raise SituatedError(f"{what} would have {walls:,} walls; a world may hold at most {MAX_WALLS:,}")
+    if locations > MAX_LOCATIONS:
+        raise SituatedError(
+            f"{what} would have {locations:,} locations; a world may hold at most {MAX_LOCATIONS:,}"
+        )
 
 
 def office_floor(
@@ -25,6 +36,13 @@ def office_floor(
     and the robot starts in room (0, 0) heading north. A 36 x 36 floor has
     about 5,000 walls, 50 x 50 about 10,000.
     """
+    # Inner walls are two segments (either side of the door), outer walls one.
+    inner = (rooms_x - 1) * rooms_y + (rooms_y - 1) * rooms_x
+    _check_size(
+        f"an office floor of {rooms_x} x {rooms_y} rooms",
+        2 * inner + 2 * (rooms_x + rooms_y),
+        rooms_x * rooms_y,
+    )
     rng = random.Random(seed)  # noqa: S311 - simulation seeds, not secrets
     walls: list[Segment] = []
 
@@ -59,6 +77,9 @@ def maze(cells_x: int, cells_y: int, *, cell: float = 12.0, seed: int = 0) -> Wo
     (100 x 100 gives about 10,000). Locations ``cell-I-J`` mark the cells'
     centres; the robot starts in cell (0, 0) heading north.
     """
+    # A perfect maze removes one wall per cell but the first from the 2 * cells + 2 it starts with.
+    cells = max(0, cells_x) * max(0, cells_y)
+    _check_size(f"a maze of {cells_x} x {cells_y} cells", cells + 3, cells)
     rng = random.Random(seed)  # noqa: S311 - simulation seeds, not secrets
     # Walls still standing: east wall of (i, j) and north wall of (i, j).
     east = [[True] * cells_y for _ in range(cells_x)]
@@ -106,6 +127,7 @@ def random_world(seed: int, *, size: float = 100.0, boxes: int = 4, goals: int =
 
     The start pose and the locations are kept clear of the boxes.
     """
+    _check_size("a random world", 4 + 4 * boxes, goals)
     rng = random.Random(seed)  # noqa: S311 - simulation seeds, not secrets
     world = World(
         [
