@@ -6,9 +6,12 @@ import re
 from pathlib import Path
 
 import pytest
+import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from situated import Point, SituatedError
-from situated._yaml import MAX_VALUES
+from situated._yaml import MAX_VALUES, load_yaml
 from situated.scenario import MAX_WORLD_FILE_BYTES, load_scenario
 
 
@@ -181,8 +184,25 @@ def test_too_many_walls_or_too_large_a_file_is_refused(tmp_path: Path):
         ("locations: !!python/object:os.getcwd {}\n", r"unsupported tag|constructor"),
         ("walls: &a [*a]\n", r"unknown \(or recursive\) alias \*a"),
         ("walls: " + "[" * 100 + "]" * 100 + "\n", r"nested more than 64 deep"),
+        ("walls: [<<]\n", r":1:9: << \(a merge key\) may only be a mapping's key"),
     ],
 )
 def test_other_yaml_trouble_is_one_line(tmp_path: Path, text: str | bytes, message: str):
     """Bad bytes, several documents, odd tags, recursive aliases and deep nesting each give one line."""
     assert re.search(message, one_line_error(tmp_path / "w.yaml", text))
+
+
+yaml_values = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=4),
+    max_leaves=30,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(yaml_values, st.booleans(), st.booleans())
+def test_the_world_file_reader_reads_what_pyyaml_reads(value, flow, repeat):
+    """Any document PyYAML writes, aliases included, reads back as PyYAML's own safe loader reads it."""
+    data = {"first": value, "again": value} if repeat else value  # one object twice: an anchor and an alias
+    text = yaml.safe_dump(data, default_flow_style=flow, allow_unicode=True)
+    assert load_yaml(text, "v.yaml") == yaml.safe_load(text)

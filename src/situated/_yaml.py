@@ -132,6 +132,8 @@ class _Loader(_Base):  # type: ignore[misc]  # PyYAML's loaders are untyped
                 weight = done.weight
                 if done.anchor is not None:
                     anchors[done.anchor] = (value, weight)
+            if value is _MERGE_KEY and not (stack and stack[-1].mapping and not stack[-1].has_key):
+                raise self.fail(event.start_mark, "<< (a merge key) may only be a mapping's key")
             if not stack:
                 break
             self.place(stack[-1], value, weight, event.start_mark)
