@@ -1,8 +1,12 @@
-"""Refuse to test stale compiled modules.
+"""Refuse to test stale compiled modules, and keep hypothesis from timing examples.
 
 ``pip install -e .`` compiles the hot path with mypyc into extension modules
 next to their sources, and Python imports an extension module before the
 source beside it. A source edited after the build would then go untested.
+
+Hypothesis by default fails an example that takes over 200 ms, and a test whose
+examples are slow to draw: both depend on the machine's speed (and its load), so
+the profile every test runs under turns them off.
 """
 
 from __future__ import annotations
@@ -11,8 +15,12 @@ import importlib.util
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from compiled import COMPILED_MODULES
+
+settings.register_profile("situated", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("situated")
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:

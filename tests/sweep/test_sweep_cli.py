@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -62,18 +60,31 @@ def test_bad_spec_is_one_line(tmp_path, capsys, text, where):
     assert err.count("\n") == 1 and str(spec) in err and where in err
 
 
+# The sweep kills itself, its workers too, just after writing its second part. A kill timed by the
+# test's clock could come after the whole sweep had finished, on a fast enough machine.
+KILLED_AFTER_TWO_PARTS = """
+import os, signal
+from situated.sweep import _run
+from situated.sweep.cli import sweep
+write, written = _run._write_part, []
+def write_then_die(*args, **kwargs):
+    write(*args, **kwargs)
+    written.append(1)
+    if len(written) == 2:
+        os.killpg(0, signal.SIGKILL)
+_run._write_part = write_then_die
+sweep()
+"""
+
+
 def test_killed_sweep_resumes_without_loss_or_repeats(tmp_path):
     """A sweep killed mid-way and run again ends with every episode exactly once."""
     spec = write(tmp_path, SPEC.replace("seeds: [0, 1]", "seeds: [0, 1, 2, 3, 4, 5, 6, 7]"))
-    run = "from situated.sweep.cli import sweep; sweep()"
-    cmd = [sys.executable, "-c", run, str(spec), "--chunk", "2", "--workers", "1", "--no-plot"]
+    args = [str(spec), "--chunk", "2", "--workers", "1", "--no-plot"]
+    cmd = [sys.executable, "-c", KILLED_AFTER_TWO_PARTS, *args]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)  # noqa: S603 - our own interpreter and arguments
+    assert proc.wait() == -signal.SIGKILL
     parts = tmp_path / "spec.parquet.parts"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (parts.is_dir() and len(list(parts.glob("*.parquet"))) >= 2):
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
     done_before = len(list(parts.glob("*.parquet")))
     assert done_before >= 2 and not (tmp_path / "spec.parquet").exists()
     assert main(["sweep", str(spec), "--no-plot"]) == 0

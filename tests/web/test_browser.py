@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 from livetools import CHROMIUM, CHROMIUM_ARGS, live_server
-from webtools import open_world, session_for
+from webtools import endless_world, open_world, session_for
 
 from situated.scenario import load_scenario
 from situated.web import Controller, Session
@@ -129,17 +129,21 @@ def test_play_moves_the_rule_robot(browser, serve):
 
 
 def test_dragging_the_goal_turns_the_robot(browser, serve):
-    """Dragging the location the robot heads for, while it runs, makes it turn towards the new place."""
-    session = session_for(open_world(), speed=10)
+    """Dragging the location the robot heads for, while it runs, makes it turn and drive to the new place.
+
+    The robot circles its goal forever (the endless world), so the drag finds it running however long
+    the browser takes to make it.
+    """
+    session = session_for(endless_world(), speed=60)
     tab = Page(browser, serve(session))
     tab.page.click("#play")
     tab.wait("window.situated.state.frame.tick >= 3")
     assert tab.js("window.situated.state.frame.goal.name") == "a"
-    assert tab.js("window.situated.state.frame.robot.heading") == 0
-    tab.drag((60, 0), (5, 45))  # from due east of the robot to north of it
+    tab.drag((60, 0), (5, 45))  # from due east of the start to north of it
     tab.wait("window.situated.state.frame.goal.at[1] > 40")
     tab.wait(
-        "window.situated.state.frame.robot.heading >= 54 && window.situated.state.frame.robot.heading <= 126"
+        "(() => { const f = window.situated.state.frame, [x, y] = f.goal.at;"
+        " return y > 40 && Math.hypot(f.robot.x - x, f.robot.y - y) < 8; })()"
     )
     assert session.world.location("a").y > 40
     assert tab.errors == []
@@ -147,13 +151,17 @@ def test_dragging_the_goal_turns_the_robot(browser, serve):
 
 
 def test_a_wall_drawn_across_the_path_makes_the_whisker_fire(browser, serve):
-    """Drawing a wall across the robot's path while it runs is felt by its whisker."""
-    session = session_for(open_world(locations={"a": [100, 0]}), speed=10)
+    """Drawing a wall across the robot's path while it runs is felt by its whisker.
+
+    The wall goes through the goal the robot drives to and then circles forever, so it is in the
+    robot's way whenever the drawing is done.
+    """
+    session = session_for(endless_world(), speed=30)
     tab = Page(browser, serve(session))
     tab.page.click("#play")
     tab.wait("window.situated.state.frame.tick >= 2")
     tab.page.check("input[name=tool][value=wall]")
-    tab.drag((60, -20), (60, 20))  # the robot gets there after about 6 seconds
+    tab.drag((60, -20), (60, 20))
     tab.wait("window.situated.state.world.walls.length === 1")
     tab.wait(
         "(() => { const p = window.situated.state.path;"
@@ -210,9 +218,14 @@ def test_two_tabs_see_the_same_edit(browser, serve):
 def test_an_idle_page_draws_nothing_and_a_frame_is_drawn(browser, serve):
     """A paused page with nothing new asks for no drawing; a step that moves the robot is drawn."""
     tab = Page(browser, serve(session_for()))
-    tab.page.wait_for_timeout(300)  # the first frames and the camera's refit are drawn
+    # Settled: nothing has asked for drawing over ten animation frames in a row, however long the
+    # first frames took to draw.
+    tab.wait(
+        "(() => { const s = window.situated; if (!s.idle()) { s.quiet = 0; return false; }"
+        " s.quiet = (s.quiet || 0) + 1; return s.quiet >= 10; })()"
+    )
     before = tab.js("window.situated.stats.frames")
-    tab.page.wait_for_timeout(500)
+    tab.page.wait_for_timeout(500)  # a page that drew while idle would draw some 30 times in this
     assert tab.js("window.situated.stats.frames") == before
     tab.js("window.situated.send({type: 'step', ticks: 5})")
     tab.wait(f"window.situated.stats.frames > {before}")
@@ -222,8 +235,7 @@ def test_an_idle_page_draws_nothing_and_a_frame_is_drawn(browser, serve):
 
 def test_at_full_speed_the_panels_end_on_the_last_frame(browser, serve):
     """Panels shown less often at full speed still show the frame the run stopped at."""
-    far = open_world(locations={"a": [1e5, 0]}, controller={"give_up_after": None})
-    session = session_for(far, speed=None)
+    session = session_for(endless_world(), speed=None)
     tab = Page(browser, serve(session))
     tab.page.click("#play")
     tab.wait("window.situated.state.frame.tick > 5000")

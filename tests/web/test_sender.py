@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 from starlette.websockets import WebSocketState
-from webtools import open_world, session_for
+from webtools import endless_world, session_for
 
 from situated.web import server
 from situated.web import session as session_module
@@ -44,8 +44,8 @@ async def until(holds: Any) -> None:
 
 
 def endless(speed: float | None) -> Session:
-    """A session whose robot heads for a location it never reaches."""
-    return session_for(open_world(locations={"a": [1e5, 0]}, controller={"give_up_after": None}), speed=speed)
+    """A session whose robot heads for a location it circles forever."""
+    return session_for(endless_world(), speed=speed)
 
 
 def test_at_full_speed_a_frame_goes_out_after_each_slice_once_its_interval_passed(monkeypatch):

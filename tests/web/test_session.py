@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import pytest
-from webtools import open_world, session_for
+from webtools import endless_world, open_world, session_for
 
 from situated.errors import SituatedError
 from situated.rules.layer import RuleBelief
@@ -64,9 +64,25 @@ def test_a_failing_tick_pauses_with_an_error_instead_of_raising():
     assert "'a'" in watcher.outbox[-1]["message"]
 
 
+def test_the_endless_world_never_ends():
+    """The tests' endless world repeats itself exactly: the robot's loop around a comes back to the same pose.
+
+    A run that returns to the same state (pose, goal, plan) goes round the same loop forever, so
+    no machine is fast enough to see it finish, as one that reached a goal far away did.
+    """
+    s = session_for(endless_world())
+    s.advance(200)
+    poses = [(p.x, p.y, p.compass) for p in s.runner.boundaries[0].percepts.data]
+    loop = next(n for n in range(1, 100) if poses[-1] == poses[-1 - n])
+    assert poses[-60:] == poses[-60 - loop : len(poses) - loop]
+    assert s.plan_list() == ["a"]
+    assert s.advance(5000) == 5000
+    assert s.status is Status.PAUSED
+
+
 def test_history_is_bounded():
     """A long run keeps only about ``history`` ticks of traces, and the exports start there."""
-    s = session_for(open_world(locations={"a": [1e5, 0]}, controller={"give_up_after": None}), history=1000)
+    s = session_for(endless_world(), history=1000)
     for _ in range(10):
         s.advance(1000)
     body_trace = s.runner.boundaries[0].percepts
@@ -77,7 +93,7 @@ def test_history_is_bounded():
 
 def test_full_speed_frames_are_thinned_and_the_loop_yields():
     """At full speed the loop runs batches and a frame carries at most MAX_FRAME_POINTS_FULL_SPEED points."""
-    s = session_for(open_world(locations={"a": [1e5, 0]}, controller={"give_up_after": None}), speed=None)
+    s = session_for(endless_world(), speed=None)
     watcher = s.attach()
 
     async def watch() -> tuple[int, int]:
@@ -100,7 +116,7 @@ def test_full_speed_frames_are_thinned_and_the_loop_yields():
 
 def test_a_page_that_never_reads_does_not_hold_the_simulation_back():
     """The loop runs on at full speed past a page that reads nothing, whose queue stays bounded."""
-    s = session_for(open_world(locations={"a": [1e5, 0]}, controller={"give_up_after": None}), speed=None)
+    s = session_for(endless_world(), speed=None)
     stuck = s.attach()
     for k in range(3 * OUTBOX_SIZE):
         stuck.post({"type": "error", "message": str(k)})

@@ -23,6 +23,15 @@ def open_world(**extra: Any) -> dict[str, Any]:
     return data
 
 
+def endless_world(**extra: Any) -> dict[str, Any]:
+    """An open world whose run never ends, however fast the machine: the robot circles location a forever.
+
+    No distance counts as arriving (``arrive_within: 0``: the distance must be below it) and the robot
+    never gives up, so the plan never finishes; with no walls it never crashes.
+    """
+    return open_world(controller={"arrive_within": 0, "give_up_after": None}, **extra)
+
+
 def session_for(data: dict[str, Any] | None = None, **kwargs: Any) -> Session:
     """A fresh session on ``data`` (the default world when ``None``)."""
     scenario = load_scenario("default") if data is None else parse_scenario(data, "test world")

@@ -243,8 +243,9 @@ function loop() {
   if (animating || editor.pending) schedule();
 }
 
-// For tests and the benchmark: the page's state, its drawing figures, the view and a way to send.
-window.situated = { state, stats, view, editor, send };
+// For tests and the benchmark: the page's state, its drawing figures, the view, a way to send, and
+// whether the page is idle (nothing to draw and no animation frame asked for).
+window.situated = { state, stats, view, editor, send, idle: () => !dirty && !scheduled };
 
 wireControls();
 view.resize();
