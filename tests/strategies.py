@@ -33,3 +33,7 @@ wall_lists = st.lists(
 location_maps = st.dictionaries(
     st.sampled_from(["a", "b", "c", "d"]), st.tuples(far_coord, far_coord), min_size=1, max_size=4
 )
+
+# Host names as a Host header carries them, for the viewer's check of which names it answers to.
+host_labels = st.from_regex(r"[a-z0-9]([a-z0-9-]{0,10}[a-z0-9])?", fullmatch=True)
+host_names = st.lists(host_labels, min_size=1, max_size=4).map(".".join)

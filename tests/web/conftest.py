@@ -9,7 +9,7 @@ import pytest
 pytest.importorskip("starlette", reason="the web extra is not installed: pip install 'situated[web]'")
 
 from starlette.testclient import TestClient
-from webtools import session_for
+from webtools import local_client, session_for
 
 from situated.web import Session, create_app
 
@@ -22,6 +22,6 @@ def session() -> Session:
 
 @pytest.fixture
 def client(session: Session) -> Iterator[TestClient]:
-    """A test client whose lifespan runs the session's loop."""
-    with TestClient(create_app(session)) as c:
+    """A test client whose lifespan runs the session's loop, asking for 127.0.0.1 as a browser would."""
+    with local_client(create_app(session)) as c:
         yield c

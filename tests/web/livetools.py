@@ -12,6 +12,7 @@ from pathlib import Path
 import uvicorn
 
 from situated.web import Session, create_app
+from situated.web.server import UVICORN_SETTINGS
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [
@@ -34,7 +35,7 @@ def live_server(session: Session) -> Iterator[str]:
     sock.bind(("127.0.0.1", 0))
     port = sock.getsockname()[1]
     config = uvicorn.Config(
-        create_app(session), log_level="warning", ws_per_message_deflate=False, timeout_graceful_shutdown=2
+        create_app(session), log_level="warning", timeout_graceful_shutdown=2, **UVICORN_SETTINGS
     )
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)

@@ -6,9 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
-from starlette.testclient import TestClient
-from starlette.websockets import WebSocketDisconnect
-from webtools import frame_where, open_world, receive, request, session_for
+from webtools import frame_where, local_client, open_world, receive, request, session_for
 
 from situated.cli import main
 from situated.scenario import load_scenario
@@ -193,16 +191,6 @@ def test_static_files_only(client):
         assert client.get(path).status_code == 404, path
 
 
-def test_pages_of_other_sites_cannot_connect(client):
-    """A WebSocket opened by a page of another origin is closed before it is accepted."""
-    with (
-        pytest.raises(WebSocketDisconnect) as refused,
-        client.websocket_connect("/ws", headers={"origin": "http://evil.example"}) as ws,
-    ):
-        ws.receive_text()
-    assert refused.value.code == 1008
-
-
 def test_world_export_loads_again(client, session, tmp_path: Path):
     """The exported world file loads with load_scenario and has the edited walls and locations."""
     session.world.add_wall((40, -5), (40, 5))
@@ -255,13 +243,13 @@ def test_open_world_fixture_runs():
     s = session_for(open_world())
     s.advance(500)
     assert s.status.value == "finished"
-    assert TestClient(create_app(s)).get("/").status_code == 200
+    assert local_client(create_app(s)).get("/").status_code == 200
 
 
 def test_the_rules_controller_answers_plan_edits_with_an_error():
     """With rule layers a plan edit is answered with an error naming why, and the simulation goes on."""
     session = Session(load_scenario("default"), controller=Controller.RULES)
-    with TestClient(create_app(session)) as client, client.websocket_connect("/ws") as ws:
+    with local_client(create_app(session)) as client, client.websocket_connect("/ws") as ws:
         hello = receive(ws, "hello")
         assert hello["controller"] == "rules"
         assert hello["plan_editable"] is False

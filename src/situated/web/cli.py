@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import ipaddress
 import math
+import re
 import socket
 
 import click
@@ -29,6 +30,19 @@ def _finite(_ctx: click.Context, _param: click.Parameter, value: float) -> float
     if not math.isfinite(value):
         raise click.BadParameter(f"expected a finite number of ticks per second, got {value}")
     return value
+
+
+# What a Host header's name may be, less the port: a DNS name, an IPv4 address, or an IPv6 one.
+_HOST_NAME = re.compile(r"(\*\.)?[a-z0-9]([a-z0-9.-]*[a-z0-9])?|[0-9a-f:.]+", re.IGNORECASE)
+
+
+def _host_names(_ctx: click.Context, _param: click.Parameter, values: tuple[str, ...]) -> tuple[str, ...]:
+    for value in values:
+        if not _HOST_NAME.fullmatch(value):
+            raise click.BadParameter(
+                f"expected a host name or address (or *.domain for its subdomains), got {value!r}"
+            )
+    return values
 
 
 def _is_loopback(host: str) -> bool:
@@ -65,6 +79,17 @@ def _listen(host: str, port: int) -> socket.socket:
     help="Address to listen on. Anyone who can reach it can edit the simulation.",
 )
 @click.option(
+    "--allow-host",
+    "allow_hosts",
+    multiple=True,
+    callback=_host_names,
+    metavar="NAME",
+    help=(
+        "Another host name the page may be opened under (repeatable). Only 127.0.0.1, localhost"
+        " and --host's value are answered otherwise: any other Host header gets 403."
+    ),
+)
+@click.option(
     "--port", type=click.IntRange(0, 65535), default=8765, show_default=True, help="0 picks a free port."
 )
 @click.option(
@@ -94,6 +119,7 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     world: str,
     plan: str | None,
     host: str,
+    allow_hosts: tuple[str, ...],
     port: int,
     speed: float,
     play: bool,
@@ -107,7 +133,7 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     try:
         import uvicorn
 
-        from situated.web.server import create_app
+        from situated.web.server import UVICORN_SETTINGS, create_app
         from situated.web.session import Controller, Session, Status
     except ModuleNotFoundError as err:
         raise click.ClickException(
@@ -131,12 +157,11 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     if not _is_loopback(host):
         click.echo(f"situated: warning: anyone who can reach {host} can watch and edit this simulation")
     config = uvicorn.Config(
-        create_app(session),
+        create_app(session, hosts=(host, *allow_hosts)),
         log_level="warning",
-        ws_max_size=1024 * 1024,  # the app answers anything over its own limit with an error
-        ws_per_message_deflate=False,  # compressing frames would take time from the simulation
         timeout_graceful_shutdown=2,
         lifespan="on",
+        **UVICORN_SETTINGS,
     )
     server = uvicorn.Server(config)
     try:

@@ -45,8 +45,8 @@ MAX_MESSAGE_BYTES = 16 * 1024
 MAX_COORDINATE = 1e6
 #: Most ticks one "step" message may run (they run before the server answers anyone else).
 MAX_STEP_TICKS = 10_000
-#: Most rows one timeline request may ask for.
-MAX_TIMELINE_ROWS = 500
+#: Most rows one timeline request may ask for (a page shows a few dozen; each row takes the server ~50 µs).
+MAX_TIMELINE_ROWS = 200
 #: Longest plan the editor may build.
 MAX_PLAN = 200
 #: Fastest speed a page may ask for, in ticks per second; ``null`` means as fast as possible.

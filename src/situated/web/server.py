@@ -2,9 +2,13 @@
 
 Built on Starlette. The page's files are read once from the package when the
 app is made and served from that table by name: no request can reach any
-other file. WebSocket connections from another site's pages are refused (a
-browser always sends its page's ``Origin``), so a page elsewhere on the web
-cannot drive a simulation on this machine.
+other file. Requests are answered only under the host names the server was
+started for (Starlette's ``TrustedHostMiddleware``), so a page elsewhere on
+the web cannot reach it through DNS rebinding (a name of the attacker's that
+resolves to this machine), and WebSocket connections from another site's
+pages are refused (a browser always sends its page's ``Origin``): either way,
+a page elsewhere cannot drive or read a simulation on this machine. Each page
+is held to its own allowance of messages (:mod:`situated.web.limits`).
 """
 
 from __future__ import annotations
@@ -12,27 +16,43 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Awaitable, Callable, Iterable
 from importlib import resources
-from typing import Any
+from typing import Any, Final
 from urllib.parse import urlsplit
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import PlainTextResponse, Response
 from starlette.routing import Route, WebSocketRoute
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from starlette.websockets import WebSocket, WebSocketDisconnect, WebSocketState
 
 from situated.errors import SituatedError
 from situated.web import export
-from situated.web.protocol import ProtocolError, ref_of
+from situated.web.limits import Allowance
+from situated.web.protocol import MAX_MESSAGE_BYTES, ProtocolError, ref_of
 from situated.web.session import MAX_FPS, MAX_FPS_FULL_SPEED, Session, Watcher
 
-__all__ = ["MAX_WATCHERS", "create_app"]
+__all__ = ["LOCAL_HOSTS", "UVICORN_SETTINGS", "create_app", "host_patterns"]
 
-#: Most pages watching at once; more are turned away.
-MAX_WATCHERS = 32
+#: Host names every server answers to, whatever address it listens on.
+LOCAL_HOSTS: Final = ("127.0.0.1", "localhost", "::1")
+#: How uvicorn is to run the app (``situated serve`` and the tests' live server alike).
+UVICORN_SETTINGS: Final[dict[str, Any]] = {
+    # Messages over the app's own limit but under this one are answered with an error; bigger
+    # ones close the connection (1009) before they are read into memory.
+    "ws_max_size": 4 * MAX_MESSAGE_BYTES,
+    # Messages waiting to be read from one page; past that the page's socket is not read, so a
+    # page that floods the server fills its own connection, not the server's memory.
+    "ws_max_queue": 32,
+    "ws_per_message_deflate": False,  # compressing frames would take time from the simulation
+}
+#: Close codes of the WebSocket protocol (RFC 6455) the server closes a page's connection with.
+POLICY_VIOLATION, TRY_AGAIN_LATER = 1008, 1013
 
 _MEDIA_TYPES = {
     ".html": "text/html; charset=utf-8",
@@ -62,12 +82,83 @@ def _static_files() -> dict[str, tuple[bytes, str]]:
     return files
 
 
+def host_patterns(names: Iterable[str]) -> list[str]:
+    """The host names to accept, as Starlette matches them: :data:`LOCAL_HOSTS` and ``names``.
+
+    IPv6 addresses are bracketed, as they are in a ``Host`` header.
+    """
+    patterns = []
+    for name in (*LOCAL_HOSTS, *names):
+        pattern = name.strip().lower()
+        if ":" in pattern and not pattern.startswith("["):
+            pattern = f"[{pattern}]"
+        if pattern and pattern not in patterns:
+            patterns.append(pattern)
+    return patterns
+
+
+_TRUSTED = "situated.trusted_host"
+
+
+class _TrustedHosts(TrustedHostMiddleware):
+    """Starlette's check of ``Host``, answering 403 Forbidden, as Jupyter does, where Starlette answers 400.
+
+    A request Starlette lets through is marked in its scope on the way in; any response to a
+    request that was not so marked is the middleware's refusal.
+    """
+
+    def __init__(self, app: ASGIApp, allowed_hosts: list[str]) -> None:
+        async def trusted(scope: Scope, receive: Receive, send: Send) -> None:
+            scope[_TRUSTED] = True
+            await app(scope, receive, send)
+
+        super().__init__(trusted, allowed_hosts=allowed_hosts, www_redirect=False)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        """Check ``Host``; a refusal has status 403."""
+
+        async def forbidding(message: Message) -> None:
+            if not scope.get(_TRUSTED) and message["type"].endswith("http.response.start"):
+                message = {**message, "status": 403}
+            await send(message)
+
+        await super().__call__(scope, receive, forbidding)
+
+
 def _same_origin(websocket: WebSocket) -> bool:
+    """Whether a page's ``Origin`` is this server, under the host name it was reached by.
+
+    ``Host`` has passed :class:`_TrustedHosts`, so an origin equal to it is one of the allowed hosts.
+    """
     origin = websocket.headers.get("origin")
     if origin is None:
         return True  # not a browser: scripts and tests on this machine
     host = websocket.headers.get("host", "")
-    return urlsplit(origin).netloc.lower() == host.lower()
+    parts = urlsplit(origin)
+    return parts.scheme in {"http", "https"} and parts.netloc.lower() == host.lower()
+
+
+async def _refuse(websocket: WebSocket, reason: str) -> None:
+    """Turn a WebSocket away before it is accepted: 403 Forbidden, as for any other request refused."""
+    if "websocket.http.response" in websocket.scope.get("extensions", {}):
+        await websocket.send_denial_response(PlainTextResponse(reason, status_code=403, headers=_HEADERS))
+    else:  # a server without the denial extension answers 403 to a close before accepting
+        await websocket.close(code=POLICY_VIOLATION, reason=reason)
+
+
+def _one_at_a_time(
+    endpoint: Callable[[Any, Request], Awaitable[Response]],
+) -> Callable[[Any, Request], Awaitable[Response]]:
+    """An export that takes the server a while is made for one request at a time; others get 503."""
+
+    async def guarded(self: _Handlers, request: Request) -> Response:
+        if self.exporting.locked():
+            headers = {**_HEADERS, "Retry-After": "1"}
+            return PlainTextResponse("busy with another export; try again", status_code=503, headers=headers)
+        async with self.exporting:
+            return await endpoint(self, request)
+
+    return guarded
 
 
 class _Handlers:
@@ -76,6 +167,7 @@ class _Handlers:
     def __init__(self, session: Session) -> None:
         self.session = session
         self.files = _static_files()
+        self.exporting = asyncio.Lock()
 
     @contextlib.asynccontextmanager
     async def lifespan(self, _: Starlette) -> AsyncIterator[None]:
@@ -104,11 +196,13 @@ class _Handlers:
         """The live world as a world file."""
         return _download(export.world_yaml(self.session), "application/yaml; charset=utf-8", "world.yaml")
 
+    @_one_at_a_time
     async def trace_file(self, _: Request) -> Response:
         """The traces as CSV, in the format of ``situated run --trace``."""
         body = await run_in_threadpool(export.trace_job(self.session))
         return _download(body, "text/csv; charset=utf-8", "trace.csv")
 
+    @_one_at_a_time
     async def snapshot(self, _: Request) -> Response:
         """A PNG of the world and the path."""
         body = await run_in_threadpool(export.png_job(self.session))
@@ -118,16 +212,20 @@ class _Handlers:
         """One page's connection: frames go out, edits and controls come in."""
         session = self.session
         if not _same_origin(websocket):
-            await websocket.close(code=1008, reason="cross-origin pages may not connect")
+            await _refuse(websocket, "pages of other sites may not connect")
             return
-        if len(session.watchers) >= MAX_WATCHERS:
-            await websocket.close(code=1013, reason="too many pages are watching")
+        if len(session.watchers) >= session.limits.pages:
+            # Accepted first: a connection closed before it is accepted reaches the page as a
+            # failed handshake, without the reason.
+            await websocket.accept()
+            reason = f"too many pages are watching (at most {session.limits.pages}); close one and reload"
+            await websocket.close(code=TRY_AGAIN_LATER, reason=reason)
             return
         await websocket.accept()
         watcher = session.attach()
         sender = asyncio.create_task(_send_frames(websocket, session, watcher))
         try:
-            await _receive_messages(websocket, session, watcher)
+            await _receive_messages(websocket, session, watcher, Allowance(session.limits))
         finally:
             session.detach(watcher)
             sender.cancel()
@@ -140,8 +238,12 @@ def _download(body: bytes | str, media: str, name: str) -> Response:
     return Response(body, media_type=media, headers=headers)
 
 
-def create_app(session: Session) -> Starlette:
-    """The Starlette app serving ``session``; its lifespan runs the simulation loop."""
+def create_app(session: Session, hosts: Iterable[str] = ()) -> Starlette:
+    """The Starlette app serving ``session``; its lifespan runs the simulation loop.
+
+    It answers requests for :data:`LOCAL_HOSTS` and the host names in ``hosts`` (the address it
+    listens on, and any name it is reached by); any other ``Host`` is refused with 403.
+    """
     h = _Handlers(session)
     routes = [
         Route("/", h.index),
@@ -151,11 +253,20 @@ def create_app(session: Session) -> Starlette:
         Route("/export/snapshot.png", h.snapshot),
         WebSocketRoute("/ws", h.live),
     ]
-    return Starlette(routes=routes, lifespan=h.lifespan)
+    middleware = [Middleware(_TrustedHosts, allowed_hosts=host_patterns(hosts))]
+    return Starlette(routes=routes, middleware=middleware, lifespan=h.lifespan)
 
 
-async def _receive_messages(websocket: WebSocket, session: Session, watcher: Watcher) -> None:
-    """Apply each message from the page; a bad one is answered with an error and changes nothing."""
+async def _receive_messages(
+    websocket: WebSocket, session: Session, watcher: Watcher, allowance: Allowance
+) -> None:
+    """Apply each message from the page; a bad one is answered with an error and changes nothing.
+
+    A message beyond the page's allowance is refused unread: the page is told how many were,
+    in one error that grows while it waits to be sent. A page that goes on regardless is
+    disconnected with the reason.
+    """
+    limits = session.limits
     while True:
         event = await websocket.receive()
         if event["type"] == "websocket.disconnect":
@@ -165,18 +276,44 @@ async def _receive_messages(websocket: WebSocket, session: Session, watcher: Wat
             text = event.get("bytes")
         if text is None:
             continue
-        ref = None
+        if not allowance.admit():
+            watcher.refused += 1
+            if watcher.refused >= limits.refused_in_a_row:
+                reason = f"too many messages: {watcher.refused} refused in a row"
+                await websocket.close(code=POLICY_VIOLATION, reason=reason)
+                return
+            watcher.post_notice(
+                {
+                    "type": "error",
+                    "message": (
+                        f"too many messages: {watcher.refused} refused since the last one carried out"
+                        f" (a page may send {limits.rate:g} a second, fewer if they take the server long)"
+                    ),
+                    "ref": None,
+                }
+            )
+            continue
+        watcher.refused = 0
         try:
-            message = session.parse(text)
-            ref = message.ref
-            reply = session.handle(message)
-        except ProtocolError as err:
-            watcher.post({"type": "error", "message": str(err), "ref": ref_of(text)})
-        except SituatedError as err:
-            watcher.post({"type": "error", "message": str(err), "ref": ref})
-        else:
-            if reply is not None:
-                watcher.post(reply)
+            _carry_out(text, session, watcher)
+        finally:
+            allowance.done()
+
+
+def _carry_out(text: str | bytes, session: Session, watcher: Watcher) -> None:
+    """Parse and handle one message; the page gets the reply, or an error."""
+    ref = None
+    try:
+        message = session.parse(text)
+        ref = message.ref
+        reply = session.handle(message)
+    except ProtocolError as err:
+        watcher.post({"type": "error", "message": str(err), "ref": ref_of(text)})
+    except SituatedError as err:
+        watcher.post({"type": "error", "message": str(err), "ref": ref})
+    else:
+        if reply is not None:
+            watcher.post(reply)
 
 
 async def _send_frames(websocket: WebSocket, session: Session, watcher: Watcher) -> None:

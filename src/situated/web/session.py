@@ -43,6 +43,7 @@ from situated.scenario import Scenario
 from situated.trace import Trace
 from situated.web import protocol as msg
 from situated.web.describe import describe_body, describe_state, format_value
+from situated.web.limits import Limits
 from situated.world import World
 
 __all__ = ["Controller", "Session", "Status", "Watcher"]
@@ -117,11 +118,27 @@ class Watcher:
         self.epoch = -1  # the run (since the last reset) its path belongs to
         self.path_tick = 0  # the last tick whose path point it has
         self.world_version = -1
+        self.refused = 0  # messages refused in a row for the page's allowance
+        self._notice: dict[str, Any] | None = None
 
     def post(self, message: dict[str, Any]) -> None:
         """Queue a reply; the oldest is dropped if the page is too far behind."""
         self.outbox.append(message)
         self.wake.set()
+
+    def post_notice(self, message: dict[str, Any]) -> None:
+        """Queue a message that takes the place of the last notice, if that one is still waiting.
+
+        A page refused message after message is told once, with the count so far, instead of
+        being sent as many errors as it sent messages.
+        """
+        notice = self._notice
+        if notice is not None and any(m is notice for m in self.outbox):
+            notice.clear()
+            notice.update(message)
+            return
+        self._notice = dict(message)
+        self.post(self._notice)
 
     def notify(self) -> None:
         """Mark a frame as due."""
@@ -168,7 +185,7 @@ def _drop_before(trace: Trace[Any], tick: int) -> None:
 class Session:
     """A delivery robot running in a world that pages watch and edit."""
 
-    def __init__(
+    def __init__(  # noqa: PLR0913 - the scenario, the plan, and keyword-only settings
         self,
         scenario: Scenario,
         plan: Sequence[str] | None = None,
@@ -176,15 +193,18 @@ class Session:
         controller: Controller = Controller.PYTHON,
         speed: float | None = NORMAL_SPEED,
         history: int = 200_000,
+        limits: Limits | None = None,
     ) -> None:
         """Build the robot for ``scenario`` following ``plan`` (the scenario's own by default).
 
         ``controller`` says whether its middle and top layers are Python or
         rules. ``history`` is how many recent ticks of traces are kept for the
         timelines and the exports; older ticks are forgotten so a long run at
-        full speed does not fill the memory.
+        full speed does not fill the memory. ``limits`` is what the pages may
+        ask of the server (:class:`~situated.web.limits.Limits`).
         """
         self.scenario = scenario
+        self.limits = limits if limits is not None else Limits()
         self.world: World = scenario.world
         self.plan = self.world.check_plan(scenario.plan if plan is None else plan)
         self.controller = controller
@@ -364,12 +384,18 @@ class Session:
         elif isinstance(m, msg.Speed):
             self.speed = m.ticks_per_second
         elif isinstance(m, msg.AddWall):
+            if len(w.walls) >= self.limits.walls:
+                raise SituatedError(f"the world has {len(w.walls)} walls, as many as a page may add")
             w.add_wall(m.start, m.end)
         elif isinstance(m, msg.MoveWall):
             w.move_wall(m.id, m.start, m.end)
         elif isinstance(m, msg.RemoveWall):
             w.remove_wall(m.id)
-        elif isinstance(m, msg.AddLocation | msg.MoveLocation):
+        elif isinstance(m, msg.AddLocation):
+            if len(w.locations) >= self.limits.locations:
+                raise SituatedError(f"the world has {len(w.locations)} locations, as many as a page may add")
+            w.set_location(m.name, m.at)
+        elif isinstance(m, msg.MoveLocation):
             w.set_location(m.name, m.at)
         elif isinstance(m, msg.RemoveLocation):
             if m.name in self.plan_list():
@@ -500,6 +526,9 @@ class Session:
                 "max_message_bytes": msg.MAX_MESSAGE_BYTES,
                 "max_step_ticks": msg.MAX_STEP_TICKS,
                 "max_timeline_rows": msg.MAX_TIMELINE_ROWS,
+                "max_walls": self.limits.walls,
+                "max_locations": self.limits.locations,
+                "messages_per_second": self.limits.rate,
             },
             "speed": self.speed,
             "normal_speed": NORMAL_SPEED,

@@ -1,0 +1,90 @@
+"""How much the pages may ask of the server, so that one page cannot slow the others.
+
+Every page's messages are paid for from its own :class:`Allowance`, a token
+bucket of *units*: each message costs one unit, plus one for every millisecond
+of the server's time it took to carry out (a timeline of many rows, a long
+step, a reset that builds rule layers again). The bucket refills at
+:attr:`Limits.rate` units a second up to :attr:`Limits.burst`. A message that
+arrives while the bucket holds less than one unit is refused unread, and a page
+that keeps sending regardless is disconnected. The world a page edits is
+capped in walls and locations too, since every wall is in every page's frames.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+__all__ = ["Allowance", "Limits"]
+
+
+@dataclass(frozen=True, slots=True)
+class Limits:
+    """What the pages may ask of one server; the defaults are ``situated serve``'s."""
+
+    pages: int = 32
+    """Most pages watching at once; more are turned away with the reason."""
+    rate: float = 100.0
+    """Units a page's allowance grows by each second."""
+    burst: float = 500.0
+    """Most units a page's allowance holds: what it may spend at once after a quiet spell."""
+    units_per_cpu_second: float = 1000.0
+    """Units charged per second of the server's time a message took (0: messages cost one unit each)."""
+    refused_in_a_row: int = 1000
+    """Messages refused in a row, none accepted in between, after which the page is disconnected."""
+    walls: int = 1000
+    """Most walls the world may have for a page to add another."""
+    locations: int = 200
+    """Most locations the world may have for a page to add another."""
+
+    def __post_init__(self) -> None:
+        """Reject limits that would let nothing through, or everything."""
+        if self.pages < 1 or self.refused_in_a_row < 1 or self.walls < 0 or self.locations < 0:
+            raise ValueError(f"limits must be positive: {self}")
+        if not (self.rate >= 0 and self.burst >= 1 and self.units_per_cpu_second >= 0):
+            raise ValueError(f"limits must be non-negative, with a burst of at least one unit: {self}")
+
+
+# A token bucket is a dozen lines here. The libraries for it (aiolimiter, pyrate-limiter) make a
+# caller wait for capacity, or keep their state in backends; here a message that finds the bucket
+# empty is refused at once, and its cost is known only after it was carried out.
+class Allowance:
+    """One page's token bucket, in units (see the module's docstring)."""
+
+    def __init__(
+        self,
+        limits: Limits,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        work_clock: Callable[[], float] = time.thread_time,
+    ) -> None:
+        """A full bucket; ``clock`` refills it, ``work_clock`` measures the server's time for a message."""
+        self.limits = limits
+        self.units = limits.burst
+        self._clock = clock
+        self._work_clock = work_clock
+        self._last = clock()
+        self._started = 0.0
+
+    def _refill(self) -> None:
+        now = self._clock()
+        self.units = min(self.limits.burst, self.units + (now - self._last) * self.limits.rate)
+        self._last = now
+
+    def admit(self) -> bool:
+        """Whether the page may send a message now; if so, its cost is charged by :meth:`done`."""
+        self._refill()
+        if self.units < 1:
+            return False
+        self._started = self._work_clock()
+        return True
+
+    def done(self) -> None:
+        """Charge the message admitted last: one unit and its share of the server's time.
+
+        The bucket may go into debt, down to minus a burst, for a message that took long.
+        """
+        work = max(0.0, self._work_clock() - self._started)
+        cost = 1.0 + work * self.limits.units_per_cpu_second
+        self.units = max(-self.limits.burst, self.units - cost)
