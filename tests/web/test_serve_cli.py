@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+import urllib.error
 import urllib.request
 
 import pytest
@@ -34,9 +35,13 @@ def test_bad_input_is_a_one_line_error(args, expected):
 
 
 def test_bad_options_exit_with_status_2():
-    """Options out of range, or an unknown controller, are usage errors (exit status 2)."""
+    """Options out of range, an unknown controller, or a host name that is none are usage errors (exit 2)."""
     result = CliRunner().invoke(serve, ["--port", "70000"])
     assert result.exit_code == 2
+    for name in ("*", "evil.example/x", "a b", "*evil", ""):
+        result = CliRunner().invoke(serve, ["--allow-host", name])
+        assert result.exit_code == 2, name
+        assert "--allow-host" in result.output
     result = CliRunner().invoke(serve, ["--speed", "nan"])
     assert result.exit_code == 2
     result = CliRunner().invoke(serve, ["--controller", "lisp"])
@@ -45,13 +50,26 @@ def test_bad_options_exit_with_status_2():
     assert "rules" in result.output
 
 
+def status(url: str, host: str) -> int:
+    """The status of a GET of ``url`` asking for ``host``."""
+    request = urllib.request.Request(url, headers={"Host": host})  # noqa: S310 - our own server on 127.0.0.1
+    try:
+        with urllib.request.urlopen(request, timeout=LIMIT) as reply:  # noqa: S310 - our own server
+            return int(reply.status)
+    except urllib.error.HTTPError as err:
+        return err.code
+
+
 def test_ctrl_c_stops_the_server_cleanly():
-    """The server prints its 127.0.0.1 address, serves the page, and exits 0 without a traceback on SIGINT."""
+    """The server prints its 127.0.0.1 address, serves the page, and exits 0 without a traceback on SIGINT.
+
+    It answers under its own names and ``--allow-host``'s, and refuses any other with 403.
+    """
     code = (
         "import sys; from situated.web.cli import serve; serve.main(sys.argv[1:], prog_name='situated serve')"
     )
     with subprocess.Popen(  # noqa: S603 - our own interpreter and fixed arguments
-        [sys.executable, "-c", code, "--port", "0", "--play"],
+        [sys.executable, "-c", code, "--port", "0", "--play", "--allow-host", "robot.lan"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -63,6 +81,12 @@ def test_ctrl_c_stops_the_server_cleanly():
             url = line.split(" at ")[1].split()[0]
             with urllib.request.urlopen(url, timeout=LIMIT) as page:  # noqa: S310 - our own server on 127.0.0.1
                 assert b"situated" in page.read()
+            port = url.rstrip("/").rsplit(":", 1)[1]
+            world = url + "export/world.yaml"
+            assert [status(world, f"{name}:{port}") for name in ("localhost", "127.0.0.1", "robot.lan")] == [
+                200
+            ] * 3
+            assert status(world, f"evil.example:{port}") == 403
             proc.send_signal(signal.SIGINT)
             out, err = proc.communicate(timeout=LIMIT)
         finally:
