@@ -12,6 +12,7 @@ from webtools import endless_world, open_world, session_for
 
 from situated.scenario import load_scenario
 from situated.web import Controller, Session
+from situated.web.limits import Limits
 
 if not CHROMIUM.exists():
     pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium)", allow_module_level=True)
@@ -274,5 +275,38 @@ def test_the_path_layer_keeps_what_it_drew_when_thinned_and_clears_on_reset(brow
     tab.js("window.situated.send({type: 'reset'})")
     tab.wait(f"window.situated.state.path.n === 0 && window.situated.stats.frames > {drawn}")
     assert tab.js(point) > 200  # white or grid again
+    assert tab.errors == []
+    tab.page.close()
+
+
+def test_a_page_turned_away_says_why(browser, serve):
+    """A page beyond the most that may watch shows the server's reason instead of a bare disconnection."""
+    url = serve(session_for(limits=Limits(pages=1)))
+    one = Page(browser, url)
+    two = browser.new_page()
+    two.goto(url)
+    two.wait_for_function(
+        "() => document.querySelector('#connection').textContent.includes('too many pages are watching')",
+        timeout=WAIT_MS,
+    )
+    assert "at most 1" in two.evaluate("() => window.situated.state.closeReason")
+    assert one.js("window.situated.state.connected") is True
+    two.close()
+    one.page.close()
+
+
+def test_following_timelines_keep_within_the_pages_allowance(browser, serve):
+    """Open timelines following a run at full speed ask at most once a frame each, and are never refused."""
+    tab = Page(browser, serve(session_for(endless_world(), speed=None)))
+    tab.wait("document.querySelectorAll('.timeline-box').length === 3")
+    for summary in tab.page.locator(".timeline-box summary").all():
+        summary.click()
+    tab.page.click("#play")
+    tab.wait("document.querySelectorAll('.timeline .row').length >= 30")  # every panel has rows
+    sent, frames = tab.js("[window.situated.stats.sent, window.situated.stats.framesReceived]")
+    tab.wait(f"window.situated.stats.framesReceived >= {frames + 30}")
+    sent_after, frames_after = tab.js("[window.situated.stats.sent, window.situated.stats.framesReceived]")
+    assert sent_after - sent <= 3 * (frames_after - frames) + 3  # a reply never sets off another request
+    assert not [e for e in tab.js("window.situated.state.errors") if "too many" in e]
     assert tab.errors == []
     tab.page.close()

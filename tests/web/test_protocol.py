@@ -170,6 +170,16 @@ def test_timeline_rows(client):
         assert reply["rows"][0][4].startswith("PlanReport(")
 
 
+def test_timeline_newest_rows(client):
+    """A timeline request with no first row gets the newest rows, as a timeline following the run shows."""
+    with client.websocket_connect("/ws") as ws:
+        receive(ws, "frame")
+        request(ws, {"type": "step", "ticks": 30})
+        reply = request(ws, {"type": "timeline", "level": "top", "first_row": None, "count": 4}, "timeline")
+        assert reply["first_row"] == 26
+        assert [row[0] for row in reply["rows"]] == [27, 28, 29, 30]
+
+
 def test_static_files_only(client):
     """The page's own files are served; nothing else on disk can be reached."""
     page = client.get("/")

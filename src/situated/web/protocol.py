@@ -213,11 +213,14 @@ class PlanMove(_Message):
 
 
 class Timeline(_Message):
-    """Ask for ``count`` rows of a level's traces from row ``first_row`` (0: its first tick still kept)."""
+    """Ask for ``count`` rows of a level's traces from row ``first_row`` (0: its first tick still kept).
+
+    ``first_row`` ``None`` asks for the newest ``count`` rows, as a timeline following the run shows them.
+    """
 
     type: Literal["timeline"]
     level: Name
-    first_row: Annotated[int, Field(ge=0, strict=True)]
+    first_row: Annotated[int, Field(ge=0, strict=True)] | None
     count: Annotated[int, Field(ge=1, le=MAX_TIMELINE_ROWS, strict=True)]
 
     @model_validator(mode="after")

@@ -673,13 +673,15 @@ class Session:
             )
         return panels
 
-    def timeline(self, level: str, first_row: int, count: int) -> dict[str, Any]:
+    def timeline(self, level: str, first_row: int | None, count: int) -> dict[str, Any]:
         """Rows of a level's traces, one per tick it ran; see :class:`~situated.web.protocol.Timeline`."""
         v = next(v for v in self.levels if v.name == level)
         bs = self.runner.boundaries
         above = bs[v.above]
         below = bs[v.below] if v.below is not None else None
         rows_of: Trace[Any] = below.percepts if below is not None else above.percepts
+        if first_row is None:
+            first_row = max(0, len(rows_of) - count)
         ticks = rows_of.ticks[first_row : first_row + count]
         columns = [
             "tick",

@@ -17,8 +17,9 @@ const state = {
   connected: false,
   errors: [],
   hello: null,
+  closeReason: "",
 };
-const stats = { frames: 0, drawMs: 0, messages: 0, framesReceived: 0 };
+const stats = { frames: 0, drawMs: 0, messages: 0, framesReceived: 0, sent: 0 };
 
 const canvas = $("#world");
 const view = new View(canvas);
@@ -33,9 +34,16 @@ let panelsShown = 0;
 let panelTimer = null;
 let levelPanels = null;
 let newNames = 0;
+// How long to wait before connecting again after the connection closed, and after the server
+// closed it with a reason (it turned the page away).
+const RETRY_MS = 1000;
+const RETRY_REFUSED_MS = 5000;
 
 function send(message) {
-  if (socket && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify(message));
+  if (socket && socket.readyState === WebSocket.OPEN) {
+    socket.send(JSON.stringify(message));
+    stats.sent++;
+  }
 }
 
 const editor = new Editor(canvas, view, {
@@ -77,7 +85,7 @@ function onHello(m) {
   state.hello = m;
   state.path.clear();
   $("#source").textContent = `${m.source} — ${m.hierarchy}${m.controller === "rules" ? ", from rules" : ""}`;
-  levelPanels = new LevelPanels($("#levels"), m.levels, send);
+  levelPanels = new LevelPanels($("#levels"), m.levels, send, m.limits.max_timeline_rows);
   planPanel.setEditable(m.plan_editable, m.plan_readonly_reason);
   setSpeedControl(m.speed);
 }
@@ -149,10 +157,14 @@ function connect() {
     else if (m.type === "timeline") levelPanels?.timeline(m);
     else if (m.type === "error") showError(m.message);
   });
-  socket.addEventListener("close", () => {
+  socket.addEventListener("close", (event) => {
     state.connected = false;
-    $("#connection").textContent = "disconnected from the server; retrying…";
-    setTimeout(connect, 1000);
+    // The server says why when it turns a page away (too many pages, too many messages): show
+    // it, and wait longer before trying again, since trying at once would be turned away too.
+    const why = event.reason ? `the server closed this page: ${event.reason}` : "disconnected from the server";
+    state.closeReason = event.reason;
+    $("#connection").textContent = `${why}; retrying…`;
+    setTimeout(connect, event.reason ? RETRY_REFUSED_MS : RETRY_MS);
   });
 }
 

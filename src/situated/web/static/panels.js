@@ -1,6 +1,11 @@
 // The side panels: the plan editor, and one panel per level of the hierarchy with its timeline.
 
 const ROW_HEIGHT = 18; // pixels per timeline row; must match .timeline .row in style.css
+// While a timeline follows the run, how often it asks for the newest rows. Each request costs the
+// server time, charged to this page's allowance (docs/web.md), so the page asks no more than needed.
+const FOLLOW_EVERY_MS = 500;
+// A request not answered in this long (refused, or lost to a reconnection) no longer holds the next back.
+const GIVE_UP_MS = 3000;
 const FIELDS = [
   ["percept_below", "percept from below"],
   ["command_above", "command from above"],
@@ -106,7 +111,7 @@ export class PlanPanel {
 
 // One level's panel: the latest traffic across its two boundaries, its belief state, and a timeline.
 class LevelPanel {
-  constructor(level, send) {
+  constructor(level, send, maxRows) {
     this.name = level.name;
     this.send = send;
     this.values = {};
@@ -119,7 +124,7 @@ class LevelPanel {
     this.state = el("dl", { class: "state" });
     this.stateShown = "";
     this.stateValues = {};
-    this.timeline = new TimelineView(level.name, send);
+    this.timeline = new TimelineView(level.name, send, maxRows);
     this.root = el(
       "section",
       { class: "level", "data-level": level.name },
@@ -156,11 +161,15 @@ class LevelPanel {
 }
 
 // A scrollable timeline over every tick the level ran (that the server still keeps).
-// Only the visible rows exist in the page; they are fetched from the server as you scroll.
+// Only the visible rows exist in the page; they are fetched from the server as you scroll, one
+// request at a time: scrolling asks again only once the last answer came, for the rows then in view.
 class TimelineView {
-  constructor(level, send) {
+  constructor(level, send, maxRows) {
     this.level = level;
     this.send = send;
+    this.maxRows = maxRows;
+    this.asking = false; // a request is on its way
+    this.wanted = false; // and another is wanted once it is answered
     this.total = 0;
     this.follow = true;
     this.rows = new Map(); // row index -> cells
@@ -172,10 +181,18 @@ class TimelineView {
     this.root = el("details", { class: "timeline-box" }, el("summary", {}, "timeline"), this.scroller);
     this.scroller.addEventListener("scroll", () => {
       const s = this.scroller;
+      if (this.scrolledByPage) {
+        // The page's own scroll to the newest rows, after a reply: asking again now would make
+        // every reply a new request, as fast as the server answers.
+        this.scrolledByPage = false;
+        this.render();
+        return;
+      }
       this.follow = s.scrollTop + s.clientHeight >= s.scrollHeight - ROW_HEIGHT;
       this.request();
       this.render();
     });
+    this.scrolledByPage = false;
     this.root.addEventListener("toggle", () => this.request());
     this.lastAsk = 0;
   }
@@ -193,18 +210,28 @@ class TimelineView {
 
   request() {
     if (!this.open) return;
-    let [first, count] = this.visible();
-    if (this.follow) first = Math.max(0, this.total - count);
-    this.lastAsk = performance.now();
-    this.send({ type: "timeline", level: this.level, first_row: first, count: Math.min(count, 500) });
+    const now = performance.now();
+    if (this.asking && now - this.lastAsk < GIVE_UP_MS) {
+      this.wanted = true;
+      return;
+    }
+    const [first, count] = this.visible();
+    this.lastAsk = now;
+    this.asking = true;
+    this.wanted = false;
+    // Following, it asks for the newest rows there are when the server answers: rows counted from
+    // what the page knew when it asked would be old by then at full speed, and out of view.
+    const from = this.follow ? null : first;
+    this.send({ type: "timeline", level: this.level, first_row: from, count: Math.min(count, this.maxRows) });
   }
 
-  // Called every frame: while open and following, keep asking for the newest rows.
+  // Called every frame: while open, keep asking for the newest rows (and how many there are).
   tick(now) {
-    if (this.open && now - this.lastAsk > 250) this.request();
+    if (this.open && now - this.lastAsk > FOLLOW_EVERY_MS) this.request();
   }
 
   receive(m) {
+    this.asking = false;
     if (m.total_rows < this.total) this.rows.clear(); // the run was reset
     this.total = m.total_rows;
     this.columns = m.columns;
@@ -214,11 +241,19 @@ class TimelineView {
       for (const k of this.rows.keys()) if (k < first - 200 || k > first + count + 200) this.rows.delete(k);
     }
     this.spacer.style.height = `${this.total * ROW_HEIGHT}px`;
-    if (this.follow) this.scroller.scrollTop = this.scroller.scrollHeight;
+    if (this.follow) {
+      const s = this.scroller;
+      const bottom = Math.max(0, s.scrollHeight - s.clientHeight);
+      if (Math.abs(s.scrollTop - bottom) >= 1) {
+        this.scrolledByPage = true;
+        s.scrollTop = bottom;
+      }
+    }
     if (this.header.childElementCount === 0) {
       this.header.append(...this.columns.map((c) => el("span", {}, c)));
     }
     this.render();
+    if (this.wanted) this.request(); // the rows in view now, after a scroll meanwhile
   }
 
   render() {
@@ -236,12 +271,12 @@ class TimelineView {
 }
 
 export class LevelPanels {
-  constructor(root, levels, send) {
+  constructor(root, levels, send, maxRows) {
     this.root = root;
     this.panels = new Map();
     // Top layer first: the hierarchy reads downwards to the body, as in the book's diagrams.
     for (const level of [...levels].reverse()) {
-      const p = new LevelPanel(level, send);
+      const p = new LevelPanel(level, send, maxRows);
       this.panels.set(level.name, p);
     }
     root.replaceChildren(...[...this.panels.values()].map((p) => p.root));
