@@ -65,3 +65,7 @@ index_walls = st.one_of(
         st.floats(0, WORLD_LIMIT * 1.5),
     ),
 )
+
+# Host names as a Host header carries them, for the viewer's check of which names it answers to.
+host_labels = st.from_regex(r"[a-z0-9]([a-z0-9-]{0,10}[a-z0-9])?", fullmatch=True)
+host_names = st.lists(host_labels, min_size=1, max_size=4).map(".".join)

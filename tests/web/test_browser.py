@@ -8,10 +8,11 @@ from typing import Any
 
 import pytest
 from livetools import CHROMIUM, CHROMIUM_ARGS, live_server
-from webtools import open_world, session_for
+from webtools import endless_world, open_world, session_for
 
 from situated.scenario import load_scenario
 from situated.web import Controller, Session
+from situated.web.limits import Limits
 
 if not CHROMIUM.exists():
     pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium)", allow_module_level=True)
@@ -129,17 +130,21 @@ def test_play_moves_the_rule_robot(browser, serve):
 
 
 def test_dragging_the_goal_turns_the_robot(browser, serve):
-    """Dragging the location the robot heads for, while it runs, makes it turn towards the new place."""
-    session = session_for(open_world(), speed=10)
+    """Dragging the location the robot heads for, while it runs, makes it turn and drive to the new place.
+
+    The robot circles its goal forever (the endless world), so the drag finds it running however long
+    the browser takes to make it.
+    """
+    session = session_for(endless_world(), speed=60)
     tab = Page(browser, serve(session))
     tab.page.click("#play")
     tab.wait("window.situated.state.frame.tick >= 3")
     assert tab.js("window.situated.state.frame.goal.name") == "a"
-    assert tab.js("window.situated.state.frame.robot.heading") == 0
-    tab.drag((60, 0), (5, 45))  # from due east of the robot to north of it
+    tab.drag((60, 0), (5, 45))  # from due east of the start to north of it
     tab.wait("window.situated.state.frame.goal.at[1] > 40")
     tab.wait(
-        "window.situated.state.frame.robot.heading >= 54 && window.situated.state.frame.robot.heading <= 126"
+        "(() => { const f = window.situated.state.frame, [x, y] = f.goal.at;"
+        " return y > 40 && Math.hypot(f.robot.x - x, f.robot.y - y) < 8; })()"
     )
     assert session.world.location("a").y > 40
     assert tab.errors == []
@@ -147,13 +152,17 @@ def test_dragging_the_goal_turns_the_robot(browser, serve):
 
 
 def test_a_wall_drawn_across_the_path_makes_the_whisker_fire(browser, serve):
-    """Drawing a wall across the robot's path while it runs is felt by its whisker."""
-    session = session_for(open_world(locations={"a": [100, 0]}), speed=10)
+    """Drawing a wall across the robot's path while it runs is felt by its whisker.
+
+    The wall goes through the goal the robot drives to and then circles forever, so it is in the
+    robot's way whenever the drawing is done.
+    """
+    session = session_for(endless_world(), speed=30)
     tab = Page(browser, serve(session))
     tab.page.click("#play")
     tab.wait("window.situated.state.frame.tick >= 2")
     tab.page.check("input[name=tool][value=wall]")
-    tab.drag((60, -20), (60, 20))  # the robot gets there after about 6 seconds
+    tab.drag((60, -20), (60, 20))
     tab.wait("window.situated.state.world.walls.length === 1")
     tab.wait(
         "(() => { const p = window.situated.state.path;"
@@ -210,9 +219,14 @@ def test_two_tabs_see_the_same_edit(browser, serve):
 def test_an_idle_page_draws_nothing_and_a_frame_is_drawn(browser, serve):
     """A paused page with nothing new asks for no drawing; a step that moves the robot is drawn."""
     tab = Page(browser, serve(session_for()))
-    tab.page.wait_for_timeout(300)  # the first frames and the camera's refit are drawn
+    # Settled: nothing has asked for drawing over ten animation frames in a row, however long the
+    # first frames took to draw.
+    tab.wait(
+        "(() => { const s = window.situated; if (!s.idle()) { s.quiet = 0; return false; }"
+        " s.quiet = (s.quiet || 0) + 1; return s.quiet >= 10; })()"
+    )
     before = tab.js("window.situated.stats.frames")
-    tab.page.wait_for_timeout(500)
+    tab.page.wait_for_timeout(500)  # a page that drew while idle would draw some 30 times in this
     assert tab.js("window.situated.stats.frames") == before
     tab.js("window.situated.send({type: 'step', ticks: 5})")
     tab.wait(f"window.situated.stats.frames > {before}")
@@ -222,8 +236,7 @@ def test_an_idle_page_draws_nothing_and_a_frame_is_drawn(browser, serve):
 
 def test_at_full_speed_the_panels_end_on_the_last_frame(browser, serve):
     """Panels shown less often at full speed still show the frame the run stopped at."""
-    far = open_world(locations={"a": [1e5, 0]}, controller={"give_up_after": None})
-    session = session_for(far, speed=None)
+    session = session_for(endless_world(), speed=None)
     tab = Page(browser, serve(session))
     tab.page.click("#play")
     tab.wait("window.situated.state.frame.tick > 5000")
@@ -262,5 +275,38 @@ def test_the_path_layer_keeps_what_it_drew_when_thinned_and_clears_on_reset(brow
     tab.js("window.situated.send({type: 'reset'})")
     tab.wait(f"window.situated.state.path.n === 0 && window.situated.stats.frames > {drawn}")
     assert tab.js(point) > 200  # white or grid again
+    assert tab.errors == []
+    tab.page.close()
+
+
+def test_a_page_turned_away_says_why(browser, serve):
+    """A page beyond the most that may watch shows the server's reason instead of a bare disconnection."""
+    url = serve(session_for(limits=Limits(pages=1)))
+    one = Page(browser, url)
+    two = browser.new_page()
+    two.goto(url)
+    two.wait_for_function(
+        "() => document.querySelector('#connection').textContent.includes('too many pages are watching')",
+        timeout=WAIT_MS,
+    )
+    assert "at most 1" in two.evaluate("() => window.situated.state.closeReason")
+    assert one.js("window.situated.state.connected") is True
+    two.close()
+    one.page.close()
+
+
+def test_following_timelines_keep_within_the_pages_allowance(browser, serve):
+    """Open timelines following a run at full speed ask at most once a frame each, and are never refused."""
+    tab = Page(browser, serve(session_for(endless_world(), speed=None)))
+    tab.wait("document.querySelectorAll('.timeline-box').length === 3")
+    for summary in tab.page.locator(".timeline-box summary").all():
+        summary.click()
+    tab.page.click("#play")
+    tab.wait("document.querySelectorAll('.timeline .row').length >= 30")  # every panel has rows
+    sent, frames = tab.js("[window.situated.stats.sent, window.situated.stats.framesReceived]")
+    tab.wait(f"window.situated.stats.framesReceived >= {frames + 30}")
+    sent_after, frames_after = tab.js("[window.situated.stats.sent, window.situated.stats.framesReceived]")
+    assert sent_after - sent <= 3 * (frames_after - frames) + 3  # a reply never sets off another request
+    assert not [e for e in tab.js("window.situated.state.errors") if "too many" in e]
     assert tab.errors == []
     tab.page.close()
