@@ -117,8 +117,8 @@ def test_positions_on_clauses_and_goals():
         ("p <- q\n  r.", "f.pl:2:3:", "at 'r'"),
         ("p(@).", "f.pl:1:3:", "at '@'"),
         (":- inputs p/1.", "f.pl:1:4:", "unknown declaration 'inputs'"),
-        (":- input 3.", "f.pl:1:1:", "expected name/arity"),
-        ("p <- 3.", "f.pl:1:1:", "a number is not a goal"),
+        (":- input 3.", "f.pl:1:10:", "expected name/arity"),
+        ("p <- 3.", "f.pl:1:6:", "a number is not a goal"),
     ],
 )
 def test_syntax_errors_say_where_and_what(text, where, fragment):

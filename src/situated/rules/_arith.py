@@ -15,6 +15,14 @@ choices where Prologs differ:
   float. With a float, both are floating-point powers.
 - ``integer`` and ``round`` round half away from zero; ``truncate`` rounds
   toward zero.
+- ``^`` and ``**`` of an integer and a negative integer are floats
+  (``2 ^ -1 =:= 0.5``), except for the bases 1 and -1, as in SWI-Prolog.
+- ``min`` and ``max`` of an integer and a float that are equal give the float.
+- Integers are limited to :data:`MAX_INT_BITS` bits, and a float that
+  overflows (or is not a number) is an error, where Python would give
+  ``inf`` or ``nan``: each result of ``is`` and each side of a comparison is
+  checked, and the large expressions that run on :class:`_Program` check
+  every step.
 """
 
 from __future__ import annotations
@@ -51,13 +59,37 @@ def _mod(a: Any, b: Any) -> Any:
     return a % b
 
 
-_MAX_BITS = 1 << 20  # an integer power bigger than this would take seconds to compute
+MAX_INT_BITS = 8192
+"""The largest integer is below ``2 ** MAX_INT_BITS`` in size (2,467 digits).
+
+Bigger ones are an evaluation error (SWI-Prolog raises a resource error only
+when memory runs out): ``X is 2 ^ 1000000`` would take seconds and megabytes.
+"""
+
+
+def _too_big(n: int) -> ArithError:
+    return ArithError(f"integer overflow: the result has {n.bit_length()} bits (at most {MAX_INT_BITS})")
 
 
 def _int_power(a: int, b: int) -> int:
-    if a.bit_length() * b > _MAX_BITS:
-        raise ArithError(f"{a} ^ {b} is too large")
-    return int(a**b)
+    if a in {0, 1}:
+        return a
+    if a == -1:
+        return 1 if b % 2 == 0 else -1
+    if (a.bit_length() - 1) * b > MAX_INT_BITS:
+        raise ArithError(f"integer overflow: {a} ^ {b} has more than {MAX_INT_BITS} bits")
+    r: int = a**b
+    if r.bit_length() > MAX_INT_BITS:
+        raise _too_big(r)
+    return r
+
+
+def _negative_power(a: int, b: int) -> Any:
+    if a in {1, -1}:
+        return a**b  # stays an integer, as in SWI-Prolog
+    if a == 0:
+        raise ArithError("division by zero in ^")
+    return _float_power(float(a), b)
 
 
 def _float_power(a: Any, b: Any) -> float:
@@ -68,18 +100,41 @@ def _float_power(a: Any, b: Any) -> float:
 
 def _caret(a: Any, b: Any) -> Any:
     if type(a) is int and type(b) is int:
-        if b < 0:
-            if a in {1, -1}:
-                return a**b
-            raise ArithError(f"{a} ^ {b}: a negative exponent needs a float (use **)")
-        return _int_power(a, b)
+        return _int_power(a, b) if b >= 0 else _negative_power(a, b)
     return _float_power(a, b)
 
 
-def _star_star(a: Any, b: Any) -> Any:
-    if type(a) is int and type(b) is int and b >= 0:
-        return _int_power(a, b)
-    return _float_power(a, b)
+_star_star = _caret  # the same in SWI-Prolog without rationals
+
+
+def _min(a: Any, b: Any) -> Any:
+    if a < b:
+        return a
+    if b < a:
+        return b
+    return b if type(b) is float else a  # equal: the float, as in SWI-Prolog
+
+
+def _max(a: Any, b: Any) -> Any:
+    if a > b:
+        return a
+    if b > a:
+        return b
+    return b if type(b) is float else a
+
+
+def _bad_float(x: float) -> ArithError:
+    return ArithError("float overflow" if x == x else "undefined: not a number")  # noqa: PLR0124 - nan is not equal to itself
+
+
+def checked(x: Any) -> Any:
+    """``x``, an arithmetic result, if it is a finite float or an integer within :data:`MAX_INT_BITS`."""
+    if type(x) is float:
+        if x - x != 0.0:
+            raise _bad_float(x)
+    elif type(x) is int and x.bit_length() > MAX_INT_BITS:
+        raise _too_big(x)
+    return x
 
 
 def _round_half_away(x: Any) -> int:
@@ -88,6 +143,15 @@ def _round_half_away(x: Any) -> int:
     f = math.floor(abs(x))
     r = f + 1 if abs(x) - f >= 0.5 else f
     return int(math.copysign(r, x)) if r else 0
+
+
+def _bad_result(x: Any) -> ArithError:
+    """The error for a result :func:`checked` refuses."""
+    try:
+        checked(x)
+    except ArithError as e:
+        return e
+    return ArithError(f"bad result {x!r}")
 
 
 def _check_float(x: Any) -> float:
@@ -104,8 +168,8 @@ _BINARY: dict[str, Callable[[Any, Any], Any]] = {
     "**": _star_star,
     "atan2": math.atan2,
     "atan": math.atan2,
-    "min": min,
-    "max": max,
+    "min": _min,
+    "max": _max,
 }
 _UNARY: dict[str, Callable[[Any], Any]] = {
     "-": lambda a: -a,
@@ -146,26 +210,72 @@ def _apply(name: str, fn: Callable[..., Any], args: list[Any]) -> Any:
         raise ArithError(f"{name}/{len(args)}: {e}") from None
 
 
-def evaluate(t: Any) -> Any:
-    """The value of a runtime term read as an expression (a variable bound to ``X + 1``, say)."""
-    while type(t) is Ref:
-        if t.ref is None:
-            raise ArithError("a variable is unbound")
-        t = t.ref
-    tt = type(t)
-    if tt is int or tt is float:
-        return t
-    if tt is str:
-        if t in _CONSTANTS:
-            return _CONSTANTS[t]
-        raise ArithError(f"expected a number, got {t}")
-    if tt is tuple:
-        name, args = t[0], [evaluate(a) for a in t[1:]]
-        table: dict[str, Callable[..., Any]] = _UNARY if len(args) == 1 else _BINARY
-        if len(args) <= 2 and name in table:
-            return _apply(name, table[name], args)
-        raise ArithError(f"unknown arithmetic function {name}/{len(args)}")
-    raise ArithError(f"expected a number, got {t!r}")
+def evaluate(t: Any) -> Any:  # noqa: C901, PLR0912 - one branch per kind of term
+    """The value of a runtime term read as an expression (a variable bound to ``X + 1``, say).
+
+    Post-order with an explicit stack, so expressions of any depth evaluate;
+    a variable bound to a term containing itself (``X = X + 1``) is an error.
+    """
+    values: list[Any] = []
+    inside: set[int] = set()  # the variables whose values are being evaluated
+    stack: list[Any] = [t]
+    while stack:
+        t = stack.pop()
+        tt = type(t)
+        if tt is _Apply:
+            args = values[-t.arity :]
+            del values[-t.arity :]
+            values.append(checked(_apply(t.name, t.fn, args)))
+            continue
+        if tt is _Leave:
+            inside.discard(t.ref)
+            continue
+        if tt is Ref:
+            r = t.ref
+            if r is None:
+                raise ArithError("a variable is unbound")
+            if type(r) is tuple or type(r) is Ref:
+                if id(t) in inside:
+                    raise ArithError("a cyclic term is not an expression")
+                inside.add(id(t))
+                stack.append(_Leave(id(t)))
+            stack.append(r)
+        elif tt is int or tt is float:
+            values.append(t)
+        elif tt is str:
+            if t not in _CONSTANTS:
+                raise ArithError(f"expected a number, got {t}")
+            values.append(_CONSTANTS[t])
+        elif tt is tuple:
+            name, n = t[0], len(t) - 1
+            table: dict[str, Callable[..., Any]] = _UNARY if n == 1 else _BINARY
+            if n > 2 or name not in table:
+                raise ArithError(f"unknown arithmetic function {name}/{n}")
+            stack.append(_Apply(name, table[name], n))
+            stack.extend(reversed(t[1:]))
+        else:
+            raise ArithError(f"expected a number, got {t!r}")
+    return values[0]
+
+
+class _Apply:
+    """A step of :func:`evaluate` and :class:`_Program`: apply a function to the last values."""
+
+    __slots__ = ("arity", "fn", "name")
+
+    def __init__(self, name: str, fn: Callable[..., Any], arity: int) -> None:
+        self.name = name
+        self.fn = fn
+        self.arity = arity
+
+
+class _Leave:
+    """A step of :func:`evaluate`: a variable's value is evaluated."""
+
+    __slots__ = ("ref",)
+
+    def __init__(self, ref: int) -> None:
+        self.ref = ref
 
 
 # -- compiling expressions ---------------------------------------------------
@@ -222,10 +332,91 @@ def _fold(term: Term) -> Any:  # noqa: PLR0911 - one return per kind of term
         if fn is None or any(v is None for v in values):
             return None
         try:
-            return _apply(term.functor, fn, values)
+            return checked(_apply(term.functor, fn, values))
         except ArithError:
             return None
     return None
+
+
+# Expressions past these sizes are not written out as Python code: Python's
+# compiler recurses on nested expressions, and a chain of inline
+# multiplications could build huge integers before the result is checked.
+# They run on a _Program instead, checking every step.
+_INLINE_DEPTH = 24
+_INLINE_NODES = 200
+_INLINE_PRODUCTS = 6
+
+
+def _inline(term: Term) -> bool:
+    """Whether ``term`` is small enough to be written out as Python code."""
+    nodes = products = 0
+    stack: list[tuple[Term, int]] = [(term, 0)]
+    while stack:
+        t, depth = stack.pop()
+        nodes += 1
+        if type(t) is Compound:
+            if t.functor in {"*", "^", "**"}:
+                products += 1
+            if depth >= _INLINE_DEPTH or nodes > _INLINE_NODES or products > _INLINE_PRODUCTS:
+                return False
+            stack.extend((a, depth + 1) for a in t.args)
+    return True
+
+
+class _Program:
+    """A large expression as a list of steps run on a stack of values, every result checked.
+
+    Steps are a number, a variable's index in the values passed, or an
+    :class:`_Apply`.
+    """
+
+    def __init__(self, term: Term, index: dict[str, int]) -> None:
+        steps: list[Any] = []
+        stack: list[Any] = [term]
+        while stack:
+            t = stack.pop()
+            if type(t) is _Apply:
+                steps.append(t)
+            elif type(t) is Var:
+                steps.append(_VarStep(index[t.name]))
+            elif type(t) is Compound:
+                n = len(t.args)
+                table: dict[str, Callable[..., Any]] = _UNARY if n == 1 else _BINARY
+                if n > 2 or t.functor not in table:
+                    raise ArithError(f"unknown arithmetic function {t.functor}/{n}")
+                stack.append(_Apply(t.functor, table[t.functor], n))
+                stack.extend(reversed(t.args))
+            elif type(t) is Atom:
+                if t.name not in _CONSTANTS:
+                    raise ArithError(f"{t} is not a number or an arithmetic constant")
+                steps.append(_CONSTANTS[t.name])
+            elif type(t) is int or type(t) is float:
+                steps.append(t)
+            else:
+                raise ArithError(f"{t} is not a number or an arithmetic constant")
+        self.steps = steps
+
+    def __call__(self, values: tuple[Any, ...]) -> Any:
+        """The expression's value, given its variables' values."""
+        stack: list[Any] = []
+        for step in self.steps:
+            ts = type(step)
+            if ts is _Apply:
+                args = stack[-step.arity :]
+                del stack[-step.arity :]
+                stack.append(checked(_apply(step.name, step.fn, args)))
+            elif ts is _VarStep:
+                stack.append(values[step.index])
+            else:
+                stack.append(step)
+        return stack[0]
+
+
+class _VarStep:
+    __slots__ = ("index",)
+
+    def __init__(self, index: int) -> None:
+        self.index = index
 
 
 class _Builder:
@@ -273,7 +464,43 @@ class _Builder:
             self.stmts.append(ast.If(ast.UnaryOp(ast.Not(), is_float), [convert], []))
         return ast.Name(local, ast.Load())
 
-    def expr(self, term: Term) -> ast.expr:  # noqa: C901, PLR0911 - one return per kind of node
+    def expr(self, term: Term) -> ast.expr:
+        """The value of ``term``, checked: a float overflow or an integer too large raises."""
+        if not _inline(term):
+            names = list(dict.fromkeys(v.name for v in variables(term)))
+            program = _Program(term, {n: i for i, n in enumerate(names)})
+            values = ast.Tuple([self.var(Var(n)) for n in names], ast.Load())
+            return ast.Call(self.global_name(program), [values], [])
+        value = self.node(term)
+        if isinstance(value, ast.Constant) or (
+            isinstance(value, ast.UnaryOp) and isinstance(value.operand, ast.Constant)
+        ):
+            return value  # folded, and checked then
+        t = self.temp(value)
+        v = ast.Name(t.id, ast.Load())
+        bad: list[ast.stmt] = [ast.Raise(ast.Call(self.global_name(_bad_result), [v], []), None)]
+        is_float = ast.Compare(
+            ast.Call(ast.Name("type", ast.Load()), [v], []), [ast.Is()], [ast.Name("float", ast.Load())]
+        )
+        not_finite = ast.Compare(ast.BinOp(v, ast.Sub(), v), [ast.NotEq()], [ast.Constant(0.0)])
+        too_big = ast.BoolOp(
+            ast.And(),
+            [
+                ast.Compare(
+                    ast.Call(ast.Name("type", ast.Load()), [v], []), [ast.Is()], [ast.Name("int", ast.Load())]
+                ),
+                ast.Compare(
+                    ast.Call(ast.Attribute(v, "bit_length", ast.Load()), [], []),
+                    [ast.Gt()],
+                    [ast.Constant(MAX_INT_BITS)],
+                ),
+            ],
+        )
+        self.stmts.append(ast.If(is_float, [ast.If(not_finite, bad, [])], [ast.If(too_big, bad, [])]))
+        return v
+
+    def node(self, term: Term) -> ast.expr:  # noqa: C901, PLR0911 - one return per kind of node
+        """The Python expression computing ``term`` (a small term: it recurses)."""
         value = _fold(term)
         if value is not None:
             return ast.Constant(value) if value >= 0 else ast.UnaryOp(ast.USub(), ast.Constant(-value))
@@ -286,13 +513,13 @@ class _Builder:
         if len(args) > 2 or name not in table:
             raise ArithError(f"unknown arithmetic function {name}/{len(args)}")
         if len(args) == 1:
-            operand = self.expr(args[0])
+            operand = self.node(args[0])
             if name == "-":
                 return ast.UnaryOp(ast.USub(), operand)
             if name == "+":
                 return operand
             return ast.Call(self.global_name(table[name]), [operand], [])
-        left, right = self.expr(args[0]), self.expr(args[1])
+        left, right = self.node(args[0]), self.node(args[1])
         divisor = _fold(args[1])
         if name in _BIN_OPS:
             return ast.BinOp(left, _BIN_OPS[name], right)
@@ -332,12 +559,22 @@ def _cached(key: tuple[Any, ...], make: Callable[[], Callable[[Env], Any]]) -> C
 
 
 def _typed(term: Term) -> Any:
-    """A key for ``term`` that tells ``1`` from ``1.0`` (they are equal, and hash alike)."""
-    if isinstance(term, Compound):
-        return (term.functor, *(_typed(a) for a in term.args))
-    if isinstance(term, Atom | Var):
-        return (type(term), term.name)
-    return (type(term), term)
+    """A key for ``term`` that tells ``1`` from ``1.0`` (they are equal, and hash alike).
+
+    The term's nodes in prefix order, each with its type, and a compound's arity.
+    """
+    key: list[Any] = []
+    stack = [term]
+    while stack:
+        t = stack.pop()
+        if isinstance(t, Compound):
+            key += [Compound, t.functor, len(t.args)]
+            stack.extend(reversed(t.args))
+        elif isinstance(t, Atom | Var):
+            key += [type(t), t.name]
+        else:
+            key += [type(t), t]
+    return tuple(key)
 
 
 def _slots(

@@ -10,10 +10,16 @@ and compound terms. Two conventions follow from that:
 
 ``str()`` of any term, goal or clause is source text that parses back to an
 equal value (positions aside).
+
+Terms may be of any size: a list of a million items, a term nested a million
+deep. So nothing here recurses on the Python stack: every walk over a term
+(printing, comparing, hashing, converting, listing its variables) keeps its
+own stack.
 """
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -67,9 +73,13 @@ class Var:
         return self.name
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class Compound:
-    """A functor applied to one or more arguments, e.g. ``goto(o109)``."""
+    """A functor applied to one or more arguments, e.g. ``goto(o109)``.
+
+    Equality, hashing and ``repr`` are written out (not the dataclass's own,
+    which recurse) so that terms of any depth compare, hash and print.
+    """
 
     functor: str
     args: tuple[Term, ...]
@@ -77,6 +87,22 @@ class Compound:
     def __str__(self) -> str:
         """The term in source syntax, operators written infix."""
         return format_term(self)
+
+    def __eq__(self, other: object) -> bool:
+        """Same functor and equal arguments (numbers compare as Python numbers do)."""
+        if self is other:
+            return True
+        if type(other) is not Compound:
+            return NotImplemented
+        return _equal(self, other)
+
+    def __hash__(self) -> int:
+        """A hash consistent with ``==``."""
+        return _hash(self)
+
+    def __repr__(self) -> str:
+        """``Compound(functor='f', args=(...))``, as the dataclass would write it."""
+        return _repr(self)
 
 
 Term: TypeAlias = Atom | Var | Compound | int | float
@@ -118,19 +144,37 @@ def to_term(value: object) -> Term:
     Terms pass through unchanged, and containers convert item by item. ``bool``
     is refused, because ``True`` would silently become the number 1.
     """
-    if isinstance(value, Atom | Var | Compound):
-        return value
-    if isinstance(value, bool):
-        raise TypeError("a bool is not a term; use the atoms true and false, or on and off")
-    if isinstance(value, int | float):
-        return value
-    if isinstance(value, str):
-        return Atom(value)
-    if isinstance(value, tuple):
-        return make_tuple(tuple(to_term(v) for v in value))
-    if isinstance(value, list):
-        return make_list([to_term(v) for v in value])
-    raise TypeError(f"cannot make a term of {type(value).__name__} {value!r}")
+    # Post-order with an explicit stack; ``path`` holds the containers being
+    # converted, so that a list containing itself is refused rather than followed forever.
+    done: list[Term] = []
+    path: set[int] = set()
+    stack: list[tuple[object, int]] = [(value, -1)]
+    while stack:
+        v, mark = stack.pop()
+        if mark >= 0:
+            path.discard(id(v))
+            items = done[mark:]
+            del done[mark:]
+            done.append(make_tuple(tuple(items)) if isinstance(v, tuple) else make_list(items))
+        elif isinstance(v, Atom | Var | Compound):
+            done.append(v)
+        elif isinstance(v, bool):
+            raise TypeError("a bool is not a term; use the atoms true and false, or on and off")
+        elif isinstance(v, int | float):
+            done.append(v)
+        elif isinstance(v, str):
+            done.append(Atom(v))
+        elif isinstance(v, tuple | list):
+            if isinstance(v, tuple) and len(v) < 2:
+                raise TypeError(f"a tuple term needs two or more items, got {len(v)}")
+            if id(v) in path:
+                raise TypeError("cannot make a term of a list or tuple that contains itself")
+            path.add(id(v))
+            stack.append((v, len(done)))
+            stack.extend((x, -1) for x in reversed(v))
+        else:
+            raise TypeError(f"cannot make a term of {type(v).__name__} {v!r}")
+    return done[0]
 
 
 def from_term(term: Term) -> object:
@@ -139,33 +183,119 @@ def from_term(term: Term) -> object:
     Atoms become ``str`` (``[]`` becomes the empty list), tuple and list terms
     become tuples and lists; any other compound term is returned as it is.
     """
-    if isinstance(term, Var):
-        raise ValueError(f"the term is not ground: variable {term.name}")  # noqa: TRY004 - a Var is a term, just not a ground one
-    if isinstance(term, Atom):
-        return [] if term == NIL else term.name
-    if isinstance(term, Compound):
-        if term.functor == TUPLE and len(term.args) >= 2:
-            return tuple(from_term(a) for a in term.args)
-        items, tail = list_items(term)
-        if items and tail == NIL:
-            return [from_term(i) for i in items]
-        for v in _variables(term):
-            raise ValueError(f"the term is not ground: variable {v.name}")
-        return term
-    return term
-
-
-def _variables(term: Term) -> Iterator[Var]:
-    if isinstance(term, Var):
-        yield term
-    elif isinstance(term, Compound):
-        for a in term.args:
-            yield from _variables(a)
+    for v in variables(term):
+        raise ValueError(f"the term is not ground: variable {v.name}")
+    # Post-order with an explicit stack: (term, converted children so far or None).
+    done: list[object] = []
+    stack: list[tuple[Term, int]] = [(term, -1)]
+    while stack:
+        t, mark = stack.pop()
+        if mark < 0:
+            if isinstance(t, Atom):
+                done.append([] if t.name == "[]" else t.name)
+            elif not isinstance(t, Compound):
+                done.append(t)
+            elif t.functor == TUPLE and len(t.args) >= 2:
+                stack.append((t, len(done)))
+                stack.extend((a, -1) for a in reversed(t.args))
+            else:
+                items, tail = list_items(t)
+                if items and tail == NIL:
+                    stack.append((t, len(done)))
+                    stack.extend((a, -1) for a in reversed(items))
+                else:
+                    done.append(t)
+        else:
+            children = done[mark:]
+            del done[mark:]
+            done.append(tuple(children) if isinstance(t, Compound) and t.functor == TUPLE else children)
+    return done[0]
 
 
 def variables(term: Term) -> Iterator[Var]:
     """Every variable occurrence in ``term``, left to right."""
-    return _variables(term)
+    stack = [term]
+    while stack:
+        t = stack.pop()
+        if type(t) is Compound:
+            stack.extend(reversed(t.args))
+        elif type(t) is Var:
+            yield t
+
+
+def is_ground(term: Term) -> bool:
+    """Whether ``term`` has no variable."""
+    for _ in variables(term):
+        return False
+    return True
+
+
+def deeper_than(term: Term, limit: int) -> bool:
+    """Whether ``term`` nests compound terms more than ``limit`` deep (a list of n items is n deep).
+
+    It stops looking as soon as it knows, so it is cheap on small terms.
+    """
+    stack: list[tuple[Term, int]] = [(term, 0)]
+    while stack:
+        t, depth = stack.pop()
+        if type(t) is Compound:
+            if depth >= limit:
+                return True
+            stack.extend((a, depth + 1) for a in t.args)
+    return False
+
+
+def _equal(a: Compound, b: Compound) -> bool:
+    stack: list[tuple[Term, Term]] = [(a, b)]
+    while stack:
+        x, y = stack.pop()
+        if x is y:
+            continue
+        if type(x) is Compound:
+            if type(y) is not Compound or x.functor != y.functor or len(x.args) != len(y.args):
+                return False
+            stack.extend(zip(x.args, y.args, strict=True))
+        elif type(y) is Compound or x != y:
+            return False
+    return True
+
+
+def _hash(term: Compound) -> int:
+    # Post-order: a compound's hash combines its functor's and its arguments' hashes.
+    hashes: list[int] = []
+    stack: list[tuple[Term, int]] = [(term, -1)]
+    while stack:
+        t, mark = stack.pop()
+        if type(t) is not Compound:
+            hashes.append(hash(t))
+        elif mark < 0:
+            stack.append((t, len(hashes)))
+            stack.extend((a, -1) for a in reversed(t.args))
+        else:
+            h = hash((t.functor, *hashes[mark:]))
+            del hashes[mark:]
+            hashes.append(h)
+    return hashes[0]
+
+
+def _repr(term: Compound) -> str:
+    out: list[str] = []
+    stack: list[object] = [term]
+    while stack:
+        t = stack.pop()
+        if type(t) is str:
+            out.append(t)
+        elif type(t) is Compound:
+            parts: list[object] = [f"Compound(functor={t.functor!r}, args=("]
+            for a in t.args:
+                parts += [a, ", "]
+            if len(t.args) > 1:
+                parts.pop()
+            parts.append("))")
+            stack.extend(reversed(parts))
+        else:
+            out.append(repr(t))
+    return "".join(out)
 
 
 # -- goals -------------------------------------------------------------------
@@ -197,9 +327,7 @@ class Conj:
 
     def __str__(self) -> str:
         """The conjunction, with ``,`` between goals."""
-        if not self.goals:
-            return "true"
-        return ", ".join(_goal_text(g, 1000) for g in self.goals)
+        return _goal_text(self, 1200)
 
 
 @dataclass(frozen=True, slots=True)
@@ -210,7 +338,7 @@ class Disj:
 
     def __str__(self) -> str:
         """The disjunction, with ``;`` between goals."""
-        return " ; ".join(_goal_text(g, 1099) for g in self.goals)
+        return _goal_text(self, 1200)
 
 
 @dataclass(frozen=True, slots=True)
@@ -223,7 +351,7 @@ class Not:
 
     def __str__(self) -> str:
         r"""The negation, written ``\+``."""
-        return "\\+ " + _goal_text(self.goal, 900)
+        return _goal_text(self, 1200)
 
 
 Goal: TypeAlias = Call | Conj | Disj | Not
@@ -232,14 +360,33 @@ _GOAL_PRIORITY = {Conj: 1000, Disj: 1100, Not: 900, Call: 0}
 
 
 def _goal_text(goal: Goal, max_priority: int) -> str:
-    text = str(goal)
-    if isinstance(goal, Conj) and len(goal.goals) == 1:
-        return _goal_text(goal.goals[0], max_priority)
-    if isinstance(goal, Conj) and not goal.goals:
-        return text
-    if _GOAL_PRIORITY[type(goal)] > max_priority:
-        return f"({text})"
-    return text
+    out: list[str] = []
+    stack: list[str | tuple[Goal, int]] = [(goal, max_priority)]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, str):
+            out.append(item)
+            continue
+        g, limit = item
+        while isinstance(g, Conj) and len(g.goals) == 1:
+            g = g.goals[0]
+        parts: list[str | tuple[Goal, int]]
+        if isinstance(g, Call):
+            out.append(format_term(g.term, 999))
+            continue
+        if isinstance(g, Conj):
+            if not g.goals:
+                out.append("true")
+                continue
+            parts = [x for sub in g.goals for x in (", ", (sub, 1000))][1:]
+        elif isinstance(g, Disj):
+            parts = [x for sub in g.goals for x in (" ; ", (sub, 1099))][1:]
+        else:
+            parts = ["\\+ ", (g.goal, 900)]
+        if _GOAL_PRIORITY[type(g)] > limit:
+            parts = ["(", *parts, ")"]
+        stack.extend(reversed(parts))
+    return "".join(out)
 
 
 def indicator(term: Term) -> str:
@@ -375,7 +522,7 @@ def _atom_text(name: str) -> str:
 
 def _priority(term: Term) -> int:
     if isinstance(term, int | float):
-        return 200 if term < 0 or repr(term).startswith("-") else 0
+        return 200 if term < 0 or (type(term) is float and math.copysign(1.0, term) < 0) else 0
     if isinstance(term, Compound):
         n = len(term.args)
         if n == 2 and term.functor in _INFIX:
@@ -385,32 +532,76 @@ def _priority(term: Term) -> int:
     return 0
 
 
+def _number_text(n: float) -> str:
+    try:
+        return repr(n)  # inf and nan have no literal and print as atoms
+    except ValueError:
+        # More digits than Python converts at once (its guard against slow
+        # conversions): written out a thousand digits at a time.
+        return _long_int_text(int(n))
+
+
+def _long_int_text(n: int) -> str:
+    sign, n = ("-", -n) if n < 0 else ("", n)
+    chunks: list[int] = []
+    while n:
+        n, chunk = divmod(n, 10**1000)
+        chunks.append(chunk)
+    return sign + str(chunks[-1]) + "".join(f"{c:01000d}" for c in reversed(chunks[:-1]))
+
+
 def format_term(term: Term, max_priority: int = 999) -> str:
     """``term`` in source syntax, in parentheses if its priority exceeds ``max_priority``."""
-    text = _format(term)
-    if _priority(term) > max_priority:
-        return f"({text})"
-    return text
+    out: list[str] = []
+    # Work items: text to write, or a term to write at a maximum priority.
+    stack: list[str | tuple[Term, int]] = [(term, max_priority)]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, str):
+            out.append(item)
+            continue
+        t, limit = item
+        if isinstance(t, Var):
+            out.append(t.name)
+        elif isinstance(t, Atom):
+            out.append(_atom_text(t.name))
+        elif not isinstance(t, Compound):
+            out.append(_number_text(t) if _priority(t) <= limit else f"({_number_text(t)})")
+        else:
+            parts = _parts(t)
+            if _priority(t) > limit:
+                parts = ["(", *parts, ")"]
+            stack.extend(reversed(parts))
+    return "".join(out)
 
 
-def _format(term: Term) -> str:  # noqa: PLR0911 - one return per kind of term
-    if isinstance(term, Var):
-        return term.name
-    if isinstance(term, Atom):
-        return _atom_text(term.name)
-    if isinstance(term, int | float):
-        return repr(term)  # inf and nan have no literal and print as atoms
+def _parts(term: Compound) -> list[str | tuple[Term, int]]:
+    """A compound term's text: its own text, and its arguments with their maximum priorities."""
     f, args = term.functor, term.args
+    parts: list[str | tuple[Term, int]] = []
     if f == TUPLE and len(args) >= 2:
-        return "(" + ", ".join(format_term(a) for a in args) + ")"
+        parts.append("(")
+        for a in args:
+            parts += [(a, 999), ", "]
+        parts[-1] = ")"
+        return parts
     if f == _CONS and len(args) == 2:
         items, tail = list_items(term)
-        inner = ", ".join(format_term(a) for a in items)
-        return f"[{inner}]" if tail == NIL else f"[{inner} | {format_term(tail)}]"
+        parts.append("[")
+        for a in items:
+            parts += [(a, 999), ", "]
+        parts.pop()
+        if tail != NIL:
+            parts += [" | ", (tail, 999)]
+        parts.append("]")
+        return parts
     if len(args) == 2 and f in _INFIX:
         _, left, right = _INFIX[f]
-        return f"{format_term(args[0], left)} {f} {format_term(args[1], right)}"
+        return [(args[0], left), f" {f} ", (args[1], right)]
     if len(args) == 1 and f in _PREFIX and _priority(term):
-        operand = format_term(args[0], _PREFIX[f])
-        return f"-{operand}" if f == "-" else f"{f} {operand}"
-    return _atom_text(f) + "(" + ", ".join(format_term(a) for a in args) + ")"
+        return ["-" if f == "-" else f"{f} ", (args[0], _PREFIX[f])]
+    parts += [_atom_text(f), "("]
+    for a in args:
+        parts += [(a, 999), ", "]
+    parts[-1] = ")"
+    return parts
