@@ -41,10 +41,25 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 
 from situated.rules import _arith
 from situated.rules._compile import too_deep, too_long
-from situated.rules._runtime import from_surface, index_key, to_python
+from situated.rules._runtime import from_surface, identical, index_key, to_python
 from situated.rules.errors import RuleRuntimeError
 from situated.rules.fluents import FluentStore, _History
-from situated.rules.terms import Atom, Call, Clause, Compound, Conj, Disj, Goal, Not, Term, Var, format_term
+from situated.rules.terms import (
+    Atom,
+    Call,
+    Clause,
+    Compound,
+    Conj,
+    Disj,
+    Goal,
+    Not,
+    Term,
+    Var,
+    deeper_than,
+    format_term,
+    is_ground,
+    variables,
+)
 
 if TYPE_CHECKING:
     from situated.rules._compile import Machine, Pred
@@ -100,7 +115,7 @@ def _same(a: Any, b: Any) -> bool:
     for x, y in zip(a, b):  # noqa: B905 - the lengths are equal
         if x is not y:
             tx = type(x)
-            if tx is not type(y) or (tx is tuple and not _same(x, y)) or (tx is not tuple and x != y):
+            if tx is not type(y) or (tx is tuple and not identical(x, y)) or (tx is not tuple and x != y):
                 return False
     return True
 
@@ -275,8 +290,8 @@ def _same_test(a: ast.expr, b: ast.expr) -> ast.expr:
             _is(a, b),
             _and(
                 _is(_call("type", a), _call("type", b)),
-                _eq(a, b),
-                ast.BoolOp(ast.Or(), [ast.UnaryOp(ast.Not(), _type_is(a, "tuple")), _call("_same", a, b)]),
+                # Tuples are compared by _same, not ==, which recurses on deep terms.
+                ast.IfExp(_type_is(a, "tuple"), _call("_same", a, b), _eq(a, b)),
             ),
         ],
     )
@@ -305,19 +320,16 @@ def _emit(steps: Steps, inner: list[ast.stmt]) -> list[ast.stmt]:
 
 
 def _ground(term: Term) -> bool:
-    if isinstance(term, Var):
-        return False
-    if isinstance(term, Compound):
-        return all(_ground(a) for a in term.args)
-    return True
+    return is_ground(term)
 
 
 def _vars(term: Term) -> Iterator[str]:
-    if isinstance(term, Var):
-        yield term.name
-    elif isinstance(term, Compound):
-        for a in term.args:
-            yield from _vars(a)
+    return (v.name for v in variables(term))
+
+
+# Terms nested deeper than this are not written out as Python code (Python's
+# compiler recurses on nested expressions): the closures build them.
+_DEEP = 32
 
 
 def _known(term: Term, b: Bound) -> bool:
@@ -527,7 +539,9 @@ class CodeGen:
             module = ast.fix_missing_locations(_Filled().visit(ast.Module([*fn.helpers, defn], [])))
             code = compile(module, f"<rules {fn.name}>", "exec")
             self.entries[key] = _Entry(fn.name, code, fn.deps, module)
-        except Unsupported:
+        except (Unsupported, RecursionError):
+            # RecursionError: a body too long for the generator's own recursion
+            # (one level a goal) or for Python's compiler; the closures run it.
             self.entries[key] = None
         finally:
             _INTS.pop()
@@ -757,6 +771,8 @@ class CodeGen:
 
     def build(self, term: Term, b: Bound) -> ast.expr:
         """The ground value of ``term``; Unsupported if a variable in it is not bound."""
+        if deeper_than(term, _DEEP):
+            raise Unsupported("a term too deep to write out")
         if isinstance(term, Var):
             local = b.get(term.name) if term.name != "_" else None
             if local is None:
@@ -768,6 +784,8 @@ class CodeGen:
 
     def match(self, fn: _Fn, value: ast.expr, pat: Term, b: Bound, steps: Steps) -> Bound:
         """Steps matching the ground ``value`` against ``pat``; the bindings after them."""
+        if deeper_than(pat, _DEEP):
+            raise Unsupported("a term too deep to write out")
         if isinstance(pat, Var):
             if pat.name == "_":
                 return b

@@ -28,7 +28,18 @@ from collections.abc import Callable, Iterator, Sequence
 from operator import itemgetter
 from typing import Any, TypeAlias
 
-from situated.rules._runtime import Ref, deref, from_surface, index_key, is_ground, resolve, undo, unify
+from situated.rules._runtime import (
+    Ref,
+    Slot,
+    deref,
+    from_surface,
+    index_key,
+    instantiate,
+    is_ground,
+    resolve,
+    undo,
+    unify,
+)
 from situated.rules.errors import RuleRuntimeError
 from situated.rules.fluents import FluentStore
 from situated.rules.terms import (
@@ -42,6 +53,7 @@ from situated.rules.terms import (
     Not,
     Term,
     Var,
+    deeper_than,
     format_term,
     variables,
 )
@@ -375,6 +387,12 @@ def _has_vars(term: Term) -> bool:
     return any(True for _ in variables(term))
 
 
+# Terms nested deeper than this are built and matched by one loop over a
+# template (instantiate, unify) rather than by nested closures, which would
+# recurse once per level when they run.
+_DEEP = 32
+
+
 class ClauseCompiler:
     """Compiles one clause (or query) against the engine's predicates."""
 
@@ -433,9 +451,23 @@ class ClauseCompiler:
             return _const_matcher(from_surface(pattern), trail)
         new = [v.name for v in variables(pattern) if v.name != "_" and v.name not in seen]
         new_slots = [self.slot(n) for n in dict.fromkeys(new)]
+        if deeper_than(pattern, _DEEP):
+            seen.update(new)
+            return self._deep_matcher(pattern, new_slots)
         subs = [self.head_matcher(a, seen) for a in pattern.args]
         build = self.builder(pattern)
         return _struct_matcher(pattern.functor, subs, build, new_slots, trail)
+
+    def _deep_matcher(self, pattern: Term, new_slots: list[int]) -> Matcher:
+        """A matcher of a head argument too deep for nested matchers: unification with its copy."""
+        trail, build = self.trail, self.builder(pattern)
+
+        def deep(a: Any, env: Env) -> bool:
+            for s in new_slots:
+                env[s] = Ref()
+            return unify(a, build(env), trail)
+
+        return deep
 
     def compile_head(self) -> tuple[Any, Callable[[tuple[Any, ...], Env], bool] | None]:
         """(first-argument key, head matcher); no matcher when the head is distinct variables.
@@ -458,7 +490,7 @@ class ClauseCompiler:
 
     # building terms from the environment
 
-    def builder(self, term: Term) -> Callable[[Env], Any]:
+    def builder(self, term: Term) -> Callable[[Env], Any]:  # noqa: PLR0911 - one return per kind of term
         """A closure building ``term`` from slots already set (a fresh Ref for each ``_``)."""
         if isinstance(term, Var):
             if term.name == "_":
@@ -467,6 +499,10 @@ class ClauseCompiler:
         if not isinstance(term, Compound) or not _has_vars(term):
             c = from_surface(term)
             return lambda env: c  # noqa: ARG005 - every closure of this kind takes the same arguments
+        if deeper_than(term, _DEEP):
+            slots = {v.name: Slot(self.slot(v.name)) for v in variables(term) if v.name != "_"}
+            template = from_surface(term, slots)
+            return lambda env: instantiate(template, env)
         f = term.functor
         subs = [self.builder(a) for a in term.args]
         if len(subs) == 1:
@@ -578,6 +614,23 @@ class ClauseCompiler:
             return bind_new
         if not isinstance(pattern, Compound) or not _has_vars(pattern):
             return _const_matcher(from_surface(pattern), trail)
+        if deeper_than(pattern, _DEEP):
+            names = [n for n in dict.fromkeys(v.name for v in variables(pattern)) if n != "_"]
+            fresh_slots = [self.slot(n) for n in names if n not in st.known and n not in st.maybe]
+            lazy_slots = [self.slot(n) for n in names if n in st.maybe]
+            st.known.update(names)
+            st.maybe.difference_update(names)
+            build = self.builder(pattern)
+
+            def deep(v: Any, env: Env) -> bool:
+                for s in fresh_slots:
+                    env[s] = Ref()
+                for s in lazy_slots:
+                    if env[s] is None:
+                        env[s] = Ref()
+                return unify(build(env), v, trail)
+
+            return deep
         f, n = pattern.functor, len(pattern.args) + 1
         subs = [self.value_matcher(a, st) for a in pattern.args]
         active = [(i + 1, mt) for i, mt in enumerate(subs) if mt is not None]

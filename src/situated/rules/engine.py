@@ -39,7 +39,7 @@ from situated.rules._compile import (
     ground_fact,
     mark_recursion,
 )
-from situated.rules._runtime import Ref, from_python, is_ground, resolve, to_python, undo
+from situated.rules._runtime import CyclicTermError, Ref, from_python, is_ground, resolve, to_python, undo
 from situated.rules.check import Diagnostic, check_program
 from situated.rules.errors import RuleLoadError, RuleRuntimeError, UndefinedPredicateError
 from situated.rules.fluents import FluentStore
@@ -512,6 +512,8 @@ class Engine:
                     made.append((f, v))
             except RecursionError as e:
                 raise _recursion_error(clause.source, clause.line, clause.column, e) from None
+            except CyclicTermError as e:
+                raise RuleRuntimeError(clause.source, clause.line, clause.column, f"assign: {e}") from None
             finally:
                 undo(trail, mark)
         return made
@@ -989,7 +991,7 @@ class Query:
         self._plan_now = tuple(n if n in bindings else None for n in names)
         return self._plan_now
 
-    def _answers(self, bindings: dict[str, object], mode: int) -> Any:
+    def _answers(self, bindings: dict[str, object], mode: int) -> Any:  # noqa: C901, PLR0912 - one handler per kind of error
         engine = self.engine
         m = engine._m  # noqa: SLF001 - the query is the engine's own helper
         if m.derived != m.version:
@@ -1027,6 +1029,8 @@ class Query:
                         break
         except RecursionError as e:
             raise _recursion_error("<query>", 1, 1, e) from None
+        except CyclicTermError as e:
+            raise RuleRuntimeError("<query>", 1, 1, f"{self.text}: {e}") from None
         finally:
             if len(trail) > mark:
                 undo(trail, mark)
