@@ -18,11 +18,12 @@ choices where Prologs differ:
 - ``^`` and ``**`` of an integer and a negative integer are floats
   (``2 ^ -1 =:= 0.5``), except for the bases 1 and -1, as in SWI-Prolog.
 - ``min`` and ``max`` of an integer and a float that are equal give the float.
-- Integers are limited to :data:`MAX_INT_BITS` bits, and a float that
-  overflows (or is not a number) is an error, where Python would give
-  ``inf`` or ``nan``: each result of ``is`` and each side of a comparison is
-  checked, and the large expressions that run on :class:`_Program` check
-  every step.
+- A float that overflows (or is not a number) is an error, where Python
+  would give ``inf`` or ``nan``; so is an integer product or power of more
+  than :data:`MAX_INT_BITS` bits (sums grow a bit a step, and integer
+  literals are bounded too). Each result of ``is`` and each side of a
+  comparison is checked; the large expressions that run on
+  :class:`_Program` check every step.
 """
 
 from __future__ import annotations
@@ -363,6 +364,18 @@ def _inline(term: Term) -> bool:
     return True
 
 
+def _has_products(term: Term) -> bool:
+    """Whether ``term`` multiplies inline (``*``, or ``^ 2`` written as a product)."""
+    stack = [term]
+    while stack:
+        t = stack.pop()
+        if type(t) is Compound:
+            if t.functor in {"*", "^", "**"}:
+                return True
+            stack.extend(t.args)
+    return False
+
+
 class _Program:
     """A large expression as a list of steps run on a stack of values, every result checked.
 
@@ -472,17 +485,21 @@ class _Builder:
             values = ast.Tuple([self.var(Var(n)) for n in names], ast.Load())
             return ast.Call(self.global_name(program), [values], [])
         value = self.node(term)
-        if isinstance(value, ast.Constant) or (
-            isinstance(value, ast.UnaryOp) and isinstance(value.operand, ast.Constant)
+        if (
+            isinstance(term, Var)
+            or isinstance(value, ast.Constant)
+            or (isinstance(value, ast.UnaryOp) and isinstance(value.operand, ast.Constant))
         ):
-            return value  # folded, and checked then
+            return value  # a value computed before (and checked then), or folded (and checked then)
         t = self.temp(value)
         v = ast.Name(t.id, ast.Load())
         bad: list[ast.stmt] = [ast.Raise(ast.Call(self.global_name(_bad_result), [v], []), None)]
-        is_float = ast.Compare(
-            ast.Call(ast.Name("type", ast.Load()), [v], []), [ast.Is()], [ast.Name("float", ast.Load())]
-        )
+        # v - v is 0 for an int and a finite float, nan for inf and nan: one test for both.
         not_finite = ast.Compare(ast.BinOp(v, ast.Sub(), v), [ast.NotEq()], [ast.Constant(0.0)])
+        if not _has_products(term):
+            # Sums of checked values grow a bit a step: only products are checked for size.
+            self.stmts.append(ast.If(not_finite, bad, []))
+            return v
         too_big = ast.BoolOp(
             ast.And(),
             [
@@ -496,7 +513,7 @@ class _Builder:
                 ),
             ],
         )
-        self.stmts.append(ast.If(is_float, [ast.If(not_finite, bad, [])], [ast.If(too_big, bad, [])]))
+        self.stmts.append(ast.If(ast.BoolOp(ast.Or(), [not_finite, too_big]), bad, []))
         return v
 
     def node(self, term: Term) -> ast.expr:  # noqa: C901, PLR0911 - one return per kind of node

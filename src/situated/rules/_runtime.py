@@ -78,14 +78,41 @@ class CyclicTermError(ValueError):
         super().__init__("a cyclic term (a variable bound to a term containing it) has no finite value")
 
 
-def unify(a: Any, b: Any, trail: Trail) -> bool:  # noqa: C901, PLR0912 - the hot path, inlined
+def unify(a: Any, b: Any, trail: Trail) -> bool:
     """Unify two terms, recording new bindings on ``trail``; no occurs check, like Prolog.
 
     Numbers unify only with numbers of the same type: ``1 = 1.0`` fails.
     Arguments wait on a list, not on Python's stack, so terms of any depth
     unify; cyclic terms unify as rational trees (as in SWI-Prolog).
     """
-    stack: list[Any] | None = None
+    while type(a) is Ref:
+        r = a.ref
+        if r is None:
+            break
+        a = r
+    while type(b) is Ref:
+        r = b.ref
+        if r is None:
+            break
+        b = r
+    if a is b:
+        return True
+    ta = type(a)
+    if ta is Ref:
+        a.ref = b
+        trail.append(a)
+        return True
+    if type(b) is Ref:
+        b.ref = a
+        trail.append(b)
+        return True
+    if ta is not tuple:
+        return ta is type(b) and a == b
+    return _unify_compound(a, b, trail)
+
+
+def _unify_compound(a: Any, b: Any, trail: Trail) -> bool:  # noqa: C901, PLR0912 - unify's loop, inlined
+    stack: list[Any] = []
     pairs = 0
     seen: set[tuple[int, int]] | None = None
     while True:
@@ -125,12 +152,9 @@ def unify(a: Any, b: Any, trail: Trail) -> bool:  # noqa: C901, PLR0912 - the ho
                         else:
                             seen.add(key)
                 if n > 1:
-                    if n > 2:
-                        if stack is None:
-                            stack = []
-                        for i in range(n - 1, 1, -1):
-                            stack.append(a[i])
-                            stack.append(b[i])
+                    for i in range(n - 1, 1, -1):
+                        stack.append(a[i])
+                        stack.append(b[i])
                     a = a[1]
                     b = b[1]
                     continue
@@ -408,6 +432,13 @@ def from_python(value: object) -> Any:  # noqa: C901, PLR0912 - one branch per k
     tv = type(value)
     if tv is str or tv is int or tv is float:
         return value
+    if tv is tuple and len(value) >= 2:  # type: ignore[arg-type]
+        for x in value:  # type: ignore[attr-defined]
+            tx = type(x)
+            if tx is not str and tx is not int and tx is not float:
+                break
+        else:  # the usual case, a tuple of numbers and atoms (a position)
+            return (TUPLE, *value)  # type: ignore[misc]
     done: list[Any] = []
     inside: set[int] = set()  # the containers being converted: one containing itself is refused
     work: list[Any] = [value]
