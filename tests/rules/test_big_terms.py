@@ -204,9 +204,8 @@ def test_deep_operator_chains_print_and_read_back(steps, repeats):
 
 def test_a_long_program_of_long_clauses_reads():
     """A program of many clauses, each with a long body and a long list, reads in one pass."""
-    clause = (
-        "p(X) <- " + ", ".join(f"q{i}(X)" for i in range(200)) + ", X = [" + ", ".join(["1"] * 200) + "].\n"
-    )
+    calls = ", ".join(f"q{i}(X)" for i in range(200))
+    clause = f"p(X) <- {calls}, X = [{', '.join(['1'] * 200)}].\n"
     program = parse_program(clause * 500)
     assert len(program.clauses) == 500
     body = program.clauses[-1].body
