@@ -440,3 +440,14 @@ def test_a_bare_group_shows_its_help(capsys, args):
     assert code == 2
     assert err.startswith("Usage: situated")
     assert "Commands:" in err and "situated: error" not in err
+
+
+@pytest.mark.parametrize("command", [["run"], ["rules", "check"], ["run", "--middle-rules"]])
+def test_an_input_that_is_a_fifo_is_refused_at_once(capsys, tmp_path: Path, command: list[str]):
+    """A world or rule file that is a FIFO is one line and exit 2; reading it never waits for a writer."""
+    fifo = tmp_path / "input"
+    os.mkfifo(fifo)
+    code, out, err = run_cli(capsys, *command, str(fifo), "--no-plot" if command[0] == "run" else "--")
+    assert code == 2, (out, err)
+    assert "regular file" in err
+    assert err.count("\n") == 1

@@ -171,14 +171,16 @@ def test_too_many_walls_or_too_large_a_file_is_refused(tmp_path: Path):
     big = tmp_path / "big.yaml"
     with big.open("wb") as f:
         f.truncate(MAX_WORLD_FILE_BYTES + 1)
-    with pytest.raises(SituatedError, match=r"big\.yaml: more than 16 MiB"):
+    with pytest.raises(
+        SituatedError, match=r"big\.yaml: 16,777,217 bytes; a world file may have at most 16,777,216"
+    ):
         load_scenario(big)
 
 
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        (b"walls: [\xff]\n", r"cannot read: not UTF-8 text"),
+        (b"walls: [\xff]\n", r":1:9: not UTF-8 text \(byte 0xff\)"),
         ("a: 1\n---\nb: 2\n", r":2:1: expected a single document"),
         ("walls: !!set {a: null}\n", r":1:8: unsupported tag"),
         ("locations: !!python/object:os.getcwd {}\n", r"unsupported tag|constructor"),

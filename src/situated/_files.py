@@ -22,6 +22,7 @@ import secrets
 import stat
 from collections.abc import Callable
 from pathlib import Path
+from typing import Literal, overload
 
 from situated.errors import SituatedError
 
@@ -124,8 +125,14 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
         raise
 
 
-def read_input(path: Path, *, what: str, limit: int) -> str:
-    """The text of the regular file ``path``, at most ``limit`` bytes of UTF-8; one-line errors otherwise.
+@overload
+def read_input(path: Path, *, what: str, limit: int, decode: Literal[True] = True) -> str: ...
+@overload
+def read_input(path: Path, *, what: str, limit: int, decode: Literal[False]) -> bytes: ...
+def read_input(path: Path, *, what: str, limit: int, decode: bool = True) -> str | bytes:
+    """The text of the regular file ``path``, at most ``limit`` bytes of UTF-8 (its bytes unless ``decode``).
+
+    Errors are one line.
 
     A FIFO or a device would block or never end (``/dev/zero``), so only a
     regular file is read, and never more than ``limit`` bytes of it: what a
@@ -157,6 +164,8 @@ def read_input(path: Path, *, what: str, limit: int) -> str:
     finally:
         os.close(fd)
     data = b"".join(chunks)
+    if not decode:
+        return data
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as err:

@@ -32,6 +32,7 @@ from typing import Annotated, Any, Final
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from situated._files import read_input
 from situated._yaml import load_yaml
 from situated.delivery import BodyConfig, MiddleConfig
 from situated.errors import SituatedError
@@ -178,25 +179,11 @@ def parse_scenario(data: Any, source: str) -> Scenario:
 
 
 def _read(path: Path) -> str:
-    """The file's text, refusing one too large before reading it all (it may be a device or a pipe)."""
-    source = str(path)
-    try:
-        with path.open("rb") as f:
-            raw = f.read(MAX_WORLD_FILE_BYTES + 1)
-    except FileNotFoundError:
+    """The file's text: a regular file of at most ``MAX_WORLD_FILE_BYTES`` (a FIFO or device is refused)."""
+    if not path.exists() and not path.is_symlink():
         shipped = ", ".join(SHIPPED_WORLDS)
-        raise SituatedError(f"{source}: no such world file (shipped worlds: {shipped})") from None
-    except OSError as err:
-        raise SituatedError(f"{source}: cannot read: {err.strerror or err}") from None
-    if len(raw) > MAX_WORLD_FILE_BYTES:
-        raise SituatedError(
-            f"{source}: more than {MAX_WORLD_FILE_BYTES // 2**20} MiB; a world file may be at most that large"
-        )
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        why = f"not UTF-8 text ({err.reason} at byte {err.start:,})"
-        raise SituatedError(f"{source}: cannot read: {why}") from None
+        raise SituatedError(f"{path}: no such world file (shipped worlds: {shipped})")
+    return read_input(path, what="world file", limit=MAX_WORLD_FILE_BYTES)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:

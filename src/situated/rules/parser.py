@@ -37,6 +37,8 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from situated._files import read_input
+from situated.errors import SituatedError
 from situated.rules._arith import MAX_INT_BITS
 from situated.rules.check import Diagnostic
 from situated.rules.errors import RuleLoadError, RuleSyntaxError
@@ -59,9 +61,11 @@ from situated.rules.terms import (
     make_list,
 )
 
-__all__ = ["MAX_GOAL_DEPTH", "load_program", "parse_program", "parse_query", "parse_term"]
+__all__ = ["MAX_FILE_BYTES", "MAX_GOAL_DEPTH", "load_program", "parse_program", "parse_query", "parse_term"]
 
 MAX_GOAL_DEPTH = 100
+#: The largest rule file read, in bytes.
+MAX_FILE_BYTES = 64 * 1024 * 1024
 """How deep negations, disjunctions and bracketed conjunctions may nest in one body.
 
 Goals are compiled and run by nested calls, so their nesting is bounded;
@@ -142,11 +146,11 @@ def parse_query(text: str, source: str = "<string>") -> Goal:
 def _read_text(path: str | Path) -> str:
     """The file's text; a file that is not UTF-8 is refused at its first bad byte."""
     try:
-        data = Path(path).read_bytes()
-    except OSError as e:
-        raise RuleLoadError(
-            [Diagnostic("error", str(path), 1, 1, f"cannot read the file: {e.strerror or e}")]
-        ) from None
+        # Only a regular file, and a bounded one: a FIFO would block and /dev/zero never end.
+        data = read_input(Path(path), what="rule file", limit=MAX_FILE_BYTES, decode=False)
+    except SituatedError as e:
+        message = str(e).removeprefix(f"{path}: ")
+        raise RuleLoadError([Diagnostic("error", str(path), 1, 1, message)]) from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
