@@ -1,13 +1,18 @@
 """How fast the live viewer is, in Debian's Chromium against a real `situated serve` on 127.0.0.1.
 
-Prints two figures:
+Prints three figures:
 
 * frames per second the page draws at normal speed (30 ticks/s) with a path of
   2,000 points or more, and the mean time one frame takes to draw;
 * ticks per second the server simulates at full speed while that page watches,
   next to the bare runner's speed on the same world in this process; each
   also per second of CPU time the process got, which says more than wall-clock
-  figures on a busy machine (the load average is printed too).
+  figures on a busy machine (the load average is printed too);
+* with ``--flood``, the normal-speed page's frames per second again while a
+  script floods the server from another connection, as fast as it can, with
+  timeline requests of the most rows allowed, then with ``add_wall`` messages
+  (reconnecting whenever the server closes it), and how many of its messages
+  the server carried out.
 
 The world is the default one with its plan repeated 1,000 times (about
 220,000 ticks). Whenever the plan is finished the page presses reset and play,
@@ -16,28 +21,35 @@ run (``ticks_run`` in its frames) goes on across resets. A far longer plan
 would measure mostly the Python top layer copying its ``to_do`` at each leg.
 ``--repeat`` takes several windows of each figure and prints their median.
 
-    python benchmarks/bench_web.py [--seconds 5] [--repeat 3]
+    python benchmarks/bench_web.py [--seconds 5] [--repeat 3] [--flood]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import os
 import signal
+import socket
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import yaml
 from playwright.sync_api import Page, sync_playwright
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect
 
 from situated.delivery import delivery_robot, plan_finished
 from situated.runner import Runner, StopReason
 from situated.scenario import load_scenario
+from situated.web.protocol import MAX_TIMELINE_ROWS
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = [
@@ -120,6 +132,143 @@ KEEP_RUNNING = """() => {
 }"""
 
 
+class Flood(NamedTuple):
+    """What a flooding connection got done."""
+
+    sent: int
+    """Messages it sent into its socket (the server reads them only as fast as its allowance lets it)."""
+    answered: int
+    """Replies it got: timelines, and errors (walls past the cap)."""
+    closed: int
+    """Times the server closed the connection for flooding."""
+
+
+#: Messages per second the flooding script sends (the issue that asked for the allowance saw 900).
+FLOOD_RATE = 1000.0
+
+
+class Flooder:
+    """A script on this machine sending one message over and over, reconnecting whenever closed.
+
+    The server stops reading a connection that sends faster than its allowance, so the script's
+    sends block; :meth:`stop` shuts its socket to end them.
+    """
+
+    def __init__(self, url: str, message: str) -> None:
+        """Start flooding the server at ``url`` with ``message`` from a thread."""
+        self.address = "ws" + url.removeprefix("http").rstrip("/") + "/ws"
+        self.message = message
+        self.sent = self.answered = self.closed = 0
+        self.stopping = threading.Event()
+        self.ws: Any = None
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _read(self, ws: Any) -> None:
+        with contextlib.suppress(ConnectionClosed):
+            for text in ws:
+                if json.loads(text)["type"] in {"timeline", "error"}:
+                    self.answered += 1
+
+    def _run(self) -> None:
+        while not self.stopping.is_set():
+            try:
+                with connect(self.address, max_queue=None) as ws:
+                    self.ws = ws
+                    threading.Thread(target=self._read, args=(ws,), daemon=True).start()
+                    start = time.perf_counter()
+                    while not self.stopping.is_set():
+                        ws.send(self.message)
+                        self.sent += 1
+                        # At FLOOD_RATE: as fast as it can would measure this script's share of the
+                        # machine's two cores more than the server.
+                        time.sleep(max(0.0, start + self.sent / FLOOD_RATE - time.perf_counter()))
+            except (ConnectionClosed, OSError):
+                if not self.stopping.is_set():
+                    self.closed += 1
+
+    def stop(self) -> Flood:
+        """Stop, and say what got done."""
+        self.stopping.set()
+        if self.ws is not None:
+            with contextlib.suppress(OSError):
+                self.ws.socket.shutdown(socket.SHUT_RDWR)
+        self.thread.join(30)
+        return Flood(self.sent, self.answered, self.closed)
+
+
+class Watched(NamedTuple):
+    """What the page got over a window."""
+
+    frames: float
+    """Frames received per second."""
+    drawn: float
+    """Frames drawn per second."""
+    ticks: float
+    """Ticks the simulation advanced per second, as the page's frames show it."""
+    server: float
+    """The server's CPU share, in cores."""
+
+
+def watch(page: Page, server: int, seconds: float) -> Watched:
+    """Frames the page received and drew, ticks simulated, and the server's CPU share over ``seconds``."""
+    read = (
+        "() => [window.situated.stats.framesReceived, window.situated.stats.frames,"
+        " window.situated.state.frame.ticks_run, performance.now()]"
+    )
+    r0, d0, k0, t0 = page.evaluate(read)
+    c0 = cpu_seconds(server)
+    time.sleep(seconds)
+    r1, d1, k1, t1 = page.evaluate(read)
+    wall = (t1 - t0) / 1000
+    return Watched((r1 - r0) / wall, (d1 - d0) / wall, (k1 - k0) / wall, (cpu_seconds(server) - c0) / wall)
+
+
+def flooded(page: Page, server: int, url: str, message: str, seconds: float) -> tuple[Watched, Flood]:
+    """What the page got while another connection flooded the server with ``message``."""
+    flooder = Flooder(url, message)
+    time.sleep(0.5)
+    watched = watch(page, server, seconds)
+    return watched, flooder.stop()
+
+
+def normal_speed(page: Page, seconds: float) -> None:
+    """Normal speed with a long path: run 2,000 ticks at once, then play at 30 ticks/s; print frames/s."""
+    js = page.evaluate
+    js("() => window.situated.send({type: 'step', ticks: 2000})")
+    page.wait_for_function("() => window.situated.state.path.n >= 2000", timeout=15000)
+    js("() => window.situated.send({type: 'speed', ticks_per_second: 30})")
+    js("() => window.situated.send({type: 'play'})")
+    time.sleep(1.0)
+    read = "() => [window.situated.stats.frames, window.situated.stats.drawMs, performance.now()]"
+    f0, d0, t0 = js(read)
+    time.sleep(seconds)
+    f1, d1, t1 = js(read)
+    n = js("() => window.situated.state.path.n")
+    fps = (f1 - f0) / ((t1 - t0) / 1000)
+    draw_ms = (d1 - d0) / max(1, f1 - f0)
+    print(f"normal speed: {fps:.1f} frames/s drawn, {n}-point path; {draw_ms:.2f} ms per frame")
+
+
+def print_floods(page: Page, server: int, url: str, seconds: float) -> None:
+    """The page at normal speed alone, then while a script floods the server with timelines, then walls."""
+    w = watch(page, server, seconds)
+    print(
+        f"normal speed, alone: {w.frames:.1f} frames/s received, {w.drawn:.1f} drawn; {w.ticks:.1f} ticks/s;"
+        f" server CPU {w.server:.0%} of a core"
+    )
+    rows = {"type": "timeline", "level": "body", "first_row": 0, "count": MAX_TIMELINE_ROWS}
+    wall = {"type": "add_wall", "start": [300, 300], "end": [301, 301]}
+    for name, message in (("timeline", rows), ("add_wall", wall)):
+        w, f = flooded(page, server, url, json.dumps(message), seconds)
+        print(
+            f"normal speed, a script flooding with {name}: {w.frames:.1f} frames/s received,"
+            f" {w.drawn:.1f} drawn; {w.ticks:.1f} ticks/s; server CPU {w.server:.0%} of a core;"
+            f" the script sent {f.sent / seconds:,.0f} messages/s, {f.answered} carried out,"
+            f" and was disconnected {f.closed} times"
+        )
+
+
 class FullSpeed(NamedTuple):
     """One window at full speed."""
 
@@ -156,6 +305,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="length of each measurement")
     parser.add_argument("--repeat", type=int, default=1, help="windows per figure; the median is printed")
+    parser.add_argument("--flood", action="store_true", help="the page while a script floods the server")
     args = parser.parse_args()
     seconds, repeat = args.seconds, max(1, args.repeat)
     print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} CPUs")
@@ -175,23 +325,9 @@ def main() -> None:
                 page.wait_for_function("() => window.situated && window.situated.state.frame", timeout=15000)
                 js = page.evaluate
 
-                # Normal speed with a long path: run 2,000 ticks at once, then play at 30 ticks/s.
-                js("() => window.situated.send({type: 'step', ticks: 2000})")
-                page.wait_for_function("() => window.situated.state.path.n >= 2000", timeout=15000)
-                js("() => window.situated.send({type: 'speed', ticks_per_second: 30})")
-                js("() => window.situated.send({type: 'play'})")
-                time.sleep(1.0)
-                f0, d0, t0 = js(
-                    "() => [window.situated.stats.frames, window.situated.stats.drawMs, performance.now()]"
-                )
-                time.sleep(seconds)
-                f1, d1, t1 = js(
-                    "() => [window.situated.stats.frames, window.situated.stats.drawMs, performance.now()]"
-                )
-                n = js("() => window.situated.state.path.n")
-                fps = (f1 - f0) / ((t1 - t0) / 1000)
-                draw_ms = (d1 - d0) / max(1, f1 - f0)
-                print(f"normal speed: {fps:.1f} frames/s drawn, {n}-point path; {draw_ms:.2f} ms per frame")
+                normal_speed(page, seconds)
+                if args.flood:
+                    print_floods(page, server.pid, url, seconds)
 
                 # Full speed with the same page watching.
                 js(KEEP_RUNNING)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 from typing import Any
 
@@ -20,9 +21,11 @@ from webtools import (
     session_for,
 )
 
-from situated.web import Session, create_app
-from situated.web.limits import Limits
+from situated.web import Session, create_app, server
+from situated.web import session as session_module
+from situated.web.limits import Allowance, Limits
 from situated.web.protocol import MAX_TIMELINE_ROWS
+from situated.web.session import Status
 from strategies import host_names
 
 #: Every route the server has.
@@ -35,8 +38,6 @@ REBOUND = [
     "localhost.evil",
     "[::2]:8765",
 ]
-#: Limits that count messages only, with no refill: what a page is let do does not depend on time.
-COUNTED = Limits(rate=0, burst=20, units_per_cpu_second=0)
 
 
 def session_with(limits: Limits, **kwargs: Any) -> Session:
@@ -110,53 +111,19 @@ def timeline(ref: int) -> str:
     )
 
 
-def notices(ws: Any, until_refused: int) -> list[dict[str, Any]]:
-    """Every message until the error that counts ``until_refused`` refused messages."""
-    seen = []
-    for _ in range(until_refused + 1000):  # at worst a notice for each refused message
-        m = next_message(ws)
-        seen.append(m)
-        if m["type"] == "error" and f"{until_refused} refused" in m["message"]:
-            return seen
-    raise AssertionError(f"no notice of {until_refused} refused messages")
-
-
-def test_messages_beyond_the_allowance_are_refused_unread():
-    """A page sending more than its allowance is answered for that many; the rest are counted in notices."""
-    with local_client(create_app(session_with(COUNTED))) as client, client.websocket_connect("/ws") as ws:
-        receive(ws, "frame")
-        for k in range(100):
-            ws.send_text(timeline(k))
-        seen = notices(ws, until_refused=100 - COUNTED.burst)
-    answered = [m["first_row"] for m in seen if m["type"] == "timeline"]
-    assert len(answered) == COUNTED.burst
-    errors = [m for m in seen if m["type"] == "error"]
-    assert all("too many messages" in m["message"] for m in errors)
-
-
-def test_refusals_waiting_to_be_sent_are_told_as_one():
-    """A notice still waiting in a page's queue is brought up to date instead of queueing another."""
-    watcher = session_for().attach()
-    for n in (1, 2, 3):
-        watcher.post_notice({"type": "error", "message": f"{n} refused", "ref": None})
-    assert [m["message"] for m in watcher.outbox] == ["3 refused"]
-    watcher.outbox.popleft()  # sent
-    watcher.post_notice({"type": "error", "message": "4 refused", "ref": None})
-    assert [m["message"] for m in watcher.outbox] == ["4 refused"]
-
-
 def test_a_flooding_page_does_not_slow_the_others():
     """While one page floods the server, another page's steps are all answered, in order, each with its frame.
 
-    The flooder's requests are carried out only up to its allowance (counted in messages here, so
-    that nothing depends on time), so the server does no more work for it however many it sends.
+    The flooder's requests are carried out only up to its allowance (counted in messages here, with
+    no refill, so that nothing depends on time), and the rest wait in its own connection unread, so
+    the server does no more work for it however many it sends.
     """
-    limits = Limits(rate=0, burst=50, units_per_cpu_second=0, refused_in_a_row=10**6)
+    limits = Limits(rate=0, burst=50, units_per_cpu_second=0, patience=1e9)
     session = session_with(limits)
     rows_made = 0
     make_rows = session.timeline
 
-    def counted(level: str, first_row: int, count: int) -> dict[str, Any]:
+    def counted(level: str, first_row: int | None, count: int) -> dict[str, Any]:
         nonlocal rows_made
         reply = make_rows(level, first_row, count)
         rows_made += len(reply["rows"])
@@ -169,29 +136,71 @@ def test_a_flooding_page_does_not_slow_the_others():
         client.websocket_connect("/ws") as flood,
     ):
         receive(good, "frame")
-        receive(flood, "frame")
-        request(good, {"type": "step", "ticks": 200})  # rows for the flooder to ask for
+        request(good, {"type": "step", "ticks": 300})  # rows for the flooder to ask for
         for k in range(3000):
-            wall = {"type": "add_wall", "start": [k, 50], "end": [k, 51]}
-            flood.send_text(timeline(k) if k % 3 else json.dumps(wall))
+            flood.send_text(timeline(k))
+        answered = [receive(flood, "timeline")["first_row"] for _ in range(limits.burst)]
         ticks = []
         for step in range(1, 31):
             good.send_text(json.dumps({"type": "step", "ref": step}))
             # Only the good page steps the run, so a frame at exactly this tick must come.
-            ticks.append(frame_where(good, lambda f, t=200 + step: f["tick"] == t)["tick"])
-        notices(flood, until_refused=3000 - limits.burst)
-    assert ticks == list(range(201, 231))
-    accepted_walls = len(session.world.walls)
-    assert rows_made + accepted_walls * MAX_TIMELINE_ROWS <= limits.burst * MAX_TIMELINE_ROWS
-    assert accepted_walls <= limits.burst
+            ticks.append(frame_where(good, lambda f, t=300 + step: f["tick"] == t)["tick"])
+        newest = {"type": "timeline", "level": "top", "first_row": None, "count": 3}
+        timelines = request(good, newest, "timeline")
+    assert ticks == list(range(301, 331))
+    assert [row[0] for row in timelines["rows"]] == [328, 329, 330]
+    assert answered == [0] * limits.burst
+    # Every request the good page made was answered; of the flooder's, its allowance's worth.
+    assert rows_made == limits.burst * MAX_TIMELINE_ROWS + 3
+
+
+def test_a_page_that_never_stops_sending_cannot_hold_the_event_loop(monkeypatch):
+    """A page whose next message is always there already still lets the simulation run between messages.
+
+    Reading a message that is waiting does not suspend, so without a turn of the loop between
+    messages the page would hold the loop for as long as it kept sending.
+    """
+    monkeypatch.setattr(session_module, "SLICE_SECONDS", 0.001)
+    session = session_with(Limits(units_per_cpu_second=0, burst=10**6), speed=None)
+    slices = 0
+    run_slice = session._full_speed_slice
+
+    def counted() -> None:
+        nonlocal slices
+        slices += 1
+        run_slice()
+
+    monkeypatch.setattr(session, "_full_speed_slice", counted)
+
+    class Flooding:
+        """A page with 100 messages waiting, then gone."""
+
+        def __init__(self) -> None:
+            self.left = 100
+
+        async def receive(self) -> dict[str, Any]:
+            self.left -= 1
+            if self.left < 0:
+                return {"type": "websocket.disconnect"}
+            return {"type": "websocket.receive", "text": '{"type": "speed", "ticks_per_second": null}'}
+
+    async def flood() -> None:
+        loop = asyncio.create_task(session.run())
+        session.status = Status.PLAYING
+        watcher = session.attach()
+        await server._receive_messages(Flooding(), session, watcher, Allowance(session.limits))  # type: ignore[arg-type]
+        loop.cancel()
+
+    asyncio.run(flood())
+    assert slices >= 50  # a slice, as a rule, between any two of its 100 messages
 
 
 def test_a_page_that_goes_on_flooding_is_disconnected_with_the_reason():
-    """After many messages refused in a row, the server closes the page's connection and says why."""
-    limits = Limits(rate=0, burst=5, units_per_cpu_second=0, refused_in_a_row=50)
+    """A page held back for the patience in all, its allowance never full again, is closed with the reason."""
+    limits = Limits(rate=100, burst=200, units_per_cpu_second=0, patience=0.3)
     with local_client(create_app(session_with(limits))) as client, client.websocket_connect("/ws") as ws:
         receive(ws, "frame")
-        for k in range(60):
+        for k in range(400):  # 200 at once, then one every 10 ms: the patience is spent after 30 more
             ws.send_text(json.dumps({"type": "play", "ref": k}))
         with pytest.raises(WebSocketDisconnect) as closed:
             receive(ws, "anything but frames and errors")

@@ -43,6 +43,20 @@ def test_the_allowance_refills_at_its_rate_up_to_its_burst():
     assert sum(send(a) for _ in range(10)) == 3
 
 
+def test_the_allowance_says_whether_it_was_full():
+    """A page that keeps sending never lets its bucket fill; one that stops long enough does."""
+    a, clock = allowance(Limits(rate=10, burst=5))
+    assert send(a)
+    assert a.full  # a new page's bucket is full
+    for _ in range(50):  # flooding: a message is admitted now and then as a unit comes back
+        clock.now += 0.01
+        send(a)
+        assert not a.full
+    clock.now += 0.5
+    assert send(a)
+    assert a.full
+
+
 def test_messages_are_charged_for_the_servers_time():
     """A message that takes the server 10 ms costs 11 units; the bucket may go into debt for the last one."""
     work = Clock()

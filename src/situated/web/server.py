@@ -219,7 +219,8 @@ class _Handlers:
             # failed handshake, without the reason.
             await websocket.accept()
             reason = f"too many pages are watching (at most {session.limits.pages}); close one and reload"
-            await websocket.close(code=TRY_AGAIN_LATER, reason=reason)
+            with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):  # gone meanwhile
+                await websocket.close(code=TRY_AGAIN_LATER, reason=reason)
             return
         await websocket.accept()
         watcher = session.attach()
@@ -262,12 +263,18 @@ async def _receive_messages(
 ) -> None:
     """Apply each message from the page; a bad one is answered with an error and changes nothing.
 
-    A message beyond the page's allowance is refused unread: the page is told how many were,
-    in one error that grows while it waits to be sent. A page that goes on regardless is
-    disconnected with the reason.
+    A message beyond the page's allowance is held until the allowance has a unit for it, and
+    the page is not read meanwhile (see :mod:`situated.web.limits`). A page held back for
+    :attr:`~situated.web.limits.Limits.patience` seconds in all, its allowance never full in
+    between, is disconnected with the reason.
     """
     limits = session.limits
+    held = 0.0  # seconds this page's messages were held since its allowance was last full
     while True:
+        # A turn of the event loop for everyone else between any two messages: a receive finds
+        # the next message waiting, without suspending, as long as the page keeps sending, so a
+        # page sending fast enough would otherwise hold the loop, and the simulation, for ever.
+        await asyncio.sleep(0)
         event = await websocket.receive()
         if event["type"] == "websocket.disconnect":
             return
@@ -276,24 +283,18 @@ async def _receive_messages(
             text = event.get("bytes")
         if text is None:
             continue
-        if not allowance.admit():
-            watcher.refused += 1
-            if watcher.refused >= limits.refused_in_a_row:
-                reason = f"too many messages: {watcher.refused} refused in a row"
-                await websocket.close(code=POLICY_VIOLATION, reason=reason)
+        while (delay := allowance.delay()) > 0:
+            if held >= limits.patience:
+                reason = f"too many messages: held back {held:.0f} s in all; reload to connect again"
+                with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):  # gone meanwhile
+                    await websocket.close(code=POLICY_VIOLATION, reason=reason)
                 return
-            watcher.post_notice(
-                {
-                    "type": "error",
-                    "message": (
-                        f"too many messages: {watcher.refused} refused since the last one carried out"
-                        f" (a page may send {limits.rate:g} a second, fewer if they take the server long)"
-                    ),
-                    "ref": None,
-                }
-            )
-            continue
-        watcher.refused = 0
+            wait = min(delay, limits.patience - held, 1.0)
+            await asyncio.sleep(wait)
+            held += wait
+        if allowance.full:
+            held = 0.0
+        allowance.admit()
         try:
             _carry_out(text, session, watcher)
         finally:

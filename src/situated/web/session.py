@@ -118,27 +118,11 @@ class Watcher:
         self.epoch = -1  # the run (since the last reset) its path belongs to
         self.path_tick = 0  # the last tick whose path point it has
         self.world_version = -1
-        self.refused = 0  # messages refused in a row for the page's allowance
-        self._notice: dict[str, Any] | None = None
 
     def post(self, message: dict[str, Any]) -> None:
         """Queue a reply; the oldest is dropped if the page is too far behind."""
         self.outbox.append(message)
         self.wake.set()
-
-    def post_notice(self, message: dict[str, Any]) -> None:
-        """Queue a message that takes the place of the last notice, if that one is still waiting.
-
-        A page refused message after message is told once, with the count so far, instead of
-        being sent as many errors as it sent messages.
-        """
-        notice = self._notice
-        if notice is not None and any(m is notice for m in self.outbox):
-            notice.clear()
-            notice.update(message)
-            return
-        self._notice = dict(message)
-        self.post(self._notice)
 
     def notify(self) -> None:
         """Mark a frame as due."""
@@ -529,6 +513,7 @@ class Session:
                 "max_walls": self.limits.walls,
                 "max_locations": self.limits.locations,
                 "messages_per_second": self.limits.rate,
+                "burst": self.limits.burst,
             },
             "speed": self.speed,
             "normal_speed": NORMAL_SPEED,
