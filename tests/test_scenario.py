@@ -206,3 +206,15 @@ def test_the_world_file_reader_reads_what_pyyaml_reads(value, flow, repeat):
     data = {"first": value, "again": value} if repeat else value  # one object twice: an anchor and an alias
     text = yaml.safe_dump(data, default_flow_style=flow, allow_unicode=True)
     assert load_yaml(text, "v.yaml") == yaml.safe_load(text)
+
+
+NUMBERS = (
+    "0 -0 +5 007 0o7 1_000 0x1f 0b11 12:30 1.5 -0.0 1. +1.25 1e3 1.0e+3 .5 1_0.5 00.5 .inf -.inf 190:20:30.15"
+)
+
+
+@pytest.mark.parametrize("text", [*NUMBERS.split(), "'5'", "!!str 5", "!!float 5", "5 # comment"])
+def test_numbers_read_as_pyyaml_reads_them(text: str):
+    """Each spelling of a number (YAML 1.1's octal, sexagesimal and the rest) has PyYAML's value and type."""
+    ours, theirs = load_yaml(text, "n.yaml"), yaml.safe_load(text)
+    assert (ours, type(ours)) == (theirs, type(theirs))

@@ -12,6 +12,7 @@ PyYAML's own resolver and safe constructors.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -32,6 +33,8 @@ _SEQ: Final = "tag:yaml.org,2002:seq"
 _MAP: Final = "tag:yaml.org,2002:map"
 _MERGE: Final = "tag:yaml.org,2002:merge"
 _COLLECTION_TAGS: Final = frozenset({_SEQ, _MAP, "tag:yaml.org,2002:set", "tag:yaml.org,2002:omap"})
+_DECIMAL_INT: Final = re.compile(r"[-+]?(?:0|[1-9][0-9]*)")
+_DECIMAL_FLOAT: Final = re.compile(r"[-+]?[0-9]+\.[0-9]*")
 
 
 class _MergeKey:
@@ -77,6 +80,15 @@ class _Loader(_Base):  # type: ignore[misc]  # PyYAML's loaders are untyped
 
     def scalar(self, event: Any) -> Any:
         tag = event.tag
+        if tag is None and event.implicit[0]:
+            # Most values of a world file are plain decimal numbers: these patterns are narrower than
+            # PyYAML's int and float, which it would resolve them to, and int() and float() give what
+            # its constructors would; the shortcut skips three calls per number.
+            value = event.value
+            if _DECIMAL_INT.fullmatch(value):
+                return int(value)
+            if _DECIMAL_FLOAT.fullmatch(value):
+                return float(value)
         if tag is None or tag == "!":
             tag = self.resolve(nodes.ScalarNode, event.value, event.implicit)
         if tag == _MERGE:
