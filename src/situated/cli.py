@@ -6,6 +6,8 @@ import json
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from itertools import compress, count, islice
+from operator import is_not
 from pathlib import Path
 from typing import Any
 
@@ -14,8 +16,9 @@ import click
 from situated.body import VirtualBody
 from situated.delivery import BodyPercept, PlanReport, delivery_robot, plan_finished
 from situated.errors import SituatedError
-from situated.runner import Runner
+from situated.runner import Boundary, Recorder, Runner
 from situated.scenario import Scenario, load_scenario
+from situated.trace import Trace
 
 __all__ = ["main"]
 
@@ -46,13 +49,38 @@ class RunSummary:
         }
 
 
-def summarise(runner: Runner[PlanReport]) -> RunSummary:
-    """Read arrivals, give-ups and the final pose off a finished run's traces."""
-    reports = runner.boundaries[-1].percepts
-    arrived = [(r.arrived, t) for t, r in reports.items() if r.arrived is not None]
-    gave_up = [(r.gave_up, t) for t, r in reports.items() if r.gave_up is not None]
+class PlanEvents:
+    """Arrivals and give-ups, collected from the top layer's reports as a run makes them.
+
+    A recorder for the runner, so that a run keeps its events and not its traces.
+    """
+
+    def __init__(self) -> None:
+        """Start with no events."""
+        self.arrived: list[tuple[str, int]] = []
+        self.gave_up: list[tuple[str, int]] = []
+
+    def record(self, _ticks: range, boundaries: tuple[Boundary, ...], /) -> None:
+        """Collect the events in the runner's latest chunk."""
+        reports: Trace[PlanReport] = boundaries[-1].percepts
+        data = reports.data
+        # Reports come in runs of one object (the quiet report, mostly): look at each run once.
+        starts = [0, *compress(count(1), map(is_not, islice(data, 1, None), data))]
+        for start, end in zip(starts, [*starts[1:], len(data)], strict=True):
+            r = data[start]
+            if r.arrived is None and r.gave_up is None:
+                continue
+            for t in reports.ticks[start:end]:
+                if r.arrived is not None:
+                    self.arrived.append((r.arrived, t))
+                if r.gave_up is not None:
+                    self.gave_up.append((r.gave_up, t))
+
+
+def summarise(runner: Runner[PlanReport], events: PlanEvents) -> RunSummary:
+    """The outcome of a finished run: its events, and the final pose."""
     body = runner.body.sense()
-    return RunSummary(arrived, gave_up, runner.tick, bool(body.crashed), body)
+    return RunSummary(events.arrived, events.gave_up, runner.tick, bool(body.crashed), body)
 
 
 def _parse_plan(text: str | None, scenario: Scenario) -> tuple[str, ...]:
@@ -200,18 +228,33 @@ def run(
             middle_period=middle_period,
             top_period=top_period * middle_period,
         )
-    runner = Runner(top)
-    runner.run(steps, plan_finished)
-    summary = summarise(runner)
-    # Outputs are written only after the run succeeded, each one whole or not at all.
-    if trace_path is not None:
-        from situated.tables import table_columns, write_table
-
-        write_table(trace_path, table_columns(runner.boundaries, runner.tick))
+    # The run keeps no traces: each output records what it needs as the run goes.
+    events = PlanEvents()
+    recorders: list[Recorder] = [events]
+    drawn = None
     if not no_plot:
+        from situated.plot import PathRecorder
+
+        drawn = PathRecorder()
+        recorders.append(drawn)
+
+    def simulate(*more: Recorder) -> Runner[PlanReport]:
+        runner = Runner(top, keep=0, recorders=[*recorders, *more])
+        runner.run(steps, plan_finished)
+        return runner
+
+    if trace_path is None:
+        runner = simulate()
+    else:
+        from situated.tables import record_table
+
+        # The trace is written as the run goes, and is whole (or left as it was) when it stops.
+        runner = record_table(trace_path, simulate)
+    summary = summarise(runner, events)
+    if drawn is not None:
         from situated.plot import plot_path as draw
 
-        draw(scenario.world, runner.boundaries[0].percepts.data, plot_path, crashed=summary.crashed)
+        draw(scenario.world, drawn, plot_path, crashed=summary.crashed)
     if as_json:
         click.echo(json.dumps(summary.as_json()))
         return

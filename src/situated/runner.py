@@ -1,4 +1,10 @@
-"""The runner: steps a hierarchy of layers on a body and records the traces between them."""
+"""The runner: steps a hierarchy of layers on a body and records the traces between them.
+
+By default a runner keeps every trace it records (``runner.boundaries``), which
+is what a notebook wants. A long run keeps only what its outputs need: it
+hands the traces to *recorders* (a file writer, a summary, a plot's path) a
+chunk of ticks at a time, and keeps none of them, or only the latest ticks.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +12,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
-from typing import Any, Generic, TypeVar
+from typing import Any, Final, Generic, Protocol, TypeVar
 
 from mypy_extensions import mypyc_attr
 
@@ -14,9 +20,14 @@ from situated.body import Body, VirtualBody, name_of, period_of
 from situated.layer import Layer, check_latency
 from situated.trace import FIRST_TICK, Trace
 
-__all__ = ["Boundary", "RunResult", "Runner", "StopReason", "levels_of"]
+__all__ = ["CHUNK_TICKS", "Boundary", "Recorder", "RunResult", "Runner", "StopReason", "levels_of"]
 
 R = TypeVar("R")
+
+#: The most ticks a runner with recorders (or a bounded ``keep``) runs before it hands them over.
+#: Big enough that handing over costs nothing per tick, small enough that a chunk of the
+#: delivery robot's traces takes a few megabytes.
+CHUNK_TICKS: Final = 1 << 15
 
 
 class StopReason(Enum):
@@ -44,6 +55,17 @@ class Boundary:
     def __reduce__(self) -> tuple[Any, ...]:
         """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
         return (Boundary, (self.lower, self.upper, self.percepts, self.commands))
+
+
+class Recorder(Protocol):
+    """Where a runner sends its traces as it makes them: a file writer, a summary, a plot's path."""
+
+    def record(self, ticks: range, boundaries: tuple[Boundary, ...], /) -> None:
+        """Take the traces of ``ticks``, the base ticks run since the last call, in order.
+
+        ``boundaries`` are the runner's, bottom first, with traces that hold
+        only the values recorded at ``ticks``.
+        """
 
 
 @mypyc_attr(native_class=False)  # generic dataclasses cannot be native classes
@@ -81,13 +103,43 @@ class Runner(Generic[R]):
     ``R`` is the type of the top layer's report (its percept for the runner).
     ``command`` is the command the runner gives the top layer every tick.
     Each layer's ``latency`` is read here, when the runner is built.
+
+    What is recorded goes to ``runner.boundaries``, and to each of
+    ``recorders`` a chunk of at most ``chunk`` ticks at a time; when
+    :meth:`run` returns, every recorder has had every tick run. ``keep``
+    bounds what ``runner.boundaries`` holds: ``None`` (the default) keeps
+    every tick, ``0`` none, and ``k`` at least the latest ``k`` ticks (trimmed
+    in steps, so up to about ``k // 8 + 1024`` more). ``record=False`` records
+    nothing at all, for speed; it takes no recorders.
     """
 
-    def __init__(self, top: VirtualBody[R, Any], *, record: bool = True, command: object = None) -> None:
+    def __init__(  # noqa: PLR0913 - the options are keyword-only
+        self,
+        top: VirtualBody[R, Any],
+        *,
+        record: bool = True,
+        command: object = None,
+        keep: int | None = None,
+        recorders: tuple[Recorder, ...] | list[Recorder] = (),
+        chunk: int = CHUNK_TICKS,
+    ) -> None:
         """Prepare to run ``top`` from tick 1."""
+        if keep is not None and keep < 0:
+            raise ValueError(f"keep must be a non-negative number of ticks or None, got {keep}")
+        if chunk < 1:
+            raise ValueError(f"chunk must be a positive number of ticks, got {chunk}")
+        if recorders and not record:
+            raise ValueError("a runner that does not record (record=False) has nothing for recorders")
         self.top = top
         self.record = record
         self.command = command
+        self.keep = keep
+        self.recorders = tuple(recorders)
+        self.chunk = chunk
+        # Recording in chunks costs a few calls a chunk; a runner that keeps everything for
+        # nobody else runs its loop straight through.
+        self._chunked = record and (keep is not None or bool(self.recorders))
+        self._trim_slack = 0 if keep is None else max(1024, keep // 8)
         self.body, self.layers = levels_of(top)
         below: VirtualBody[Any, Any] = self.body
         for layer in self.layers:
@@ -120,6 +172,7 @@ class Runner(Generic[R]):
                 layer.state = layer.initial_state()
         n = len(self.layers)
         self.tick = FIRST_TICK - 1
+        self._handed = self.tick  # the last tick the recorders have had
         self.report: R | None = None
         self._inbox: list[Any] = [None] * (n + 1)
         self._seen: list[Any] = [None] * n
@@ -153,10 +206,50 @@ class Runner(Generic[R]):
         self.run(1)
         return self.report
 
-    def run(self, max_ticks: int, until: Callable[[R], bool] | None = None) -> RunResult[R]:  # noqa: C901, PLR0912, PLR0915 - the tick loop is inlined for speed
+    def run(self, max_ticks: int, until: Callable[[R], bool] | None = None) -> RunResult[R]:
         """Run up to ``max_ticks`` ticks, stopping early after a tick at which ``until(report)`` holds."""
         if max_ticks < 0:
             raise ValueError(f"max_ticks must not be negative, got {max_ticks}")
+        if not self._chunked:
+            return self._run(max_ticks, until)
+        done = 0
+        reason = StopReason.TICK_LIMIT
+        while done < max_ticks:
+            room = self.chunk - (self.tick - self._handed)
+            result = self._run(min(max_ticks - done, room), until)
+            done += result.ticks
+            reason = result.reason
+            if reason is StopReason.UNTIL:
+                break
+            if self.tick - self._handed >= self.chunk:
+                self._hand_over()
+        self._hand_over()
+        return RunResult(done, self.tick, reason, self.report)
+
+    def _hand_over(self) -> None:
+        """Give the recorders the ticks since the last hand-over, then forget what ``keep`` lets go."""
+        last = self.tick
+        if last == self._handed:
+            return
+        ticks = range(self._handed + 1, last + 1)
+        if self.recorders:
+            since = self._handed
+            chunk = tuple(
+                Boundary(b.lower, b.upper, _after(b.percepts, since), _after_or_none(b.commands, since))
+                for b in self.boundaries
+            )
+            for recorder in self.recorders:
+                recorder.record(ticks, chunk)
+        self._handed = last
+        keep = self.keep
+        if keep is not None:
+            for b in self.boundaries:
+                _forget(b.percepts, last - keep, self._trim_slack)
+                if b.commands is not None:
+                    _forget(b.commands, last - keep, self._trim_slack)
+
+    def _run(self, max_ticks: int, until: Callable[[R], bool] | None) -> RunResult[R]:  # noqa: C901, PLR0912, PLR0915 - the tick loop is inlined for speed
+        """Run up to ``max_ticks`` ticks, recording into ``self.boundaries``."""
         if self._cycle == 1 and self._unroll and not self._delayed:
             return self._run_every_tick(max_ticks, until)
         layers = self.layers
@@ -273,3 +366,27 @@ class Runner(Generic[R]):
         self.tick = t
         self.report = report
         return RunResult(done, t, StopReason.UNTIL if stopped else StopReason.TICK_LIMIT, report)
+
+
+def _after(trace: Trace[Any], tick: int) -> Trace[Any]:
+    """A new trace of the values ``trace`` recorded after ``tick``."""
+    k = min(len(trace.data), max(0, (tick - trace.start) // trace.period + 1))
+    out: Trace[Any] = Trace(start=trace.start + k * trace.period, period=trace.period)
+    out.data = trace.data[k:]
+    return out
+
+
+def _after_or_none(trace: Trace[Any] | None, tick: int) -> Trace[Any] | None:
+    return None if trace is None else _after(trace, tick)
+
+
+def _forget(trace: Trace[Any], tick: int, slack: int) -> None:
+    """Drop the values ``trace`` recorded at ticks up to ``tick``, once there are more than ``slack``.
+
+    The list stays the same one, and dropping in steps keeps the cost of
+    moving it negligible when a runner is stepped a tick at a time.
+    """
+    k = min(len(trace.data), max(0, (tick - trace.start) // trace.period + 1))
+    if k > slack // trace.period:
+        del trace.data[:k]
+        trace.start += k * trace.period

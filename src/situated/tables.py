@@ -4,23 +4,40 @@ Column names are ``<level>.percept.<field>`` for what a level reported up and
 ``<level>.command[.<field>]`` for what it was told. A layer that runs every
 fifth tick has values in every fifth row and empty cells in between. The files
 open directly with ``pandas.read_csv`` or ``pandas.read_parquet``.
+
+:class:`TableWriter` writes the table while the run makes it: the runner hands
+it the traces a chunk of ticks at a time (see :class:`situated.Runner`'s
+``recorders``), and each chunk becomes a block of CSV rows or a Parquet row
+group, so a run of any length writes its trace in bounded memory.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
-from collections.abc import Iterable, Sequence
+import gc
+import os
+import tempfile
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from enum import Enum
+from itertools import accumulate, chain, compress, count, islice, repeat
+from operator import attrgetter, is_not, itemgetter, sub
 from pathlib import Path
+from typing import Any, Literal, TypeVar
 
 from situated._files import atomic_write
 from situated.errors import SituatedError
 from situated.runner import Boundary
 
-__all__ = ["Scalar", "flatten", "table_columns", "write_table"]
+__all__ = ["Scalar", "TableWriter", "flatten", "record_table", "table_columns", "write_table"]
 
 Scalar = bool | int | float | str | None
+Format = Literal["csv", "parquet"]
+T = TypeVar("T")
+
+_SCALARS = (bool, int, float, str, type(None))
+_SCALAR_TYPES = frozenset(_SCALARS)
 
 
 def flatten(value: object, prefix: str) -> dict[str, Scalar]:
@@ -48,47 +65,630 @@ def flatten(value: object, prefix: str) -> dict[str, Scalar]:
     return {prefix: repr(value)}
 
 
-def table_columns(boundaries: Sequence[Boundary], last_tick: int) -> dict[str, list[Scalar]]:
-    """The traces at ``boundaries`` as columns of equal length, one row per tick 1..last_tick."""
-    columns: dict[str, list[Scalar]] = {"tick": list(range(1, last_tick + 1))}
-    rows = last_tick
+class _Runs:
+    """How the rows of a column repeat a few distinct objects, the k-th of which has the cells at k.
+
+    Either in runs (``lengths[k]`` rows of object k, in order), or by
+    position (row i holds object ``positions[i]``).
+    """
+
+    __slots__ = ("_indices", "lengths", "positions")
+
+    def __init__(self, *, lengths: list[int] | None = None, positions: list[int] | None = None) -> None:
+        self.lengths, self.positions = lengths, positions
+        self._indices: Any = None
+
+    def expand(self, cells: Sequence[Any]) -> Sequence[Any]:
+        """A cell per row from a cell per object, in one C-level pass."""
+        if self.lengths is not None:
+            return list(chain.from_iterable(map(repeat, cells, self.lengths)))
+        assert self.positions is not None  # noqa: S101 - one of the two is always given
+        if len(self.positions) == 1:
+            return [cells[self.positions[0]]]
+        gathered: Sequence[Any] = itemgetter(*self.positions)(cells)
+        return gathered
+
+    def take(self, pa: Any, cells: Any) -> Any:
+        """An Arrow array of a cell per row from an Arrow array of a cell per object."""
+        if self._indices is None:
+            if self.lengths is not None:
+                ends = pa.array(accumulate(self.lengths), pa.int32())
+                objects = pa.array(range(len(self.lengths)), pa.int32())
+                self._indices = pa.compute.run_end_decode(pa.RunEndEncodedArray.from_arrays(ends, objects))
+            else:
+                self._indices = pa.array(self.positions, pa.int32())
+        return cells.take(self._indices)
+
+
+class _Gathered:
+    """A column of a few distinct cells, one per object, and how its rows repeat them.
+
+    Kept this way until written, a column of constants is converted a
+    distinct cell at a time, and copied out once.
+    """
+
+    __slots__ = ("cells", "runs")
+
+    def __init__(self, cells: Sequence[Any], runs: _Runs) -> None:
+        self.cells, self.runs = cells, runs
+
+
+# The cells of a column: a sequence, one per value (None where a value lacks the column), or gathered.
+_Cells = Sequence[Any] | _Gathered
+# A column being built: the index of the first value that has it, where it sits inside that value
+# (field positions, outermost first), its cells, and the types of its cells when they are known.
+_Column = tuple[int, tuple[int, ...], _Cells, frozenset[type] | None]
+
+
+def _plain(cells: _Cells) -> Sequence[Any]:
+    return cells.runs.expand(cells.cells) if isinstance(cells, _Gathered) else cells
+
+
+def _ordered(columns: dict[str, _Column]) -> dict[str, _Column]:
+    # flatten() names a value's columns depth first, and a table lists columns in the order
+    # they first appear: sorting by (first value, position inside it) gives exactly that order.
+    return dict(sorted(columns.items(), key=lambda item: (item[1][0], item[1][1])))
+
+
+#: How many values :func:`_columns` looks at to guess whether a column repeats a few objects.
+_SAMPLE = 256
+
+
+def _columns(values: Sequence[Any], prefix: str) -> dict[str, _Column]:
+    """``flatten`` applied to every value, as columns: a whole field at a time, not a value at a time.
+
+    The result equals flattening each value and collecting the cells by
+    name (the tests check this), at the cost of a few C-level passes
+    (``zip``, ``map``) per field instead of a Python call per value.
+    """
+    sample = values[:_SAMPLE]
+    if set(map(type, sample)) <= _SCALAR_TYPES:
+        types = frozenset(map(type, values))
+        if types <= _SCALAR_TYPES:
+            return {prefix: (0, (), values, types)}
+        return _each(values, prefix, types)
+    if len(values) > _SAMPLE:
+        runs = 1 + sum(map(is_not, sample[1:], sample[:-1]))
+        if runs * 4 <= _SAMPLE or len(set(map(id, sample))) * 4 <= _SAMPLE:
+            return _shared(values, prefix)
+    return _each(values, prefix)
+
+
+def _shared(values: Sequence[Any], prefix: str) -> dict[str, _Column]:
+    """Columns of values that are a few objects over and over (constants, a goal held for a leg).
+
+    Each object is taken apart once, and its cells copied to the rows where
+    it recurs. Objects are told apart by identity (``values`` keeps them all
+    alive, so no two share an id): runs of one object, or else a few objects
+    in any order.
+    """
+    n = len(values)
+    changes = list(compress(count(1), map(is_not, islice(values, 1, None), values)))
+    if (len(changes) + 1) * 4 <= n:
+        starts = [0, *changes]
+        objects = [values[i] for i in starts]
+        runs = _Runs(lengths=list(map(sub, [*changes, n], starts)))
+        first_rows: Sequence[int] = starts
+    else:
+        ids = list(map(id, values))
+        distinct = dict(zip(ids, values, strict=True))
+        if len(distinct) * 4 > n:
+            return _each(values, prefix)
+        objects = list(distinct.values())
+        index = dict(zip(distinct, range(len(objects)), strict=True))
+        positions = list(map(index.__getitem__, ids))
+        runs = _Runs(positions=positions)
+        first_rows = [positions.index(k) for k in range(len(objects))]
+    return {
+        name: (first_rows[first], path, _Gathered(_plain(cells), runs), types)
+        for name, (first, path, cells, types) in _each(objects, prefix).items()
+    }
+
+
+def _each(values: Sequence[Any], prefix: str, types: frozenset[type] | None = None) -> dict[str, _Column]:
+    if types is None:
+        types = frozenset(map(type, values))
+    if len(types) == 1:
+        return _typed(next(iter(types)), values, prefix)
+    if all(issubclass(t, _SCALARS) for t in types):  # e.g. a name or None
+        return {prefix: (0, (), values, types)}
+    # Values of several kinds: build each kind's columns on its own values, then put them in place.
+    where: dict[type, list[int]] = {}
+    for i, t in enumerate(map(type, values)):
+        where.setdefault(t, []).append(i)
+    out: dict[str, list[Any]] = {}
+    for t, positions in where.items():
+        for name, (first, path, cells, _) in _typed(t, [values[i] for i in positions], prefix).items():
+            column = out.get(name)
+            if column is None:
+                column = out[name] = [positions[first], path, [None] * len(values)]
+            elif positions[first] < column[0]:
+                column[0], column[1] = positions[first], path
+            full = column[2]
+            for i, v in zip(positions, _plain(cells), strict=True):
+                full[i] = v
+    return _ordered({name: (c[0], c[1], c[2], None) for name, c in out.items()})
+
+
+def _nested(fields: Iterable[tuple[str, Sequence[Any]]], prefix: str) -> dict[str, _Column]:
+    out: dict[str, _Column] = {}
+    for j, (name, cells) in enumerate(fields):
+        for sub_name, (first, path, col, types) in _columns(cells, f"{prefix}.{name}").items():
+            out[sub_name] = (first, (j, *path), col, types)
+    return _ordered(out)
+
+
+def _typed(t: type, values: Sequence[Any], prefix: str) -> dict[str, _Column]:
+    """Columns for ``values``, all of type ``t``; the cases are flatten's, in its order."""
+    if issubclass(t, _SCALARS):
+        return {prefix: (0, (), values, frozenset({t}))}
+    if issubclass(t, Enum):
+        return _columns([m.value for m in values], prefix)
+    if dataclasses.is_dataclass(t):
+        names = [f.name for f in dataclasses.fields(t)]
+        return _nested(((name, list(map(attrgetter(name), values))) for name in names), prefix)
+    fields = getattr(t, "_fields", None)
+    if issubclass(t, tuple) and fields is not None:
+        return _nested(zip(fields, _unzip(values, len(fields)), strict=True), prefix)
+    if issubclass(t, tuple | list):
+        return _indexed(values, prefix)
+    return {prefix: (0, (), list(map(repr, values)), frozenset({str}))}
+
+
+def _unzip(rows: Sequence[Sequence[Any]], width: int) -> list[Sequence[Any]]:
+    """The columns of ``rows``, which all have ``width`` items."""
+    columns: list[Sequence[Any]] = list(zip(*rows))  # noqa: B905 - the rows' lengths were checked
+    return columns or [[] for _ in range(width)]
+
+
+def _indexed(values: Sequence[Sequence[Any]], prefix: str) -> dict[str, _Column]:
+    lengths = set(map(len, values))
+    if len(lengths) == 1:
+        width = lengths.pop()
+        return _nested(((str(j), col) for j, col in enumerate(_unzip(values, width))), prefix)
+    # Lists of different lengths: element j is a column of the values long enough to have one.
+    out: dict[str, _Column] = {}
+    for j in range(max(lengths)):
+        positions = [i for i, v in enumerate(values) if len(v) > j]
+        column = _columns([values[i][j] for i in positions], f"{prefix}.{j}")
+        for name, (first, path, cells, _) in column.items():
+            full: list[Scalar] = [None] * len(values)
+            for i, v in zip(positions, _plain(cells), strict=True):
+                full[i] = v
+            out[name] = (positions[first], (j, *path), full, None)
+    return _ordered(out)
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _TraceRows:
+    """One trace's columns over a range of rows: ``count`` values, every ``period`` rows from ``offset``."""
+
+    columns: dict[str, _Column]
+    count: int
+    offset: int
+    period: int
+    rows: int
+
+    def spread(self, cells: Sequence[Any], fill: object) -> Sequence[Any]:
+        """A cell per row from a cell per value; rows without a value hold ``fill``."""
+        if self.period == 1 and self.offset == 0 and self.count == self.rows:
+            return cells
+        out = [fill] * self.rows
+        out[self.offset : self.offset + self.count * self.period : self.period] = cells
+        return out
+
+    def take(self, pa: Any, cells: Any) -> Any:
+        """An Arrow array with a cell per row from one with a cell per value (null without a value)."""
+        if self.period == 1 and self.offset == 0 and self.count == self.rows:
+            return cells
+        indices: list[int | None] = [None] * self.rows
+        indices[self.offset : self.offset + self.count * self.period : self.period] = range(self.count)
+        return cells.take(pa.array(indices, pa.int32()))
+
+
+def _trace_rows(boundaries: Sequence[Boundary], first_tick: int, last_tick: int) -> list[_TraceRows]:
+    """Each trace's columns over the rows for ticks ``first_tick..last_tick``, trace by trace."""
+    rows = max(0, last_tick - first_tick + 1)
+    out: list[_TraceRows] = []
     for b in boundaries:
         traces = [("percept", b.percepts)]
         if b.commands is not None:
             traces.append(("command", b.commands))
         for kind, trace in traces:
-            prefix = f"{b.lower}.{kind}"
-            for tick, value in trace.items():
-                if not 1 <= tick <= rows:
-                    continue
-                for name, v in flatten(value, prefix).items():
-                    col = columns.get(name)
-                    if col is None:
-                        col = columns[name] = [None] * rows
-                    col[tick - 1] = v
+            start, period = trace.start, trace.period
+            # The values at ticks in range are data[lo:hi]; value k sits in row start + k * period - first.
+            lo = max(0, -((start - first_tick) // period))
+            hi = min(len(trace.data), (last_tick - start) // period + 1)
+            if lo >= hi:
+                out.append(_TraceRows({}, 0, 0, period, rows))
+                continue
+            columns = _columns(trace.data[lo:hi], f"{b.lower}.{kind}")
+            out.append(_TraceRows(columns, hi - lo, start + lo * period - first_tick, period, rows))
+    return out
+
+
+def table_columns(
+    boundaries: Sequence[Boundary], last_tick: int, *, first_tick: int = 1
+) -> dict[str, list[Scalar]]:
+    """The traces at ``boundaries`` as columns of equal length, one row per tick ``first_tick..last_tick``."""
+    return _table_columns_of(_trace_rows(boundaries, first_tick, last_tick), range(first_tick, last_tick + 1))
+
+
+def _table_columns_of(traces: list[_TraceRows], ticks: range) -> dict[str, list[Scalar]]:
+    """The columns of ``traces`` over the rows for ``ticks``, as :func:`table_columns` gives them."""
+    columns: dict[str, list[Scalar]] = {"tick": list(ticks)}
+    for trace in traces:
+        for name, (_, _, cells, _) in trace.columns.items():
+            spread = list(trace.spread(_plain(cells), None))
+            column = columns.get(name)
+            if column is None:
+                columns[name] = spread
+            else:  # two levels with one name: the later one's values win, as rows are filled in order
+                for i, v in enumerate(spread):
+                    if v is not None:
+                        column[i] = v
     return columns
+
+
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Pause the cyclic garbage collector while a chunk is converted.
+
+    Converting makes many containers and no cycles; the collector's passes,
+    triggered by the allocations, would walk the chunk's values again and
+    again and double the cost.
+    """
+    was_on = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_on:
+            gc.enable()
+
+
+def _format_of(path: Path) -> Format:
+    return "parquet" if path.suffix == ".parquet" else "csv"
+
+
+def _pyarrow(path: Path) -> tuple[Any, Any]:
+    try:
+        import pyarrow as pa
+        import pyarrow.compute
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise SituatedError(
+            f"{path}: writing Parquet needs pyarrow: pip install 'situated[parquet]'"
+        ) from None
+    return pa, pq
+
+
+def _arrow_table(pa: Any, path: Path, columns: Mapping[str, Sequence[Any]]) -> Any:
+    try:
+        return pa.table(columns)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError) as err:
+        raise SituatedError(f"{path}: a trace column does not fit one Parquet type: {err}") from None
+
+
+_NONE = type(None)
+_NEEDS_QUOTES = (",", '"', "\r", "\n")
+#: How :mod:`csv`'s writer writes values of these types: ``repr`` for floats, ``str`` for the rest.
+_FORMAT: dict[type, Callable[[Any], str]] = {float: float.__repr__, int: int.__repr__, bool: bool.__repr__}
+
+
+def _cell(value: Scalar) -> str:
+    """A value as :mod:`csv`'s writer writes it (before quoting)."""
+    if value is None:
+        return ""
+    if isinstance(value, str):
+        return value
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _quoted(cell: str) -> str:
+    if any(c in cell for c in _NEEDS_QUOTES):
+        return '"' + cell.replace('"', '""') + '"'
+    return cell
+
+
+def _csv_cells(column: Sequence[Any], types: frozenset[type] | None = None) -> Sequence[str]:
+    """A column of scalars as CSV cells, exactly as :mod:`csv`'s default writer writes them.
+
+    That writer formats each cell with a Python call, which costs more than
+    the simulation spends on a tick: this formats a column of one type with
+    one C-level ``map``, and quotes only in columns that have a character
+    that needs it.
+    """
+    if types is None:
+        types = frozenset(map(type, column))
+    if len(types) == 1:
+        t = next(iter(types))
+        if t in _FORMAT:
+            return list(map(_FORMAT[t], column))
+        if t is _NONE:
+            return [""] * len(column)
+    cells: Sequence[str] = column if types == {str} else list(map(_cell, column))
+    if types - _FORMAT.keys() - {_NONE}:  # strings, or reprs, may need quotes
+        joined = "".join(cells)
+        if any(c in joined for c in _NEEDS_QUOTES):
+            cells = list(map(_quoted, cells))
+    return cells
+
+
+def _csv_column(column: _Column) -> Sequence[str]:
+    """A column's CSV cells, a cell per value."""
+    _, _, cells, types = column
+    if isinstance(cells, _Gathered):
+        return cells.runs.expand(_csv_cells(cells.cells, types))
+    return _csv_cells(cells, types)
+
+
+def _csv_trace(trace: _TraceRows, names: list[str]) -> Sequence[str]:
+    """A trace's part of each CSV row: its cells for ``names`` joined, a string per row.
+
+    Joined a trace at a time, rows join a few strings instead of a cell per
+    column; a trace of a few objects over and over joins each object's
+    cells once.
+    """
+    gathered = [trace.columns.get(name) for name in names]
+    runs = {id(c[2].runs): c[2].runs for c in gathered if c is not None and isinstance(c[2], _Gathered)}
+    if len(runs) == 1 and all(c is None or isinstance(c[2], _Gathered) for c in gathered):
+        (shared,) = runs.values()
+        objects = len(next(c[2].cells for c in gathered if c is not None and isinstance(c[2], _Gathered)))
+        parts = [
+            [""] * objects if c is None or not isinstance(c[2], _Gathered) else _csv_cells(c[2].cells, c[3])
+            for c in gathered
+        ]
+        joined = shared.expand(list(map(",".join, zip(*parts, strict=True))))
+    else:
+        columns = [[""] * trace.count if c is None else _csv_column(c) for c in gathered]
+        joined = columns[0] if len(columns) == 1 else list(map(",".join, zip(*columns, strict=True)))
+    return trace.spread(joined, "," * (len(names) - 1))
+
+
+def _csv_block(columns: Iterable[Sequence[str]]) -> str:
+    """Rows of CSV for columns of cells, as ``csv.writer(...).writerows`` would write them."""
+    rows = zip(*columns)  # noqa: B905 - the columns have one length
+    return "\r\n".join(map(",".join, rows)) + "\r\n"
+
+
+def _write_csv(tmp: Path, columns: Mapping[str, Sequence[Any]]) -> None:
+    with tmp.open("w", newline="", encoding="utf-8") as fh:
+        csv.writer(fh).writerow(list(columns))
+        if columns and len(next(iter(columns.values()))):
+            fh.write(_csv_block(map(_csv_cells, columns.values())))
 
 
 def write_table(path: Path, columns: dict[str, list[Scalar]]) -> None:
     """Write ``columns`` as CSV, or as Parquet when ``path`` ends in ``.parquet``."""
-    if path.suffix == ".parquet":
-        try:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-        except ImportError:
-            raise SituatedError(
-                f"{path}: writing Parquet needs pyarrow: pip install 'situated[parquet]'"
-            ) from None
-        table = pa.table(columns)
+    if _format_of(path) == "parquet":
+        pa, pq = _pyarrow(path)
+        table = _arrow_table(pa, path, columns)
         atomic_write(path, lambda tmp: pq.write_table(table, tmp))
         return
-    names = list(columns)
-    rows: Iterable[Sequence[Scalar]] = zip(*(columns[n] for n in names), strict=True)
+    atomic_write(path, lambda tmp: _write_csv(tmp, columns))
 
-    def write_csv(tmp: Path) -> None:
-        with tmp.open("w", newline="", encoding="utf-8") as fh:
+
+def _arrow_column(pa: Any, column: _Column) -> Any:
+    """A column as an Arrow array, a cell per value; a gathered one is converted an object at a time."""
+    cells = column[2]
+    if isinstance(cells, _Gathered):
+        return cells.runs.take(pa, pa.array(cells.cells))
+    return pa.array(cells)
+
+
+class TableWriter:
+    """A recorder for :class:`situated.Runner` that writes the traces as a table while the run goes on.
+
+    Each chunk of ticks the runner hands over becomes a block of CSV rows or a
+    Parquet row group, so memory stays bounded however long the run. The file
+    holds the same table as :func:`table_columns` would for the whole run.
+    Call :meth:`close` after the run; use :func:`record_table` to get a file
+    that is whole or absent.
+
+    A column that first appears late in a run (a field that was ``None``
+    until then, say, or a Parquet type that must widen) cannot join a file
+    already begun: the writer then starts a new part beside ``path`` and
+    joins the parts, a block at a time, when it closes.
+    """
+
+    def __init__(self, path: Path, file_format: Format | None = None) -> None:
+        """Write to ``path`` (``file_format`` from its suffix unless given)."""
+        self.path = path
+        self.format: Format = file_format or _format_of(path)
+        if self.format == "parquet":
+            self._pa, self._pq = _pyarrow(path)
+        self._groups: list[dict[str, None]] = []  # every column seen so far, trace by trace
+        self._parts: list[Path] = []
+        self._schema: Any = None  # the current part's columns (CSV) or Arrow schema (Parquet)
+        self._out: Any = None  # the current part's open file (CSV) or ParquetWriter
+        self._closed = False
+
+    @property
+    def columns(self) -> list[str]:
+        """The table's column names so far, in order."""
+        names: dict[str, None] = {"tick": None}
+        for group in self._groups:
+            names.update(group)
+        return list(names)
+
+    def record(self, ticks: range, boundaries: tuple[Boundary, ...], /) -> None:
+        """Append the rows for ``ticks``, whose values ``boundaries`` hold (the runner's latest chunk)."""
+        if not ticks:
+            return
+        with _collector_paused():
+            traces = _trace_rows(boundaries, ticks[0], ticks[-1])
+            while len(self._groups) < len(traces):
+                self._groups.append({})
+            for seen, trace in zip(self._groups, traces, strict=False):
+                seen.update(dict.fromkeys(trace.columns))
+            if self.format == "csv":
+                self._record_csv(ticks, traces)
+            else:
+                self._record_parquet(ticks, traces)
+
+    def _shared_names(self) -> bool:
+        """Whether two traces have a column of the same name (two levels with one name)."""
+        return sum(map(len, self._groups)) != len(self.columns) - 1
+
+    def _new_part(self) -> Path:
+        self._finish_part()
+        if not self._parts:
+            path = self.path
+        else:
+            fd, name = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=self.path.parent)
+            os.close(fd)
+            path = Path(name)
+        self._parts.append(path)
+        return path
+
+    def _finish_part(self) -> None:
+        if self._out is not None:
+            self._out.close()
+            self._out = None
+
+    def _record_csv(self, ticks: range, traces: list[_TraceRows]) -> None:
+        names = self.columns
+        if names != self._schema:
+            self._schema = names
+            self._out = self._new_part().open("w", newline="", encoding="utf-8")
+            csv.writer(self._out).writerow(names)
+        if self._shared_names():  # cell by cell, as table_columns merges them
+            columns = _table_columns_of(traces, ticks)
+            self._out.write(_csv_block([_csv_cells(columns.get(n) or [None] * len(ticks)) for n in names]))
+            return
+        parts: list[Sequence[str]] = [list(map(str, ticks))]
+        for trace, seen in zip(traces, self._groups, strict=True):
+            if seen:
+                parts.append(_csv_trace(trace, list(seen)))
+        self._out.write(_csv_block(parts))
+
+    def _record_parquet(self, ticks: range, traces: list[_TraceRows]) -> None:
+        pa = self._pa
+        rows = len(ticks)
+        try:
+            if self._shared_names():
+                columns = _table_columns_of(traces, ticks)
+                arrays = {name: pa.array(cells) for name, cells in columns.items()}
+            else:
+                arrays = {"tick": pa.array(ticks, pa.int64())}
+                for trace in traces:
+                    for name, column in trace.columns.items():
+                        arrays[name] = trace.take(pa, _arrow_column(pa, column))
+        except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError) as err:
+            raise SituatedError(f"{self.path}: a trace column does not fit one Parquet type: {err}") from None
+        names = self.columns
+        table = pa.Table.from_arrays([arrays.get(n, pa.nulls(rows)) for n in names], names=names)
+        schema = self._schema
+        if schema is not None and table.schema.names == schema.names:
+            # What inferring the type of the whole column would give: an empty chunk takes the
+            # column's type, and whole numbers join a column of floats as floats.
+            double, whole = pa.float64(), pa.int64()
+            fits = [
+                b.type == a.type or pa.types.is_null(b.type) or (a.type == double and b.type == whole)
+                for a, b in zip(schema, table.schema, strict=True)
+            ]
+            if all(fits):
+                self._out.write_table(table.cast(schema))
+                return
+        self._schema = self._widened(table.schema)
+        self._out = self._pq.ParquetWriter(self._new_part(), self._schema)
+        self._out.write_table(table.cast(self._schema))
+
+    def _widened(self, schema: Any) -> Any:
+        """The schema that both the parts so far and a chunk of ``schema`` fit, as pyarrow would infer it."""
+        if self._schema is None:
+            return schema
+        pa = self._pa
+        try:
+            wide = pa.unify_schemas([self._schema, schema], promote_options="permissive")
+        except (pa.ArrowInvalid, pa.ArrowTypeError) as err:
+            raise SituatedError(f"{self.path}: a trace column does not fit one Parquet type: {err}") from None
+        return pa.schema([wide.field(name) for name in schema.names])
+
+    def close(self) -> None:
+        """Finish the file: join the parts if the columns changed during the run."""
+        if self._closed:
+            return
+        self._closed = True
+        self._finish_part()
+        if not self._parts:  # no ticks ran: a table with no rows
+            if self.format == "csv":
+                _write_csv(self.path, {"tick": []})
+            else:
+                self._pq.write_table(_arrow_table(self._pa, self.path, {"tick": []}), self.path)
+            return
+        if len(self._parts) == 1:
+            return
+        try:
+            joined = self._new_joined()
+            (self._join_csv if self.format == "csv" else self._join_parquet)(joined)
+            joined.replace(self.path)
+        finally:
+            self.discard()
+
+    def _new_joined(self) -> Path:
+        fd, name = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".part", dir=self.path.parent)
+        os.close(fd)
+        self._parts.append(Path(name))
+        return Path(name)
+
+    def _join_csv(self, out: Path) -> None:
+        names = self.columns
+        with out.open("w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)
             w.writerow(names)
-            w.writerows(rows)
+            for part in self._parts[:-1]:
+                with part.open(newline="", encoding="utf-8") as src:
+                    r = csv.reader(src)
+                    header = next(r)
+                    where = [header.index(n) if n in header else None for n in names]
+                    w.writerows([row[i] if i is not None else "" for i in where] for row in r)
 
-    atomic_write(path, write_csv)
+    def _join_parquet(self, out: Path) -> None:
+        pa, pq = self._pa, self._pq
+        schema = self._schema  # the last part's schema is the widest
+        with pq.ParquetWriter(out, schema) as w:
+            for part in self._parts[:-1]:
+                source = pq.ParquetFile(part)
+                for i in range(source.num_row_groups):
+                    group = source.read_row_group(i)
+                    columns = [
+                        group.column(f.name).cast(f.type)
+                        if f.name in group.schema.names
+                        else pa.nulls(group.num_rows, f.type)
+                        for f in schema
+                    ]
+                    w.write_table(pa.Table.from_arrays(columns, schema=schema))
+
+    def discard(self) -> None:
+        """Remove the extra parts (all but ``path`` itself); :meth:`close` calls it."""
+        self._finish_part()
+        for part in self._parts[1:]:
+            with contextlib.suppress(FileNotFoundError):
+                part.unlink()
+        del self._parts[1:]
+
+
+def record_table(path: Path, run: Callable[[TableWriter], T]) -> T:
+    """Call ``run`` with a :class:`TableWriter` for ``path`` and return what it returns.
+
+    ``run`` hands the writer to a runner as a recorder and runs it. The file
+    is written whole or not at all: if ``run`` raises, ``path`` is left as it was.
+    """
+    file_format = _format_of(path)
+    if file_format == "parquet":
+        _pyarrow(path)  # before the run: a missing extra is an error at once, not after it
+
+    results: list[T] = []
+
+    def write(tmp: Path) -> None:
+        writer = TableWriter(tmp, file_format)
+        try:
+            results.append(run(writer))
+            writer.close()
+        finally:
+            writer.discard()
+
+    atomic_write(path, write)
+    return results[0]
