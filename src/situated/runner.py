@@ -25,9 +25,9 @@ __all__ = ["CHUNK_TICKS", "Boundary", "Recorder", "RunResult", "Runner", "StopRe
 R = TypeVar("R")
 
 #: The most ticks a runner with recorders (or a bounded ``keep``) runs before it hands them over.
-#: Big enough that handing over costs nothing per tick, small enough that a chunk of the
-#: delivery robot's traces takes a few megabytes.
-CHUNK_TICKS: Final = 1 << 15
+#: Big enough that handing over costs little per tick, small enough that a chunk of the delivery
+#: robot's traces (under a megabyte) stays in the processor's cache while it is written.
+CHUNK_TICKS: Final = 1 << 12
 
 
 class StopReason(Enum):
@@ -109,7 +109,7 @@ class Runner(Generic[R]):
     :meth:`run` returns, every recorder has had every tick run. ``keep``
     bounds what ``runner.boundaries`` holds: ``None`` (the default) keeps
     every tick, ``0`` none, and ``k`` at least the latest ``k`` ticks (trimmed
-    in steps, so up to about ``k // 8 + 1024`` more). ``record=False`` records
+    in steps, so up to ``max(1024, k // 8)`` more). ``record=False`` records
     nothing at all, for speed; it takes no recorders.
     """
 
@@ -139,7 +139,9 @@ class Runner(Generic[R]):
         # Recording in chunks costs a few calls a chunk; a runner that keeps everything for
         # nobody else runs its loop straight through.
         self._chunked = record and (keep is not None or bool(self.recorders))
-        self._trim_slack = 0 if keep is None else max(1024, keep // 8)
+        # Values are dropped from the front of the lists in steps, which moves what stays once a
+        # step instead of at every tick; keeping nothing moves nothing.
+        self._trim_slack = max(1024, keep // 8) if keep else 0
         self.body, self.layers = levels_of(top)
         below: VirtualBody[Any, Any] = self.body
         for layer in self.layers:

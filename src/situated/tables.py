@@ -24,7 +24,7 @@ from enum import Enum
 from itertools import accumulate, chain, compress, count, islice, repeat
 from operator import attrgetter, is_not, itemgetter, sub
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Any, Final, Literal, TypeVar
 
 from situated._files import atomic_write
 from situated.errors import SituatedError
@@ -34,6 +34,10 @@ __all__ = ["Scalar", "TableWriter", "flatten", "record_table", "table_columns", 
 
 Scalar = bool | int | float | str | None
 Format = Literal["csv", "parquet"]
+
+#: The fewest rows in a Parquet row group the writer makes (but the last): a runner hands
+#: over a few thousand ticks at a time, and readers like row groups much larger.
+ROW_GROUP: Final = 1 << 16
 T = TypeVar("T")
 
 _SCALARS = (bool, int, float, str, type(None))
@@ -502,6 +506,8 @@ class TableWriter:
         self._parts: list[Path] = []
         self._schema: Any = None  # the current part's columns (CSV) or Arrow schema (Parquet)
         self._out: Any = None  # the current part's open file (CSV) or ParquetWriter
+        self._pending: list[Any] = []  # Arrow tables of chunks not yet written
+        self._pending_rows = 0
         self._closed = False
 
     @property
@@ -544,6 +550,8 @@ class TableWriter:
 
     def _finish_part(self) -> None:
         if self._out is not None:
+            if self.format == "parquet":
+                self._write_pending()
             self._out.close()
             self._out = None
 
@@ -589,11 +597,26 @@ class TableWriter:
                 for a, b in zip(schema, table.schema, strict=True)
             ]
             if all(fits):
-                self._out.write_table(table.cast(schema))
+                self._buffer(table.cast(schema))
                 return
-        self._schema = self._widened(table.schema)
-        self._out = self._pq.ParquetWriter(self._new_part(), self._schema)
-        self._out.write_table(table.cast(self._schema))
+        wide = self._widened(table.schema)
+        path = self._new_part()
+        self._schema = wide
+        self._out = self._pq.ParquetWriter(path, wide)
+        self._buffer(table.cast(wide))
+
+    def _buffer(self, table: Any) -> None:
+        """Write chunks a row group of at least :data:`ROW_GROUP` rows at a time."""
+        self._pending.append(table)
+        self._pending_rows += table.num_rows
+        if self._pending_rows >= ROW_GROUP:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        if self._pending:
+            self._out.write_table(self._pa.concat_tables(self._pending), row_group_size=self._pending_rows)
+            self._pending.clear()
+            self._pending_rows = 0
 
     def _widened(self, schema: Any) -> Any:
         """The schema that both the parts so far and a chunk of ``schema`` fit, as pyarrow would infer it."""
