@@ -66,12 +66,18 @@ def test_a_run_with_no_outputs_holds_a_chunk_at_most(capsys, monkeypatch, endles
     """Without --trace or --plot, a run of any length holds no more than a chunk of its traces."""
     held: list[int] = []
 
-    class Counting(Runner[Any]):
-        def _hand_over(self) -> None:
-            held.append(sum(len(b.percepts) + len(b.commands or ()) for b in self.boundaries))
-            super()._hand_over()
+    def counting(top: Any, **options: Any) -> Runner[Any]:
+        """The CLI's runner, with a recorder that counts what the runner holds at each hand-over."""
+        runners: list[Runner[Any]] = []
 
-    monkeypatch.setattr(situated.cli, "Runner", Counting)
+        class Probe:
+            def record(self, _ticks: range, _boundaries: Any, /) -> None:
+                held.append(sum(len(b.percepts) + len(b.commands or ()) for b in runners[0].boundaries))
+
+        runners.append(Runner(top, **{**options, "recorders": [*options.get("recorders", ()), Probe()]}))
+        return runners[0]
+
+    monkeypatch.setattr(situated.cli, "Runner", counting)
     assert main(["run", str(endless), "--steps", str(TICKS), "--no-plot", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["ticks"] == TICKS
     assert len(held) >= 3
