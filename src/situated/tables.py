@@ -21,11 +21,10 @@ import os
 import tempfile
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from enum import Enum
-from itertools import accumulate, chain, compress, count, islice, repeat
-from operator import attrgetter, is_not, itemgetter, sub
 from pathlib import Path
 from typing import Any, Final, Literal, TypeVar
 
+from situated._columns import Column, Gathered, columns_of, plain
 from situated._files import atomic_write
 from situated.errors import SituatedError
 from situated.runner import Boundary
@@ -39,9 +38,6 @@ Format = Literal["csv", "parquet"]
 #: over a few thousand ticks at a time, and readers like row groups much larger.
 ROW_GROUP: Final = 1 << 16
 T = TypeVar("T")
-
-_SCALARS = (bool, int, float, str, type(None))
-_SCALAR_TYPES = frozenset(_SCALARS)
 
 
 def flatten(value: object, prefix: str) -> dict[str, Scalar]:
@@ -69,205 +65,11 @@ def flatten(value: object, prefix: str) -> dict[str, Scalar]:
     return {prefix: repr(value)}
 
 
-class _Runs:
-    """How the rows of a column repeat a few distinct objects, the k-th of which has the cells at k.
-
-    Either in runs (``lengths[k]`` rows of object k, in order), or by
-    position (row i holds object ``positions[i]``).
-    """
-
-    __slots__ = ("_indices", "lengths", "positions")
-
-    def __init__(self, *, lengths: list[int] | None = None, positions: list[int] | None = None) -> None:
-        self.lengths, self.positions = lengths, positions
-        self._indices: Any = None
-
-    def expand(self, cells: Sequence[Any]) -> Sequence[Any]:
-        """A cell per row from a cell per object, in one C-level pass."""
-        if self.lengths is not None:
-            return list(chain.from_iterable(map(repeat, cells, self.lengths)))
-        assert self.positions is not None  # noqa: S101 - one of the two is always given
-        if len(self.positions) == 1:
-            return [cells[self.positions[0]]]
-        gathered: Sequence[Any] = itemgetter(*self.positions)(cells)
-        return gathered
-
-    def take(self, pa: Any, cells: Any) -> Any:
-        """An Arrow array of a cell per row from an Arrow array of a cell per object."""
-        if self._indices is None:
-            if self.lengths is not None:
-                ends = pa.array(accumulate(self.lengths), pa.int32())
-                objects = pa.array(range(len(self.lengths)), pa.int32())
-                self._indices = pa.compute.run_end_decode(pa.RunEndEncodedArray.from_arrays(ends, objects))
-            else:
-                self._indices = pa.array(self.positions, pa.int32())
-        return cells.take(self._indices)
-
-
-class _Gathered:
-    """A column of a few distinct cells, one per object, and how its rows repeat them.
-
-    Kept this way until written, a column of constants is converted a
-    distinct cell at a time, and copied out once.
-    """
-
-    __slots__ = ("cells", "runs")
-
-    def __init__(self, cells: Sequence[Any], runs: _Runs) -> None:
-        self.cells, self.runs = cells, runs
-
-
-# The cells of a column: a sequence, one per value (None where a value lacks the column), or gathered.
-_Cells = Sequence[Any] | _Gathered
-# A column being built: the index of the first value that has it, where it sits inside that value
-# (field positions, outermost first), its cells, and the types of its cells when they are known.
-_Column = tuple[int, tuple[int, ...], _Cells, frozenset[type] | None]
-
-
-def _plain(cells: _Cells) -> Sequence[Any]:
-    return cells.runs.expand(cells.cells) if isinstance(cells, _Gathered) else cells
-
-
-def _ordered(columns: dict[str, _Column]) -> dict[str, _Column]:
-    # flatten() names a value's columns depth first, and a table lists columns in the order
-    # they first appear: sorting by (first value, position inside it) gives exactly that order.
-    return dict(sorted(columns.items(), key=lambda item: (item[1][0], item[1][1])))
-
-
-#: How many values :func:`_columns` looks at to guess whether a column repeats a few objects.
-_SAMPLE = 256
-
-
-def _columns(values: Sequence[Any], prefix: str) -> dict[str, _Column]:
-    """``flatten`` applied to every value, as columns: a whole field at a time, not a value at a time.
-
-    The result equals flattening each value and collecting the cells by
-    name (the tests check this), at the cost of a few C-level passes
-    (``zip``, ``map``) per field instead of a Python call per value.
-    """
-    sample = values[:_SAMPLE]
-    if set(map(type, sample)) <= _SCALAR_TYPES:
-        types = frozenset(map(type, values))
-        if types <= _SCALAR_TYPES:
-            return {prefix: (0, (), values, types)}
-        return _each(values, prefix, types)
-    if len(values) > _SAMPLE:
-        runs = 1 + sum(map(is_not, sample[1:], sample[:-1]))
-        if runs * 4 <= _SAMPLE or len(set(map(id, sample))) * 4 <= _SAMPLE:
-            return _shared(values, prefix)
-    return _each(values, prefix)
-
-
-def _shared(values: Sequence[Any], prefix: str) -> dict[str, _Column]:
-    """Columns of values that are a few objects over and over (constants, a goal held for a leg).
-
-    Each object is taken apart once, and its cells copied to the rows where
-    it recurs. Objects are told apart by identity (``values`` keeps them all
-    alive, so no two share an id): runs of one object, or else a few objects
-    in any order.
-    """
-    n = len(values)
-    changes = list(compress(count(1), map(is_not, islice(values, 1, None), values)))
-    if (len(changes) + 1) * 4 <= n:
-        starts = [0, *changes]
-        objects = [values[i] for i in starts]
-        runs = _Runs(lengths=list(map(sub, [*changes, n], starts)))
-        first_rows: Sequence[int] = starts
-    else:
-        ids = list(map(id, values))
-        distinct = dict(zip(ids, values, strict=True))
-        if len(distinct) * 4 > n:
-            return _each(values, prefix)
-        objects = list(distinct.values())
-        index = dict(zip(distinct, range(len(objects)), strict=True))
-        positions = list(map(index.__getitem__, ids))
-        runs = _Runs(positions=positions)
-        first_rows = [positions.index(k) for k in range(len(objects))]
-    return {
-        name: (first_rows[first], path, _Gathered(_plain(cells), runs), types)
-        for name, (first, path, cells, types) in _each(objects, prefix).items()
-    }
-
-
-def _each(values: Sequence[Any], prefix: str, types: frozenset[type] | None = None) -> dict[str, _Column]:
-    if types is None:
-        types = frozenset(map(type, values))
-    if len(types) == 1:
-        return _typed(next(iter(types)), values, prefix)
-    if all(issubclass(t, _SCALARS) for t in types):  # e.g. a name or None
-        return {prefix: (0, (), values, types)}
-    # Values of several kinds: build each kind's columns on its own values, then put them in place.
-    where: dict[type, list[int]] = {}
-    for i, t in enumerate(map(type, values)):
-        where.setdefault(t, []).append(i)
-    out: dict[str, list[Any]] = {}
-    for t, positions in where.items():
-        for name, (first, path, cells, _) in _typed(t, [values[i] for i in positions], prefix).items():
-            column = out.get(name)
-            if column is None:
-                column = out[name] = [positions[first], path, [None] * len(values)]
-            elif positions[first] < column[0]:
-                column[0], column[1] = positions[first], path
-            full = column[2]
-            for i, v in zip(positions, _plain(cells), strict=True):
-                full[i] = v
-    return _ordered({name: (c[0], c[1], c[2], None) for name, c in out.items()})
-
-
-def _nested(fields: Iterable[tuple[str, Sequence[Any]]], prefix: str) -> dict[str, _Column]:
-    out: dict[str, _Column] = {}
-    for j, (name, cells) in enumerate(fields):
-        for sub_name, (first, path, col, types) in _columns(cells, f"{prefix}.{name}").items():
-            out[sub_name] = (first, (j, *path), col, types)
-    return _ordered(out)
-
-
-def _typed(t: type, values: Sequence[Any], prefix: str) -> dict[str, _Column]:
-    """Columns for ``values``, all of type ``t``; the cases are flatten's, in its order."""
-    if issubclass(t, _SCALARS):
-        return {prefix: (0, (), values, frozenset({t}))}
-    if issubclass(t, Enum):
-        return _columns([m.value for m in values], prefix)
-    if dataclasses.is_dataclass(t):
-        names = [f.name for f in dataclasses.fields(t)]
-        return _nested(((name, list(map(attrgetter(name), values))) for name in names), prefix)
-    fields = getattr(t, "_fields", None)
-    if issubclass(t, tuple) and fields is not None:
-        return _nested(zip(fields, _unzip(values, len(fields)), strict=True), prefix)
-    if issubclass(t, tuple | list):
-        return _indexed(values, prefix)
-    return {prefix: (0, (), list(map(repr, values)), frozenset({str}))}
-
-
-def _unzip(rows: Sequence[Sequence[Any]], width: int) -> list[Sequence[Any]]:
-    """The columns of ``rows``, which all have ``width`` items."""
-    columns: list[Sequence[Any]] = list(zip(*rows))  # noqa: B905 - the rows' lengths were checked
-    return columns or [[] for _ in range(width)]
-
-
-def _indexed(values: Sequence[Sequence[Any]], prefix: str) -> dict[str, _Column]:
-    lengths = set(map(len, values))
-    if len(lengths) == 1:
-        width = lengths.pop()
-        return _nested(((str(j), col) for j, col in enumerate(_unzip(values, width))), prefix)
-    # Lists of different lengths: element j is a column of the values long enough to have one.
-    out: dict[str, _Column] = {}
-    for j in range(max(lengths)):
-        positions = [i for i, v in enumerate(values) if len(v) > j]
-        column = _columns([values[i][j] for i in positions], f"{prefix}.{j}")
-        for name, (first, path, cells, _) in column.items():
-            full: list[Scalar] = [None] * len(values)
-            for i, v in zip(positions, _plain(cells), strict=True):
-                full[i] = v
-            out[name] = (positions[first], (j, *path), full, None)
-    return _ordered(out)
-
-
 @dataclasses.dataclass(frozen=True, slots=True)
 class _TraceRows:
     """One trace's columns over a range of rows: ``count`` values, every ``period`` rows from ``offset``."""
 
-    columns: dict[str, _Column]
+    columns: dict[str, Column]
     count: int
     offset: int
     period: int
@@ -306,7 +108,7 @@ def _trace_rows(boundaries: Sequence[Boundary], first_tick: int, last_tick: int)
             if lo >= hi:
                 out.append(_TraceRows({}, 0, 0, period, rows))
                 continue
-            columns = _columns(trace.data[lo:hi], f"{b.lower}.{kind}")
+            columns = columns_of(trace.data[lo:hi], f"{b.lower}.{kind}")
             out.append(_TraceRows(columns, hi - lo, start + lo * period - first_tick, period, rows))
     return out
 
@@ -323,7 +125,7 @@ def _table_columns_of(traces: list[_TraceRows], ticks: range) -> dict[str, list[
     columns: dict[str, list[Scalar]] = {"tick": list(ticks)}
     for trace in traces:
         for name, (_, _, cells, _) in trace.columns.items():
-            spread = list(trace.spread(_plain(cells), None))
+            spread = list(trace.spread(plain(cells), None))
             column = columns.get(name)
             if column is None:
                 columns[name] = spread
@@ -419,10 +221,10 @@ def _csv_cells(column: Sequence[Any], types: frozenset[type] | None = None) -> S
     return cells
 
 
-def _csv_column(column: _Column) -> Sequence[str]:
+def _csv_column(column: Column) -> Sequence[str]:
     """A column's CSV cells, a cell per value."""
     _, _, cells, types = column
-    if isinstance(cells, _Gathered):
+    if isinstance(cells, Gathered):
         return cells.runs.expand(_csv_cells(cells.cells, types))
     return _csv_cells(cells, types)
 
@@ -435,12 +237,12 @@ def _csv_trace(trace: _TraceRows, names: list[str]) -> Sequence[str]:
     cells once.
     """
     gathered = [trace.columns.get(name) for name in names]
-    runs = {id(c[2].runs): c[2].runs for c in gathered if c is not None and isinstance(c[2], _Gathered)}
-    if len(runs) == 1 and all(c is None or isinstance(c[2], _Gathered) for c in gathered):
+    runs = {id(c[2].runs): c[2].runs for c in gathered if c is not None and isinstance(c[2], Gathered)}
+    if len(runs) == 1 and all(c is None or isinstance(c[2], Gathered) for c in gathered):
         (shared,) = runs.values()
-        objects = len(next(c[2].cells for c in gathered if c is not None and isinstance(c[2], _Gathered)))
+        objects = len(next(c[2].cells for c in gathered if c is not None and isinstance(c[2], Gathered)))
         parts = [
-            [""] * objects if c is None or not isinstance(c[2], _Gathered) else _csv_cells(c[2].cells, c[3])
+            [""] * objects if c is None or not isinstance(c[2], Gathered) else _csv_cells(c[2].cells, c[3])
             for c in gathered
         ]
         joined = shared.expand(list(map(",".join, zip(*parts, strict=True))))
@@ -473,10 +275,10 @@ def write_table(path: Path, columns: dict[str, list[Scalar]]) -> None:
     atomic_write(path, lambda tmp: _write_csv(tmp, columns))
 
 
-def _arrow_column(pa: Any, column: _Column) -> Any:
+def _arrow_column(pa: Any, column: Column) -> Any:
     """A column as an Arrow array, a cell per value; a gathered one is converted an object at a time."""
     cells = column[2]
-    if isinstance(cells, _Gathered):
+    if isinstance(cells, Gathered):
         return cells.runs.take(pa, pa.array(cells.cells))
     return pa.array(cells)
 
