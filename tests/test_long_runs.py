@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +16,7 @@ import situated.cli
 from situated import Runner
 from situated.cli import PlanEvents, main
 from situated.delivery import delivery_robot, plan_finished
-from situated.plot import PathRecorder, _segments
+from situated.plot import PathRecorder, _polylines
 from situated.runner import CHUNK_TICKS
 from situated.scenario import load_scenario, parse_scenario
 from situated.tables import table_columns, write_table
@@ -128,18 +129,34 @@ def test_the_plots_path_is_recorded_as_it_goes():
     assert recorded.changes  # the default run touches a wall
 
 
+def drawn_segments(world: Any, path: PathRecorder) -> list[tuple[Any, ...]]:
+    """The segments the plot draws: consecutive points of its lines, with their colour."""
+    out = []
+    for xs, ys, colour in _polylines(world, path):
+        pairs = zip(zip(xs, ys, strict=True), zip(xs[1:], ys[1:], strict=True), strict=False)
+        out += [(a, b, colour) for a, b in pairs if not (math.isnan(a[0]) or math.isnan(b[0]))]
+    return out
+
+
 def test_a_path_that_goes_round_is_drawn_once(endless):
-    """A robot circling for many ticks is drawn with a loop's worth of segments, coloured as recorded."""
+    """A robot circling for many ticks is drawn with a loop's worth of segments."""
     sc = load_scenario(str(endless))
-    path = PathRecorder(whole_run(endless, 20_000).boundaries[0].percepts.data)
-    segments, colours = _segments(sc.world, path)
-    assert 20 <= len(segments) <= 40
-    assert set(colours) == {"tab:blue"}
-    default = load_scenario("default")
+    drawn = drawn_segments(sc.world, PathRecorder(whole_run(endless, 20_000).boundaries[0].percepts.data))
+    assert 20 <= len(drawn) <= 40
+    assert {c for _, _, c in drawn} == {"tab:blue"}
+
+
+def test_a_path_is_drawn_segment_by_segment_in_its_colours():
+    """Every segment of a path that does not repeat is drawn once, red where the whisker touched."""
+    sc = load_scenario("default")
     percepts = whole_run("default", 5000).boundaries[0].percepts.data
-    segments, colours = _segments(default.world, PathRecorder(percepts))
-    assert len(segments) == len(percepts)  # nothing repeats: every segment is drawn
-    assert colours == ["tab:red" if p.whisker else "tab:blue" for p in percepts]
+    points = [(sc.world.start.x, sc.world.start.y), *((p.x, p.y) for p in percepts)]
+    want = [
+        (points[k], points[k + 1], "tab:red" if p.whisker else "tab:blue") for k, p in enumerate(percepts)
+    ]
+    drawn = drawn_segments(sc.world, PathRecorder(percepts))
+    assert sorted(drawn) == sorted(want)
+    assert any(c == "tab:red" for _, _, c in want)
 
 
 def test_a_long_run_plots(tmp_path, endless):

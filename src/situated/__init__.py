@@ -24,6 +24,7 @@ from situated.geometry import Point as Point
 from situated.geometry import Segment as Segment
 from situated.layer import Layer as Layer
 from situated.runner import Boundary as Boundary
+from situated.runner import Recorder as Recorder
 from situated.runner import Runner as Runner
 from situated.runner import RunResult as RunResult
 from situated.runner import StopReason as StopReason
@@ -43,6 +44,7 @@ __all__ = [
     "Layer",
     "Point",
     "Pose",
+    "Recorder",
     "RunResult",
     "Runner",
     "Segment",

@@ -19,9 +19,9 @@ __all__ = ["PathRecorder", "plot_path"]
 
 WHISKER_OFF = "tab:blue"
 WHISKER_ON = "tab:red"
-#: Points closer than this fraction of the picture's extent are drawn as one: thousands of
-#: times finer than its pixels, and a path that goes round the same loop is drawn once.
-_GRID = 1 / 8192
+#: Points closer than this fraction of the picture's extent are drawn as one: finer than a pixel
+#: of the picture (about 900 across), and a path that goes round the same loop is drawn once.
+_GRID_BITS = 12
 
 
 class PathRecorder:
@@ -61,29 +61,59 @@ class PathRecorder:
         self._whisker = bool(whiskers[-1])
 
 
-def _segments(world: World, path: PathRecorder) -> tuple[Any, list[str]]:
-    """The path's segments, from the start, each drawn once, and their colours."""
+def _segments(world: World, path: PathRecorder) -> tuple[Any, Any, Any, Any]:
+    """The path's points from the start, the segments to draw (each once, in order), and their whiskers.
+
+    Segment k joins points k and k + 1.
+    """
     import numpy as np
 
     xs = np.concatenate(([world.start.x], np.frombuffer(path.xs, dtype=float)))
     ys = np.concatenate(([world.start.y], np.frombuffer(path.ys, dtype=float)))
     on = np.zeros(len(xs), dtype=bool)  # point i + 1 ends segment i and colours it
-    edges = np.asarray(path.changes, dtype=np.int64) + 1
-    if len(edges):
-        on[edges] = True
-        on = np.logical_xor.accumulate(on)
-    segments = np.stack([np.column_stack([xs[:-1], ys[:-1]]), np.column_stack([xs[1:], ys[1:]])], axis=1)
-    colours = on[1:]
+    on[np.asarray(path.changes, dtype=np.int64) + 1] = True
+    on = np.logical_xor.accumulate(on)[1:]
     lo = min(xs.min(), ys.min())
     size = max(xs.max(), ys.max()) - lo
-    if len(segments) > 1 and 0 < size < np.inf:
-        # A long run retraces its path; a segment drawn twice in the same colour looks the same once.
-        grid = np.rint((segments.reshape(len(segments), 4) - lo) / (size * _GRID)).astype(np.int64)
-        keys = np.column_stack([grid, colours])
-        _, first = np.unique(keys, axis=0, return_index=True)
-        first.sort()
-        segments, colours = segments[first], colours[first]
-    return segments, [WHISKER_ON if c else WHISKER_OFF for c in colours]
+    keep = np.arange(len(xs) - 1)
+    if len(keep) > 1 and 0 < size < np.inf:
+        # A long run retraces its path: a segment drawn twice in the same colour looks the same
+        # drawn once. Each segment's ends, on a grid of 2**12 cells a side, and its colour make
+        # one 53-bit key; the first segment with each key is drawn.
+        cells = 1 << _GRID_BITS
+        qx = np.rint((xs - lo) * (cells / size)).astype(np.int64)
+        qy = np.rint((ys - lo) * (cells / size)).astype(np.int64)
+        bits = _GRID_BITS + 1
+        key = (qx[:-1] << bits | qy[:-1]) << bits | qx[1:]
+        key = (key << bits | qy[1:]) << 1 | on
+        _, keep = np.unique(key, return_index=True)
+        keep.sort()
+    return xs, ys, keep, on[keep]
+
+
+def _polylines(world: World, path: PathRecorder) -> list[tuple[Any, Any, str]]:
+    """The path as one line per colour, its pieces apart by NaN: the segments to draw, each once.
+
+    Consecutive segments join into one piece, so a long path is a few long
+    lines, which the renderer simplifies, not millions of segments.
+    """
+    import numpy as np
+
+    xs, ys, keep, on = _segments(world, path)
+    lines = []
+    for colour, whisker in ((WHISKER_OFF, False), (WHISKER_ON, True)):
+        drawn = keep[on == whisker]  # segment k joins points k and k + 1
+        if not len(drawn):
+            continue
+        ends = np.flatnonzero(np.diff(drawn) != 1)  # the last segment of each piece but the last
+        ends = np.append(ends, len(drawn) - 1)
+        # Each piece's points: its segments' first points, then its last segment's second point
+        # and a gap (-1) before the next piece.
+        closing = np.column_stack([drawn[ends] + 1, np.full_like(ends, -1)]).ravel()
+        points = np.insert(drawn, np.repeat(ends + 1, 2), closing)
+        gap = points < 0
+        lines.append((np.where(gap, np.nan, xs[points]), np.where(gap, np.nan, ys[points]), colour))
+    return lines
 
 
 def plot_path(
@@ -100,7 +130,6 @@ def plot_path(
     """
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.collections import LineCollection
         from matplotlib.figure import Figure
         from matplotlib.lines import Line2D
     except ImportError:  # pragma: no cover - matplotlib is a dependency
@@ -118,8 +147,8 @@ def plot_path(
         ax.annotate(name, (p.x, p.y), textcoords="offset points", xytext=(5, 5), fontsize=9)
 
     recorded = percepts if isinstance(percepts, PathRecorder) else PathRecorder(percepts)
-    segments, colours = _segments(world, recorded)
-    ax.add_collection(LineCollection(segments, colors=colours, linewidths=1.6))
+    for xs, ys, colour in _polylines(world, recorded):
+        ax.plot(xs, ys, color=colour, linewidth=1.6)
     end = (recorded.xs[-1], recorded.ys[-1]) if len(recorded) else (world.start.x, world.start.y)
     ax.plot(world.start.x, world.start.y, marker="^", color="tab:purple", markersize=9, linestyle="none")
     ax.plot(*end, marker="s", color="tab:orange", markersize=8, linestyle="none")

@@ -110,7 +110,8 @@ class Runner(Generic[R]):
     bounds what ``runner.boundaries`` holds: ``None`` (the default) keeps
     every tick, ``0`` none, and ``k`` at least the latest ``k`` ticks (trimmed
     in steps, so up to ``max(1024, k // 8)`` more). ``record=False`` records
-    nothing at all, for speed; it takes no recorders.
+    nothing at all, for speed; it takes no recorders. Like the latencies,
+    these are read when the runner is built.
     """
 
     def __init__(  # noqa: PLR0913 - the options are keyword-only
