@@ -10,6 +10,8 @@ import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
+from itertools import compress, count, islice
+from operator import is_not
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +21,9 @@ from situated._files import check_output
 from situated.body import VirtualBody
 from situated.delivery import BodyPercept, PlanReport, delivery_robot, plan_finished
 from situated.errors import SituatedError
-from situated.runner import Runner, RunResult
+from situated.runner import Boundary, Recorder, Runner, RunResult
 from situated.scenario import Scenario, load_scenario
+from situated.trace import Trace
 
 __all__ = ["Ending", "main"]
 
@@ -97,14 +100,39 @@ def ending_of(result: RunResult[PlanReport], crashed: bool) -> Ending:
     return Ending.GAVE_UP if report.gave_up is not None else Ending.FINISHED
 
 
-def summarise(runner: Runner[PlanReport], result: RunResult[PlanReport]) -> RunSummary:
-    """Read arrivals, give-ups, the final pose and why the run stopped off a finished run."""
-    reports = runner.boundaries[-1].percepts
-    arrived = [(r.arrived, t) for t, r in reports.items() if r.arrived is not None]
-    gave_up = [(r.gave_up, t) for t, r in reports.items() if r.gave_up is not None]
+class PlanEvents:
+    """Arrivals and give-ups, collected from the top layer's reports as a run makes them.
+
+    A recorder for the runner, so that a run keeps its events and not its traces.
+    """
+
+    def __init__(self) -> None:
+        """Start with no events."""
+        self.arrived: list[tuple[str, int]] = []
+        self.gave_up: list[tuple[str, int]] = []
+
+    def record(self, _ticks: range, boundaries: tuple[Boundary, ...], /) -> None:
+        """Collect the events in the runner's latest chunk."""
+        reports: Trace[PlanReport] = boundaries[-1].percepts
+        data = reports.data
+        # Reports come in runs of one object (the quiet report, mostly): look at each run once.
+        starts = [0, *compress(count(1), map(is_not, islice(data, 1, None), data))]
+        for start, end in zip(starts, [*starts[1:], len(data)], strict=True):
+            r = data[start]
+            if r.arrived is None and r.gave_up is None:
+                continue
+            for t in reports.ticks[start:end]:
+                if r.arrived is not None:
+                    self.arrived.append((r.arrived, t))
+                if r.gave_up is not None:
+                    self.gave_up.append((r.gave_up, t))
+
+
+def summarise(runner: Runner[PlanReport], events: PlanEvents, result: RunResult[PlanReport]) -> RunSummary:
+    """The outcome of a finished run: its events, the final pose and why it stopped."""
     body = runner.body.sense()
     crashed = bool(body.crashed)
-    return RunSummary(arrived, gave_up, runner.tick, crashed, body, ending_of(result, crashed))
+    return RunSummary(events.arrived, events.gave_up, runner.tick, crashed, body, ending_of(result, crashed))
 
 
 def _parse_plan(text: str | None, scenario: Scenario) -> tuple[str, ...]:
@@ -283,18 +311,32 @@ def run(
             middle_period=middle_period,
             top_period=top_period * middle_period,
         )
-    runner = Runner(top)
-    result = runner.run(steps, plan_finished)
-    summary = summarise(runner, result)
-    # Outputs are written only after the run succeeded, each one whole or not at all.
-    if trace_path is not None:
-        from situated.tables import table_columns, write_table
-
-        write_table(trace_path, table_columns(runner.boundaries, runner.tick))
+    # The run keeps no traces: each output records what it needs as the run goes.
+    events = PlanEvents()
+    recorders: list[Recorder] = [events]
+    drawn = None
     if not no_plot:
+        from situated.plot import PathRecorder
+
+        drawn = PathRecorder()
+        recorders.append(drawn)
+
+    def simulate(*more: Recorder) -> tuple[Runner[PlanReport], RunResult[PlanReport]]:
+        runner = Runner(top, keep=0, recorders=[*recorders, *more])
+        return runner, runner.run(steps, plan_finished)
+
+    if trace_path is None:
+        runner, result = simulate()
+    else:
+        from situated.tables import record_table
+
+        # The trace is written as the run goes, and is whole (or left as it was) when it stops.
+        runner, result = record_table(trace_path, simulate)
+    summary = summarise(runner, events, result)
+    if drawn is not None:
         from situated.plot import plot_path as draw
 
-        draw(scenario.world, runner.boundaries[0].percepts.data, plot_path, crashed=summary.crashed)
+        draw(scenario.world, drawn, plot_path, crashed=summary.crashed)
     if as_json:
         click.echo(json.dumps(summary.as_json()))
         return
