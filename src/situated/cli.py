@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -21,6 +21,9 @@ from situated.delivery import BodyPercept, PlanReport, delivery_robot, plan_fini
 from situated.errors import SituatedError
 from situated.runner import Runner, RunResult
 from situated.scenario import Scenario, load_scenario
+
+if TYPE_CHECKING:
+    from situated.plot import RunPath
 
 __all__ = ["Ending", "main"]
 
@@ -206,6 +209,24 @@ def cli() -> None:
 )
 @click.option("--no-plot", is_flag=True, help="Do not write the plot.")
 @click.option(
+    "--animate",
+    "animate_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the run as an animation here (.gif, or .mp4 with ffmpeg).",
+)
+@click.option(
+    "--fps",
+    type=click.IntRange(min=1, max=100),
+    default=15,
+    show_default=True,
+    help="Animation frames a second.",
+)
+@click.option(
+    "--stride",
+    type=click.IntRange(min=1),
+    help="Ticks between animation frames [default: at most 150 frames].",
+)
+@click.option(
     "--trace",
     "trace_path",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -251,6 +272,9 @@ def run(
     steps: int,
     plot_path: Path,
     no_plot: bool,
+    animate_path: Path | None,
+    fps: int,
+    stride: int | None,
     trace_path: Path | None,
     as_json: bool,
     middle_period: int,
@@ -269,6 +293,10 @@ def run(
     for out in (None if no_plot else plot_path, trace_path):
         if out is not None:
             check_output(out)
+    if animate_path is not None:
+        from situated.animate import check_animation
+
+        check_animation(animate_path)
     top: VirtualBody[PlanReport, None]
     if controller == "rules" or middle_rules or top_rules:
         top, names = _rule_robot(
@@ -291,14 +319,58 @@ def run(
         from situated.tables import table_columns, write_table
 
         write_table(trace_path, table_columns(runner.boundaries, runner.tick))
-    if not no_plot:
+    if not no_plot or animate_path is not None:
         from situated.plot import plot_path as draw
 
-        draw(scenario.world, runner.boundaries[0].percepts.data, plot_path, crashed=summary.crashed)
+        drawn = _run_path(scenario, runner, summary, names)
+        if not no_plot:
+            draw(scenario.world, drawn, plot_path)
+        if animate_path is not None:
+            from situated.animate import write_animation
+
+            write_animation(scenario.world, drawn, animate_path, fps=fps, stride=stride, body=scenario.body)
     if as_json:
         click.echo(json.dumps(summary.as_json()))
         return
     _print_summary(summary, names, scenario, plot_path if not no_plot else None, trace_path)
+
+
+def _run_path(
+    scenario: Scenario, runner: Runner[PlanReport], summary: RunSummary, plan: tuple[str, ...]
+) -> RunPath:
+    """What the plot and the animation draw of a finished run (the body's percepts, its events)."""
+    from situated.animate import goals_at
+    from situated.plot import RunPath, Visit
+
+    trace = runner.boundaries[0].percepts
+    percepts = trace.data
+
+    def visit(name: str, tick: int) -> Visit:
+        p = percepts[max(0, min(len(percepts) - 1, (tick - trace.start) // trace.period))]
+        return Visit(name, tick, p.x, p.y)
+
+    why = summary.ending.phrase
+    if summary.ending is Ending.GAVE_UP and summary.gave_up:
+        why = f"gave up on {summary.gave_up[-1][0]}"
+    commands = runner.boundaries[1].commands if len(runner.boundaries) > 2 else None
+    goal_x = goal_y = None
+    if commands is not None:
+        goal_x, goal_y = goals_at(commands, trace.ticks)
+    return RunPath.from_percepts(
+        percepts,
+        start=trace.start,
+        period=trace.period,
+        plan=plan,
+        arrived=tuple(visit(n, t) for n, t in summary.arrived if percepts),
+        gave_up=tuple(visit(n, t) for n, t in summary.gave_up if percepts),
+        outcome=why,
+        crashed=summary.crashed,
+        ticks=summary.ticks,
+        world_name=scenario.source,
+        arrive_within=scenario.middle.arrive_within,
+        goal_x=goal_x,
+        goal_y=goal_y,
+    )
 
 
 def _rule_robot(
