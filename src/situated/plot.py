@@ -305,7 +305,16 @@ def _draw_world(ax: Axes, world: World, run: RunPath, bounds: tuple[float, float
     numbers = _stops(run.plan)
     for name, p in world.locations.items():
         if name not in numbers:
-            ax.plot(p.x, p.y, marker="o", markersize=7, markerfacecolor="none", color=OTHER, zorder=4)
+            ax.plot(
+                p.x,
+                p.y,
+                marker="o",
+                markersize=7,
+                markerfacecolor="none",
+                color=OTHER,
+                zorder=4,
+                gid=f"other:{name}",
+            )
             ax.annotate(
                 f"{name} (not in plan)",
                 (p.x, p.y),
@@ -316,11 +325,13 @@ def _draw_world(ax: Axes, world: World, run: RunPath, bounds: tuple[float, float
                 style="italic",
             )
             continue
-        ax.plot(p.x, p.y, marker="o", markersize=7, color=STOP, zorder=4)
+        ax.plot(p.x, p.y, marker="o", markersize=7, color=STOP, zorder=4, gid=f"stop:{name}")
         if run.arrive_within:
-            ax.add_patch(
-                Circle((p.x, p.y), run.arrive_within, fill=False, color=STOP, linestyle="--", lw=1, zorder=2)
+            circle = Circle(
+                (p.x, p.y), run.arrive_within, fill=False, color=STOP, linestyle="--", lw=1, zorder=2
             )
+            circle.set_gid(f"arrive-within:{name}")
+            ax.add_patch(circle)
         stops = numbers[name]
         more = ", …" if len(stops) > STOPS_LISTED else ""
         text = (
@@ -445,6 +456,7 @@ def path_figure(world: World, run: RunPath, *, title: str | None = None) -> Figu
             color=ARRIVED,
             linestyle="none",
             zorder=5,
+            gid="arrivals",
         )
     if run.gave_up:
         ax.plot(
@@ -456,12 +468,15 @@ def path_figure(world: World, run: RunPath, *, title: str | None = None) -> Figu
             color=GAVE_UP,
             linestyle="none",
             zorder=5,
+            gid="give-ups",
         )
     crashed = run.crashed
     if x.size:
         ax.plot(x[-1], y[-1], marker="s", color=END, markersize=8, linestyle="none", zorder=5)
         if crashed:
-            ax.plot(x[-1], y[-1], marker="X", color=CRASH, markersize=14, linestyle="none", zorder=6)
+            ax.plot(
+                x[-1], y[-1], marker="X", color=CRASH, markersize=14, linestyle="none", zorder=6, gid="crash"
+            )
     _legend(ax, run, crashed=crashed)
     if run.plan:
         ax.text(
@@ -473,6 +488,7 @@ def path_figure(world: World, run: RunPath, *, title: str | None = None) -> Figu
             ha="left",
             fontsize=8,
             family="monospace",
+            gid="stops",
         )
     ax.set_title(_title(run, title), fontsize=10)
     _frame_axes(ax, bounds)
