@@ -344,15 +344,28 @@ def _palette(drawing: _Frames, frames: Indices) -> Image.Image:
 
 
 def _write_mp4(drawing: _Frames, frames: Indices, fps: int, tmp: Path, path: Path) -> None:
+    """Frames drawn as for a GIF, handed to ffmpeg through matplotlib's FFMpegWriter.
+
+    The writer grabs a frame by saving a figure; the figure it is given holds
+    only the finished frame as an image, so that saving it costs a copy, not a
+    redraw of every label.
+    """
     from matplotlib.animation import FFMpegWriter
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     if _ffmpeg() is None:
         check_animation(path)  # the one-line error saying what to install
+    first = np.asarray(drawing.frame(int(frames[0])))
+    dpi = drawing.fig.dpi
+    screen = Figure(figsize=(first.shape[1] / dpi, first.shape[0] / dpi), dpi=dpi)
+    FigureCanvasAgg(screen)
+    image = screen.figimage(first, origin="upper")
     # -f: the temporary file's name does not end in .mp4, from which ffmpeg would take the format.
     writer = FFMpegWriter(fps=fps, codec="h264", extra_args=["-f", "mp4"])
-    with writer.saving(drawing.fig, str(tmp), drawing.fig.dpi):
+    with writer.saving(screen, str(tmp), dpi):
         for i in frames:
-            drawing.show(int(i))
+            image.set_data(np.asarray(drawing.frame(int(i))))
             writer.grab_frame()
         for _ in range(round(HOLD_END * fps)):
             writer.grab_frame()
