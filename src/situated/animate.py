@@ -204,7 +204,7 @@ class _Frames:
             Line2D([], [], marker="*", color=GOAL, linestyle=":", label="middle layer's goal"),
         ]
         _legend(ax, run, crashed=run.crashed, moving=moving)
-        ax.set_title(_title(run), fontsize=10)
+        ax.set_title(_title(run), fontsize=10, y=1.0, pad=6)
         _frame_axes(ax, bounds)
         self.events = sorted(
             [(v.tick, "arrived at", v) for v in run.arrived]

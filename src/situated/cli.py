@@ -322,7 +322,7 @@ def run(
     if not no_plot or animate_path is not None:
         from situated.plot import plot_path as draw
 
-        drawn = _run_path(scenario, runner, summary, names)
+        drawn = _run_path(scenario, runner, summary, names, goals=animate_path is not None)
         if not no_plot:
             draw(scenario.world, drawn, plot_path)
         if animate_path is not None:
@@ -336,10 +336,12 @@ def run(
 
 
 def _run_path(
-    scenario: Scenario, runner: Runner[PlanReport], summary: RunSummary, plan: tuple[str, ...]
+    scenario: Scenario, runner: Runner[PlanReport], summary: RunSummary, plan: tuple[str, ...], *, goals: bool
 ) -> RunPath:
-    """What the plot and the animation draw of a finished run (the body's percepts, its events)."""
-    from situated.animate import goals_at
+    """What the plot and the animation draw of a finished run: the body's percepts, arrivals, give-ups.
+
+    With ``goals``, also the middle layer's goal at each tick: what the top layer told it.
+    """
     from situated.plot import RunPath, Visit
 
     trace = runner.boundaries[0].percepts
@@ -354,7 +356,9 @@ def _run_path(
         why = f"gave up on {summary.gave_up[-1][0]}"
     commands = runner.boundaries[1].commands if len(runner.boundaries) > 2 else None
     goal_x = goal_y = None
-    if commands is not None:
+    if goals and commands is not None:
+        from situated.animate import goals_at
+
         goal_x, goal_y = goals_at(commands, trace.ticks)
     return RunPath.from_percepts(
         percepts,

@@ -490,7 +490,8 @@ def path_figure(world: World, run: RunPath, *, title: str | None = None) -> Figu
             family="monospace",
             gid="stops",
         )
-    ax.set_title(_title(run, title), fontsize=10)
+    # A fixed place for the title: finding one clear of the axes' labels costs a tenth of the plot.
+    ax.set_title(_title(run, title), fontsize=10, y=1.0, pad=6)
     _frame_axes(ax, bounds)
     return fig
 
