@@ -397,11 +397,16 @@ def _legend(ax: Axes, run: RunPath, *, crashed: bool, moving: Sequence[Any] = ()
 
 
 def _frame_axes(ax: Axes, bounds: tuple[float, float, float, float]) -> None:
+    from matplotlib.ticker import MaxNLocator
+
     x0, x1, y0, y1 = bounds
     pad = 0.06 * max(x1 - x0, y1 - y0, 1.0)
     ax.set_xlim(x0 - pad, x1 + pad)
     ax.set_ylim(y0 - pad, y1 + pad)
     ax.set_aspect("equal", adjustable="box")
+    # Few ticks: each one's label is drawn as text, the plot's main cost.
+    for axis in (ax.xaxis, ax.yaxis):
+        axis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
     ax.set_xlabel("x (world units)")
     ax.set_ylabel("y (world units)")
     ax.grid(visible=True, alpha=0.3)
