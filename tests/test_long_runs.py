@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 import pytest
 from hypothesis import given, settings
@@ -16,7 +16,7 @@ import situated.cli
 from situated import Runner
 from situated.cli import PlanEvents, main
 from situated.delivery import delivery_robot, plan_finished
-from situated.plot import PathRecorder, _polylines
+from situated.plot import PathRecorder, RunPath
 from situated.runner import CHUNK_TICKS
 from situated.scenario import load_scenario, parse_scenario
 from situated.tables import table_columns, write_table
@@ -129,34 +129,17 @@ def test_the_plots_path_is_recorded_as_it_goes():
     assert recorded.changes  # the default run touches a wall
 
 
-def drawn_segments(world: Any, path: PathRecorder) -> list[tuple[Any, ...]]:
-    """The segments the plot draws: consecutive points of its lines, with their colour."""
-    out = []
-    for xs, ys, colour in _polylines(world, path):
-        pairs = zip(zip(xs, ys, strict=True), zip(xs[1:], ys[1:], strict=True), strict=False)
-        out += [(a, b, colour) for a, b in pairs if not (math.isnan(a[0]) or math.isnan(b[0]))]
-    return out
-
-
-def test_a_path_that_goes_round_is_drawn_once(endless):
-    """A robot circling for many ticks is drawn with a loop's worth of segments."""
-    sc = load_scenario(str(endless))
-    drawn = drawn_segments(sc.world, PathRecorder(whole_run(endless, 20_000).boundaries[0].percepts.data))
-    assert 20 <= len(drawn) <= 40
-    assert {c for _, _, c in drawn} == {"tab:blue"}
-
-
-def test_a_path_is_drawn_segment_by_segment_in_its_colours():
-    """Every segment of a path that does not repeat is drawn once, red where the whisker touched."""
-    sc = load_scenario("default")
+def test_the_recorded_path_is_what_the_plot_draws_of_the_whole_run():
+    """The path a run records as it goes gives the plot the same points and whiskers as the whole trace."""
     percepts = whole_run("default", 5000).boundaries[0].percepts.data
-    points = [(sc.world.start.x, sc.world.start.y), *((p.x, p.y) for p in percepts)]
-    want = [
-        (points[k], points[k + 1], "tab:red" if p.whisker else "tab:blue") for k, p in enumerate(percepts)
-    ]
-    drawn = drawn_segments(sc.world, PathRecorder(percepts))
-    assert sorted(drawn) == sorted(want)
-    assert any(c == "tab:red" for _, _, c in want)
+    recorded = PathRecorder()
+    for i in range(0, len(percepts), 101):
+        recorded.add(percepts[i : i + 101])
+    got = recorded.run_path()
+    want = RunPath.from_percepts(percepts)
+    assert np.array_equal(got.x, want.x) and np.array_equal(got.y, want.y)
+    assert np.array_equal(got.whisker, want.whisker)
+    assert np.asarray(want.whisker).any()
 
 
 def test_a_long_run_plots(tmp_path, endless):

@@ -13,7 +13,7 @@ from enum import Enum
 from itertools import compress, count, islice
 from operator import is_not
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -24,6 +24,9 @@ from situated.errors import SituatedError
 from situated.runner import Boundary, Recorder, Runner, RunResult
 from situated.scenario import Scenario, load_scenario
 from situated.trace import Trace
+
+if TYPE_CHECKING:
+    from situated.plot import PathRecorder, RunPath
 
 __all__ = ["Ending", "main"]
 
@@ -234,6 +237,24 @@ def cli() -> None:
 )
 @click.option("--no-plot", is_flag=True, help="Do not write the plot.")
 @click.option(
+    "--animate",
+    "animate_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the run as an animation here (.gif, or .mp4 with ffmpeg).",
+)
+@click.option(
+    "--fps",
+    type=click.IntRange(min=1, max=100),
+    default=15,
+    show_default=True,
+    help="Animation frames a second.",
+)
+@click.option(
+    "--stride",
+    type=click.IntRange(min=1),
+    help="Ticks between animation frames [default: at most 150 frames].",
+)
+@click.option(
     "--trace",
     "trace_path",
     type=click.Path(dir_okay=False, path_type=Path),
@@ -279,6 +300,9 @@ def run(
     steps: int,
     plot_path: Path,
     no_plot: bool,
+    animate_path: Path | None,
+    fps: int,
+    stride: int | None,
     trace_path: Path | None,
     as_json: bool,
     middle_period: int,
@@ -293,10 +317,7 @@ def run(
     """
     scenario = load_scenario(world)
     names = _parse_plan(plan, scenario)
-    # A path that cannot be written is found before the run, not after it.
-    for out in (None if no_plot else plot_path, trace_path):
-        if out is not None:
-            check_output(out)
+    _check_outputs(None if no_plot else plot_path, trace_path, animate_path)
     top: VirtualBody[PlanReport, None]
     if controller == "rules" or middle_rules or top_rules:
         top, names = _rule_robot(
@@ -311,18 +332,20 @@ def run(
             middle_period=middle_period,
             top_period=top_period * middle_period,
         )
-    # The run keeps no traces: each output records what it needs as the run goes.
+    # A run keeps only what its outputs need: its events, the path for the plot, the trace written
+    # as it goes. The animation draws the middle layer's goal too, so it keeps the traces.
     events = PlanEvents()
     recorders: list[Recorder] = [events]
-    drawn = None
-    if not no_plot:
+    path = None
+    if not no_plot and animate_path is None:
         from situated.plot import PathRecorder
 
-        drawn = PathRecorder()
-        recorders.append(drawn)
+        path = PathRecorder()
+        recorders.append(path)
 
     def simulate(*more: Recorder) -> tuple[Runner[PlanReport], RunResult[PlanReport]]:
-        runner = Runner(top, keep=0, recorders=[*recorders, *more])
+        keep = None if animate_path is not None else 0
+        runner = Runner(top, keep=keep, recorders=[*recorders, *more])
         return runner, runner.run(steps, plan_finished)
 
     if trace_path is None:
@@ -333,14 +356,91 @@ def run(
         # The trace is written as the run goes, and is whole (or left as it was) when it stops.
         runner, result = record_table(trace_path, simulate)
     summary = summarise(runner, events, result)
-    if drawn is not None:
-        from situated.plot import plot_path as draw
-
-        draw(scenario.world, drawn, plot_path, crashed=summary.crashed)
+    if not no_plot or animate_path is not None:
+        drawn = _run_path(scenario, runner, path, summary, names, goals=animate_path is not None)
+        _draw(scenario, drawn, None if no_plot else plot_path, animate_path, fps, stride)
     if as_json:
         click.echo(json.dumps(summary.as_json()))
         return
     _print_summary(summary, names, scenario, plot_path if not no_plot else None, trace_path)
+
+
+def _check_outputs(plot: Path | None, trace: Path | None, animation: Path | None) -> None:
+    """Find a path that cannot be written before the run, not after it."""
+    for out in (plot, trace):
+        if out is not None:
+            check_output(out)
+    if animation is not None:
+        from situated.animate import check_animation
+
+        check_animation(animation)
+
+
+def _draw(
+    scenario: Scenario,
+    drawn: RunPath,
+    plot: Path | None,
+    animation: Path | None,
+    fps: int,
+    stride: int | None,
+) -> None:
+    """Write the plot and the animation that were asked for."""
+    if plot is not None:
+        from situated.plot import plot_path
+
+        plot_path(scenario.world, drawn, plot)
+    if animation is not None:
+        from situated.animate import write_animation
+
+        write_animation(scenario.world, drawn, animation, fps=fps, stride=stride, body=scenario.body)
+
+
+def _run_path(
+    scenario: Scenario,
+    runner: Runner[PlanReport],
+    path: PathRecorder | None,
+    summary: RunSummary,
+    plan: tuple[str, ...],
+    *,
+    goals: bool,
+) -> RunPath:
+    """What the plot and the animation draw of a finished run: the recorded path, arrivals, give-ups.
+
+    With ``goals`` (the runner kept its traces), also the heading and the middle
+    layer's goal at each tick: what the top layer told it.
+    """
+    from situated.plot import PathRecorder, RunPath, Visit
+    from situated.trace import FIRST_TICK
+
+    if path is None:  # the runner kept its traces
+        path = PathRecorder(runner.boundaries[0].percepts.data)
+
+    def visit(name: str, tick: int) -> Visit:
+        return Visit(name, tick, *path.position(tick - FIRST_TICK))
+
+    why = summary.ending.phrase
+    if summary.ending is Ending.GAVE_UP and summary.gave_up:
+        why = f"gave up on {summary.gave_up[-1][0]}"
+    fields: dict[str, Any] = {}
+    if goals:
+        from situated.animate import goals_at
+
+        trace = runner.boundaries[0].percepts
+        fields["heading"] = RunPath.from_percepts(trace.data).heading
+        commands = runner.boundaries[1].commands if len(runner.boundaries) > 2 else None
+        if commands is not None:
+            fields["goal_x"], fields["goal_y"] = goals_at(commands, trace.ticks)
+    return path.run_path(
+        plan=plan,
+        arrived=tuple(visit(n, t) for n, t in summary.arrived if len(path)),
+        gave_up=tuple(visit(n, t) for n, t in summary.gave_up if len(path)),
+        outcome=why,
+        crashed=summary.crashed,
+        ticks=summary.ticks,
+        world_name=scenario.source,
+        arrive_within=scenario.middle.arrive_within,
+        **fields,
+    )
 
 
 def _rule_robot(
