@@ -3,7 +3,7 @@
 Run it with ``python examples/shuttle.py``. It prints the robot's nested repr
 and how many ticks the four trips took::
 
-    <Shuttle<middle<body>>> 121 ticks
+    <Shuttle<middle<body>>> 260 ticks
 """
 
 from situated import Layer, Point, Runner

@@ -1,5 +1,5 @@
-# A small world of your own: two rooms joined by a gap, a crate, and three
-# named places. Load it with
+# A small world of your own: a wall to go round, a wall to the north, a crate,
+# and three named places. Load it with
 #   situated run examples/world.yaml              # its own plan; writes path.png
 #   situated serve examples/world.yaml            # watch and edit it live (extra: web)
 # or, in Python, situated.scenario.load_scenario("examples/world.yaml").
@@ -7,8 +7,8 @@
 # own: it moves one unit a tick, and angles are degrees.
 
 walls:                          # segments [[x0, y0], [x1, y1]]
-  - [[40, -10], [40, 20]]       # the wall between the rooms; the way round is above y = 20
-  - [[-10, 45], [90, 45]]       # the north wall of both rooms
+  - [[40, -10], [40, 20]]       # between the dock and the lab; the way round is above y = 20
+  - [[-10, 45], [90, 45]]       # the north wall
 obstacles:                      # polygons, stored as their edges crate.0, crate.1, ...
   - name: crate
     corners: [[60, 5], [66, 5], [66, 11], [60, 11]]
