@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import bisect
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -70,24 +70,31 @@ the terms they work on are not.
 
 _MAX_DIGITS = int(MAX_INT_BITS * 0.30103) + 1  # decimal digits of the largest integer allowed
 
+_WS = r"[ \t\r\n\f\v]*"
+_QUOTED = r"'(?:[^'\\\n]|\\[^\n])*'"
+# One match a token, the white space before it included. A name directly
+# followed by "(" (white space allowed, as before) is one token, a functor, and
+# so is "[]": the reader then never needs to look ahead.
 _TOKEN = re.compile(
-    r"""
-     (?P<ws>[ \t\r\n\f\v]+)
-    |(?P<comment>%[^\n]*)
+    rf"""{_WS}(?:
+     (?P<comment>%[^\n]*)
     |(?P<block>/\*.*?\*/)
     |(?P<open_block>/\*)
     |(?P<float>[0-9]+\.[0-9]+(?:[eE][+-]?[0-9]+)?|[0-9]+[eE][+-]?[0-9]+)
     |(?P<int>[0-9]+)
     |(?P<var>[A-Z_][A-Za-z0-9_]*)
+    |(?P<functor>(?!(?:is|mod)\b)[a-z][A-Za-z0-9_]*){_WS}\(
     |(?P<name>[a-z][A-Za-z0-9_]*)
-    |(?P<quoted>'(?:[^'\\\n]|\\[^\n])*')
+    |(?P<qfunctor>{_QUOTED}){_WS}\(
+    |(?P<quoted>{_QUOTED})
     |(?P<open_quote>')
+    |(?P<nil>\[{_WS}\])
     |(?P<punct><-|:-|←|=:=|=\\=|\\=|=<|>=|\\\+|\*\*|[-+*/^=<>~,|&∧;()\[\].])
+    |(?P<end>\Z)
     |(?P<bad>.)
-    """,
+    )""",
     re.VERBOSE | re.DOTALL,
 )
-_SKIP = frozenset({"ws", "comment", "block"})
 _NECKS = frozenset({"<-", ":-", "←"})
 
 # Infix operators: token -> (functor, priority, max left priority, max right priority).
@@ -126,7 +133,7 @@ def load_program(paths: Iterable[str | Path]) -> Program:
 def parse_term(text: str, source: str = "<string>") -> Term:
     """The single term in ``text`` (a final ``.`` is optional)."""
     reader = _Reader(text, source)
-    term, _ = reader.term(999, frozenset({".", ""}))
+    term, _ = reader.term(999, _TERM_STOPS)
     reader.finish()
     return term
 
@@ -134,7 +141,7 @@ def parse_term(text: str, source: str = "<string>") -> Term:
 def parse_query(text: str, source: str = "<string>") -> Goal:
     """The goal in ``text``, e.g. ``steer(D, T)`` or ``val(goal_pos, C, T), C = (X, Y)``."""
     reader = _Reader(text, source)
-    term, start = reader.term(1100, frozenset({".", ""}))
+    term, start = reader.term(1100, _TERM_STOPS)
     reader.finish()
     return reader.goal(term, start)
 
@@ -160,62 +167,77 @@ def _read_text(path: str | Path) -> str:
 
 # -- the reader --------------------------------------------------------------
 
-# A token: (kind, text, offset). Kinds are the lexer's group names, "punct"
-# for operators and punctuation, and "end" at the end of the text.
+# A token: (kind, text, offset). The kind of an operator or a punctuation mark
+# is its own text ("(", "<-", "is"); the others are "int", "float", "var",
+# "name", "quoted", "functor" (a name and its "("), "qfunctor", "nil" and "end".
 _Token = tuple[str, str, int]
-
-
-class _Operand:
-    """A term read so far, with its priority and where it starts."""
-
-    __slots__ = ("chain", "priority", "start", "term")
-
-    def __init__(self, term: Any, priority: int, start: int, chain: list[Term] | None = None) -> None:
-        self.term = term
-        self.priority = priority
-        self.start = start
-        # The items of an unbracketed ``a, b, c``, last first: one flat term,
-        # built once when it is complete (building it per comma would be quadratic).
-        self.chain = chain
-
-    def value(self) -> Term:
-        if self.chain is not None:
-            self.term = Compound(TUPLE, tuple(reversed(self.chain)))
-            self.chain = None
-        return self.term  # type: ignore[no-any-return]
+_NONE: Any = object()  # no operand read yet in a frame
+_TOP, _PAREN, _ARGS, _LIST = range(4)  # the kinds of frame
 
 
 class _Operator:
     """An operator waiting for its right operand (and holding its left one, if infix)."""
 
-    __slots__ = ("functor", "left", "priority", "right_max", "start", "token")
+    __slots__ = ("chain", "functor", "left", "priority", "right_max", "start", "token")
 
-    def __init__(
-        self, token: _Token, functor: str, priority: int, right_max: int, left: _Operand | None
+    def __init__(  # noqa: PLR0913, PLR0917 - the parts of one operator
+        self, token: _Token, functor: str, priority: int, right_max: int, left: Any, start: int, chain: Any
     ) -> None:
         self.token = token
         self.functor = functor
         self.priority = priority
         self.right_max = right_max
-        self.left = left
-        self.start = left.start if left is not None else token[2]
+        self.left = left  # the left operand, or _NONE for a prefix operator
+        self.start = start  # where the term it makes starts
+        self.chain = chain  # the left operand's chain (see _Frame.chain)
 
 
 class _Frame:
-    """One bracket being read: the whole term, ``( )``, ``f( )`` or ``[ ]``."""
+    """One bracket being read: the whole term, ``( )``, ``f( )`` or ``[ ]``.
 
-    __slots__ = ("items", "kind", "max_priority", "name", "operand", "operators", "start", "stops", "tail")
+    The operand read last is ``term`` (``_NONE`` while one is expected), of
+    ``priority``, starting at offset ``at``. An unbracketed ``a, b, c`` is kept
+    as ``chain``, its items last first, and made one flat term only when it is
+    complete (making it at each comma would be quadratic).
+    """
 
-    def __init__(self, kind: str, max_priority: int, start: int, stops: frozenset[str] = frozenset()) -> None:
-        self.kind = kind  # "top", "paren", "args" or "list"
+    __slots__ = (
+        "at",
+        "chain",
+        "goals",
+        "items",
+        "kind",
+        "max_priority",
+        "name",
+        "operators",
+        "priority",
+        "start",
+        "stops",
+        "tail",
+        "term",
+    )
+
+    def __init__(self, kind: int, max_priority: int, start: int, stops: frozenset[str] = frozenset()) -> None:
+        self.kind = kind
         self.max_priority = max_priority
         self.start = start
-        self.stops = stops  # for "top": the tokens that end the term
+        self.stops = stops  # for _TOP: the tokens that end the term
+        self.goals = kind in {_TOP, _PAREN}  # whether the terms read here may be goals
         self.operators: list[_Operator] = []
-        self.operand: _Operand | None = None
+        self.term: Any = _NONE
+        self.priority = 0
+        self.at = 0
+        self.chain: list[Term] | None = None
         self.items: list[Term] = []  # arguments or list items read so far
-        self.name = ""  # the functor, for "args"
-        self.tail: bool = False  # for "list": reading the tail after '|'
+        self.name = ""  # the functor, for _ARGS
+        self.tail = False  # for _LIST: reading the tail after '|'
+
+    def value(self) -> Term:
+        """The operand read last, as a term."""
+        if self.chain is not None:
+            self.term = Compound(TUPLE, tuple(reversed(self.chain)))
+            self.chain = None
+        return self.term  # type: ignore[no-any-return]
 
 
 class _Reader:
@@ -224,7 +246,7 @@ class _Reader:
     def __init__(self, text: str, source: str) -> None:
         self.text = text
         self.source = source
-        self._tokens = self._lex()
+        self._matches = _TOKEN.finditer(text)
         self._ahead: _Token | None = None
         self._line_starts: list[int] | None = None
         # Positions of the terms that may become goals, by id, for the clause being read:
@@ -233,33 +255,41 @@ class _Reader:
 
     # -- tokens ---------------------------------------------------------------
 
-    def _lex(self) -> Iterator[_Token]:
-        text = self.text
-        for m in _TOKEN.finditer(text):
-            kind = m.lastgroup
-            if kind in _SKIP:
-                continue
-            start = m.start()
-            if kind == "bad":
-                raise self.error(
-                    start, f"syntax error at {_shown(m.group())}: not a character of the language"
-                )
-            if kind == "open_block":
-                raise self.error(start, "syntax error: a /* comment is not closed by */")
-            if kind == "open_quote":
-                raise self.error(start, "syntax error: a quoted atom is not closed by ' on its line")
-            yield (kind or "bad", m.group(), start)
-        yield ("end", "", len(text))
-
     def next(self) -> _Token:
+        """The next token."""
         if self._ahead is not None:
             t, self._ahead = self._ahead, None
             return t
-        return next(self._tokens)
+        for m in self._matches:
+            kind = m.lastgroup
+            if kind == "punct":
+                text = m.group(kind)
+                return (text, text, m.start(kind))
+            if kind == "name":
+                text = m.group(kind)
+                return ("name" if text not in _WORD_OPERATORS else text, text, m.start(kind))
+            if kind == "comment" or kind == "block":  # noqa: PLR1714 - the usual cases first
+                continue
+            if kind is None or kind in {"bad", "open_block", "open_quote"}:
+                raise self._bad(m)
+            return (kind, m.group(kind), m.start(kind))
+        return ("end", "", len(self.text))  # after the end: the end again
+
+    def _bad(self, m: re.Match[str]) -> RuleSyntaxError:
+        kind = m.lastgroup or "bad"
+        start = m.start(kind)
+        if kind == "open_block":
+            return self.error(start, "syntax error: a /* comment is not closed by */")
+        if kind == "open_quote":
+            return self.error(start, "syntax error: a quoted atom is not closed by ' on its line")
+        c = m.group(kind)
+        shown = _shown(c) if c.isprintable() else f"U+{ord(c):04X}"
+        return self.error(start, f"syntax error at {shown}: not a character of the language")
 
     def peek(self) -> _Token:
+        """The next token, left to read."""
         if self._ahead is None:
-            self._ahead = next(self._tokens)
+            self._ahead = self.next()
         return self._ahead
 
     def where(self, offset: int) -> tuple[int, int]:
@@ -281,7 +311,7 @@ class _Reader:
     def finish(self) -> None:
         """The text must end here (after an optional full stop)."""
         token = self.next()
-        if token[0] == "punct" and token[1] == ".":
+        if token[0] == ".":
             token = self.next()
         if token[0] != "end":
             raise self.unexpected(token, ["end of input"])
@@ -295,7 +325,7 @@ class _Reader:
             token = self.peek()
             if token[0] == "end":
                 return Program(tuple(clauses), tuple(declarations))
-            if token[0] == "punct" and token[1] in _NECKS:
+            if token[0] in _NECKS:
                 declarations.extend(self.directive())
             else:
                 clauses.append(self.clause())
@@ -303,14 +333,14 @@ class _Reader:
 
     def clause(self) -> Clause:
         first = self.peek()
-        if first[0] not in {"name", "quoted"} or first[1] in _WORD_OPERATORS:
+        if first[0] not in {"name", "quoted", "functor", "qfunctor"}:
             raise self.unexpected(self.next(), ["a clause (an atom or a compound term)", "':-'"])
-        head, _ = self.term(0, frozenset({".", *_NECKS}))
+        head, _ = self.term(0, _HEAD_STOPS)
         stop = self.next()
         line, column = self.where(first[2])
         body: Goal = Conj(())
-        if stop[1] != ".":
-            term, start = self.term(1100, frozenset({"."}))
+        if stop[0] != ".":
+            term, start = self.term(1100, _BODY_STOPS)
             self.next()
             body = self.goal(term, start)
             if body == Call(Atom("true")):
@@ -320,22 +350,22 @@ class _Reader:
 
     def directive(self) -> list[Declaration]:
         neck = self.next()
-        if neck[1] != ":-":
+        if neck[0] != ":-":
             raise self.error(neck[2], f"a declaration starts with ':-', not '{neck[1]}'")
         name = self.next()
         kinds = {k.value: k for k in DeclKind}
         kind = kinds.get(name[1]) if name[0] == "name" else None
         if kind is None:
-            if name[0] != "name" or name[1] in _WORD_OPERATORS:
+            if name[0] != "name":
                 raise self.unexpected(name, ["input", "output", "external"])
             raise self.error(
                 name[2], f"unknown declaration '{name[1]}': expected one of input, output, external"
             )
         out = []
         while True:
-            item, start = self.term(999, frozenset({",", "."}))
+            item, start = self.term(999, _ITEM_STOPS)
             out.append(self._declaration(kind, item, start))
-            if self.next()[1] == ".":
+            if self.next()[0] == ".":
                 return out
 
     def _declaration(self, kind: DeclKind, item: Term, start: int) -> Declaration:
@@ -410,141 +440,162 @@ class _Reader:
 
     # -- terms -----------------------------------------------------------------
 
-    def term(self, max_priority: int, stops: frozenset[str]) -> tuple[Term, int]:  # noqa: C901, PLR0912, PLR0915 - the whole operator-precedence loop
+    def term(self, max_priority: int, stops: frozenset[str]) -> tuple[Term, int]:  # noqa: C901, PLR0912, PLR0915 - the whole operator-precedence loop, the usual cases first
         """The term up to one of ``stops`` (left unread) and its start offset.
 
         One loop with a stack of frames, one per open bracket: an operand is
         expected after an operator or an opening bracket, an operator or a
         closing token after an operand.
         """
-        frames = [_Frame("top", max_priority, self.peek()[2], stops)]
+        next_token, positions = self.next, self.positions
+        frame = _Frame(_TOP, max_priority, 0, stops)
+        frames = [frame]
         while True:
-            frame = frames[-1]
-            token = self.next()
-            kind, text, start = token
+            token = next_token()
+            kind = token[0]
             # -- an operand is expected ---------------------------------------
-            if frame.operand is None:
-                limit = frame.operators[-1].right_max if frame.operators else frame.max_priority
-                if kind in {"int", "float"}:
-                    self._push(frames, _Operand(self._number(token), 0, start))
+            if frame.term is _NONE:
+                if kind == "functor" or kind == "qfunctor":  # noqa: PLR1714 - the usual case first
+                    text = token[1]
+                    frame = _Frame(_ARGS, 999, token[2])
+                    frame.name = text if kind == "functor" else _unquote(text)
+                    frames.append(frame)
+                    continue
+                if kind == "name":
+                    t: Any = Atom(token[1])
                 elif kind == "var":
-                    self._push(frames, _Operand(Var(text), 0, start))
-                elif kind in {"name", "quoted"} and not (kind == "name" and text in _WORD_OPERATORS):
-                    name = _unquote(text) if kind == "quoted" else text
-                    after = self.peek()
-                    if after[0] == "punct" and after[1] == "(":
-                        self.next()
-                        args = _Frame("args", 999, start)
-                        args.name = name
-                        frames.append(args)
-                    else:
-                        self._push(frames, _Operand(Atom(name), 0, start))
-                elif kind == "punct" and text == "[":
-                    after = self.peek()
-                    if after[0] == "punct" and after[1] == "]":
-                        self.next()
-                        self._push(frames, _Operand(NIL, 0, start))
-                    else:
-                        frames.append(_Frame("list", 999, start))
-                elif kind == "punct" and text == "(":
-                    frames.append(_Frame("paren", 1200, start))
-                elif kind == "punct" and text in _PREFIX and _PREFIX[text][1] <= limit:
-                    functor, priority = _PREFIX[text]
-                    frame.operators.append(_Operator(token, functor, priority, priority, None))
+                    t = Var(token[1])
+                elif kind == "int" or kind == "float":  # noqa: PLR1714 - the usual case first
+                    t = self._number(token)
+                elif kind == "quoted":
+                    t = Atom(_unquote(token[1]))
+                elif kind == "nil":
+                    t = NIL
+                elif kind == "[":
+                    frame = _Frame(_LIST, 999, token[2])
+                    frames.append(frame)
+                    continue
+                elif kind == "(":
+                    frame = _Frame(_PAREN, 1200, token[2])
+                    frames.append(frame)
+                    continue
                 else:
-                    raise self.unexpected(token, ["a term"])
+                    prefix = _PREFIX.get(kind)
+                    limit = frame.operators[-1].right_max if frame.operators else frame.max_priority
+                    if prefix is None or prefix[1] > limit:
+                        raise self.unexpected(token, ["a term"])
+                    functor, priority = prefix
+                    frame.operators.append(
+                        _Operator(token, functor, priority, priority, _NONE, token[2], None)
+                    )
+                    continue
+                frame.term, frame.priority, frame.at = t, 0, token[2]
+                if frame.goals and type(t) is not int:
+                    positions[id(t)] = token[2]
                 continue
             # -- an operator or a closing token is expected ---------------------
-            infix = _INFIX.get(text) if kind in {"punct", "name"} else None
-            separator = frame.kind in {"args", "list"} and text == "," and kind == "punct"
-            if infix is not None and not separator and infix[1] <= frame.max_priority:
-                functor, priority, left_max, right_max = infix
-                self._reduce(frame, priority)
-                left = frame.operand
-                assert left is not None  # noqa: S101 - an operand was read
-                if left.priority > left_max:
-                    raise self.error(
-                        start, f"syntax error at '{text}': operator priority clash (add brackets)"
-                    )
-                frame.operators.append(_Operator(token, functor, priority, right_max, left))
-                frame.operand = None
-                continue
-            self._reduce(frame, 1201)
-            operand = frame.operand
-            assert operand is not None  # noqa: S101 - an operand was read
-            if frame.kind == "top":
-                if (kind == "punct" and text in frame.stops) or (kind == "end" and "" in frame.stops):
-                    self._ahead = token
-                    return operand.value(), operand.start
-                raise self.unexpected(token, self._expected(frame))
-            if frame.kind == "paren" and text == ")" and kind == "punct":
+            fk = frame.kind
+            if fk == _ARGS and (kind == "," or kind == ")") and not frame.operators:  # noqa: PLR1714 - the usual case first
+                frame.items.append(frame.value())
+                if kind == ",":
+                    frame.term = _NONE
+                    continue
                 frames.pop()
-                self._push(frames, _Operand(operand.value(), 0, operand.start))
-            elif frame.kind == "args" and kind == "punct" and text in {",", ")"}:
-                frame.items.append(operand.value())
-                frame.operand = None
-                if text == ")":
+                start, made = frame.start, Compound(frame.name, tuple(frame.items))
+                frame = frames[-1]
+                frame.term, frame.priority, frame.at = made, 0, start
+                if frame.goals:
+                    positions[id(made)] = start
+                continue
+            infix = _INFIX.get(kind)
+            if infix is not None and infix[1] <= frame.max_priority and not (kind == "," and fk >= _ARGS):
+                functor, priority, left_max, right_max = infix
+                if frame.operators:
+                    self._reduce(frame, priority)
+                if frame.priority > left_max:
+                    raise self.error(
+                        token[2], f"syntax error at '{token[1]}': operator priority clash (add brackets)"
+                    )
+                chain = frame.chain
+                frame.operators.append(
+                    _Operator(token, functor, priority, right_max, frame.term, frame.at, chain)
+                )
+                frame.term, frame.chain = _NONE, None
+                continue
+            if frame.operators:
+                self._reduce(frame, 1201)
+            if fk == _TOP:
+                if kind in frame.stops or (kind == "end" and "" in frame.stops):
+                    self._ahead = token
+                    return frame.value(), frame.at
+                raise self.unexpected(token, self._expected(frame))
+            term: Term
+            if fk == _PAREN and kind == ")":
+                term, at = frame.value(), frame.at
+                frames.pop()
+                frame = frames[-1]
+                frame.term, frame.priority, frame.at = term, 0, at
+                if frame.goals and type(term) is not int:
+                    positions[id(term)] = at
+            elif fk == _ARGS and (kind == "," or kind == ")"):  # noqa: PLR1714 - as above
+                frame.items.append(frame.value())
+                frame.term = _NONE
+                if kind == ")":
                     frames.pop()
-                    self._push(frames, _Operand(Compound(frame.name, tuple(frame.items)), 0, frame.start))
-            elif (
-                frame.kind == "list"
-                and kind == "punct"
-                and (text == "]" or (not frame.tail and text in {",", "|"}))
-            ):
+                    start, term = frame.start, Compound(frame.name, tuple(frame.items))
+                    frame = frames[-1]
+                    frame.term, frame.priority, frame.at = term, 0, start
+                    if frame.goals:
+                        positions[id(term)] = start
+            elif fk == _LIST and (kind == "]" or (not frame.tail and (kind == "," or kind == "|"))):  # noqa: PLR1714 - as above
                 if frame.tail:
-                    tail = operand.value()
+                    tail = frame.value()
                 else:
-                    frame.items.append(operand.value())
+                    frame.items.append(frame.value())
                     tail = NIL
-                frame.operand = None
-                if text == "|":
+                frame.term = _NONE
+                if kind == "|":
                     frame.tail = True
-                elif text == "]":
+                elif kind == "]":
                     frames.pop()
-                    self._push(frames, _Operand(make_list(frame.items, tail), 0, frame.start))
+                    start, term = frame.start, make_list(frame.items, tail)
+                    frame = frames[-1]
+                    frame.term, frame.priority, frame.at = term, 0, start
+                    if frame.goals:
+                        positions[id(term)] = start
             else:
                 raise self.unexpected(token, self._expected(frame))
-
-    def _push(self, frames: list[_Frame], operand: _Operand) -> None:
-        frame = frames[-1]
-        frame.operand = operand
-        if frame.kind in {"top", "paren"} and type(operand.term) is not int:
-            self.positions[id(operand.term)] = operand.start
 
     def _reduce(self, frame: _Frame, priority: int) -> None:
         """Apply the waiting operators that bind tighter than an operator of ``priority``."""
         operators = frame.operators
         while operators and operators[-1].right_max < priority:
             op = operators.pop()
-            right = frame.operand
-            assert right is not None  # noqa: S101 - an operand was read
-            if op.left is None:
-                value = right.value()
+            if op.left is _NONE:
+                value = frame.value()
                 if op.functor == "-" and type(value) in {int, float}:
                     term: Any = -value  # type: ignore[operator]
                 else:
                     term = Compound(op.functor, (value,))
-                result = _Operand(term, op.priority, op.start)
+                frame.term, frame.chain = term, None
             elif op.functor == TUPLE:
-                chain = right.chain if right.chain is not None else [right.value()]
-                chain.append(op.left.value())
-                result = _Operand(None, op.priority, op.start, chain)
+                chain = frame.chain if frame.chain is not None else [frame.value()]
+                chain.append(_chain_value(op))
+                frame.term, frame.chain = None, chain
             else:
-                result = _Operand(
-                    Compound(op.functor, (op.left.value(), right.value())), op.priority, op.start
-                )
-            frame.operand = result
-            if frame.kind in {"top", "paren"} and result.chain is None:
-                self.positions[id(result.term)] = result.start
+                frame.term = Compound(op.functor, (_chain_value(op), frame.value()))
+            frame.priority, frame.at = op.priority, op.start
+            if frame.goals and frame.chain is None:
+                self.positions[id(frame.term)] = op.start
 
     def _expected(self, frame: _Frame) -> list[str]:
         out = ["an operator"] if frame.max_priority >= 200 else []
-        if frame.kind == "top":
+        if frame.kind == _TOP:
             stops = sorted(frame.stops - {"←"}, key=_stop_order)  # '←' is another spelling of '<-'
             out += [("end of input" if s == "" else f"'{s}'") for s in stops]
-        elif frame.kind == "paren":
+        elif frame.kind == _PAREN:
             out.append("')'")
-        elif frame.kind == "args":
+        elif frame.kind == _ARGS:
             out += ["','", "')'"]
         elif frame.tail:
             out.append("']'")
@@ -564,6 +615,19 @@ class _Reader:
                 start, f"syntax error at {_shown(text)}: integers are limited to {MAX_INT_BITS} bits"
             )
         return int(text)
+
+
+_HEAD_STOPS = frozenset({".", *_NECKS})
+_TERM_STOPS = frozenset({".", ""})
+_BODY_STOPS = frozenset({"."})
+_ITEM_STOPS = frozenset({",", "."})
+
+
+def _chain_value(op: _Operator) -> Term:
+    """An infix operator's left operand, as a term."""
+    if op.chain is not None:
+        return Compound(TUPLE, tuple(reversed(op.chain)))
+    return op.left  # type: ignore[no-any-return]
 
 
 def _is_control(t: Compound) -> bool:
@@ -590,7 +654,7 @@ def _shown(text: str) -> str:
 
 
 def _token_text(token: _Token) -> str:
-    return "end of input" if token[0] == "end" else _shown(token[1])
+    return "end of input" if token[0] == "end" else _shown(token[1].strip())
 
 
 _ESCAPES = {"n": "\n", "t": "\t"}
