@@ -3,19 +3,21 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from term_strategies import terms
 
 from situated.rules import RuleSyntaxError, parse_program, parse_query, parse_term
 from situated.rules.terms import NIL, Atom, Call, Compound, Conj, DeclKind, Disj, Not, Var, make_list
 
 
+@settings(deadline=None)  # a loaded machine must not fail it
 @given(terms())
 def test_terms_round_trip(term):
     """Printing any term and parsing it again gives the same term."""
     assert parse_term(str(term)) == term
 
 
+@settings(deadline=None)
 @given(terms())
 def test_clauses_round_trip(body):
     """A clause prints as source that parses back to the same clause."""

@@ -36,7 +36,16 @@ from typing import Any
 from situated.rules._runtime import Ref
 from situated.rules.terms import Atom, Compound, Term, Var, variables
 
-__all__ = ["ArithError", "compile_comparison", "compile_expr", "evaluate", "function_names"]
+__all__ = [
+    "MAX_INT_BITS",
+    "ArithError",
+    "checked",
+    "compile_comparison",
+    "compile_expr",
+    "error_message",
+    "evaluate",
+    "function_names",
+]
 
 Env = list[Any]
 Expr = Callable[[Env], Any]
@@ -44,6 +53,17 @@ Expr = Callable[[Env], Any]
 
 class ArithError(Exception):
     """An expression cannot be evaluated; the caller adds where it was."""
+
+
+def error_message(e: Exception) -> str:
+    """What went wrong, for an :class:`ArithError` or an error Python's arithmetic raised."""
+    if isinstance(e, ZeroDivisionError):
+        return "division by zero"
+    if isinstance(e, OverflowError) and "range" in str(e):
+        return "float overflow"
+    if isinstance(e, ValueError) and "domain" in str(e):
+        return "undefined: an argument outside the function's domain"
+    return str(e)
 
 
 def _divide(a: Any, b: Any) -> Any:
@@ -208,7 +228,7 @@ def _apply(name: str, fn: Callable[..., Any], args: list[Any]) -> Any:
     except ZeroDivisionError:
         raise ArithError(f"division by zero in {name}") from None
     except (ArithmeticError, ValueError) as e:
-        raise ArithError(f"{name}/{len(args)}: {e}") from None
+        raise ArithError(f"{name}/{len(args)}: {error_message(e)}") from None
 
 
 def evaluate(t: Any) -> Any:  # noqa: C901, PLR0912 - one branch per kind of term

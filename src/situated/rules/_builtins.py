@@ -130,9 +130,7 @@ _ARITH_ERRORS = (_arith.ArithError, ArithmeticError, ValueError)
 
 
 def _arith_message(e: Exception) -> str:
-    if isinstance(e, ZeroDivisionError):
-        return "division by zero"
-    return str(e)
+    return _arith.error_message(e)
 
 
 def _guard(cc: ClauseCompiler, goal: Call, fn: Det) -> Det:

@@ -176,7 +176,7 @@ _ARITH_ERRORS = (_arith.ArithError, ArithmeticError, ValueError)
 
 def _arith_error(where: tuple[str, int, int, str, str], e: Exception) -> RuleRuntimeError:
     source, line, column, context, ind = where
-    message = "division by zero" if isinstance(e, ZeroDivisionError) else str(e)
+    message = _arith.error_message(e)
     return RuleRuntimeError(source, line, column, f"arithmetic error: {message} in {ind}, {context}")
 
 

@@ -447,11 +447,33 @@ class _Reader:
         expected after an operator or an opening bracket, an operator or a
         closing token after an operand.
         """
-        next_token, positions = self.next, self.positions
+        positions, matches = self.positions, self._matches
         frame = _Frame(_TOP, max_priority, 0, stops)
         frames = [frame]
         while True:
-            token = next_token()
+            # self.next(), written out: this loop runs once a token.
+            if self._ahead is not None:
+                token, self._ahead = self._ahead, None
+            else:
+                m = next(matches, None)
+                if m is None:
+                    token = ("end", "", len(self.text))
+                else:
+                    group = m.lastgroup
+                    if group == "punct":
+                        text = m.group(group)
+                        token = (text, text, m.start(group))
+                    elif group == "name":
+                        text = m.group(group)
+                        token = ("name" if text not in _WORD_OPERATORS else text, text, m.start(group))
+                    elif group in _PLAIN:
+                        token = (group, m.group(group), m.start(group))
+                    elif group == "comment" or group == "block":  # noqa: PLR1714 - as in next()
+                        continue
+                    elif group == "end":
+                        token = ("end", "", len(self.text))
+                    else:
+                        raise self._bad(m)
             kind = token[0]
             # -- an operand is expected ---------------------------------------
             if frame.term is _NONE:
@@ -617,6 +639,7 @@ class _Reader:
         return int(text)
 
 
+_PLAIN = frozenset({"functor", "var", "int", "float", "quoted", "qfunctor", "nil"})  # tokens as they come
 _HEAD_STOPS = frozenset({".", *_NECKS})
 _TERM_STOPS = frozenset({".", ""})
 _BODY_STOPS = frozenset({"."})
