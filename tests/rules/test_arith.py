@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from situated.rules import Engine, RuleLoadError, RuleRuntimeError, parse_program
+from situated.rules import Engine, RuleLoadError, RuleRuntimeError, RuleSyntaxError, parse_program
 
 ENGINE = Engine(parse_program("x."))
 FINITE = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
@@ -106,3 +106,57 @@ def test_unknown_functions_are_load_errors():
     """An unknown arithmetic function is reported when the program loads."""
     with pytest.raises(RuleLoadError, match="unknown arithmetic function sqr/1"):
         Engine(parse_program("p(X) <- X is sqr(2)."))
+
+
+@pytest.mark.parametrize(
+    ("expr", "expected"),
+    [
+        ("2 ^ -1", 0.5),
+        ("1 ^ -2", 1),
+        ("-1 ^ -3", -1),
+        ("2 ^ 2.0", 4.0),
+        ("max(1, 1.0)", 1.0),
+        ("max(1.0, 1)", 1.0),
+        ("min(1, 1.0)", 1.0),
+        ("min(2, 3.0)", 2),
+        ("3 ^ 5000 mod 7", pow(3, 5000, 7)),
+    ],
+)
+def test_values_agree_with_swi_prolog(expr, expected):
+    """Where the seed says nothing, values are SWI-Prolog's (checked against swipl 9)."""
+    got = value(expr)
+    assert got == expected
+    assert type(got) is type(expected)
+
+
+@pytest.mark.parametrize(
+    ("expr", "fragment"),
+    [
+        ("2 ^ 1000000", "integer overflow"),
+        ("2 ** 100000", "integer overflow"),
+        ("(2 ^ 5000) * (2 ^ 5000)", "integer overflow"),
+        ("10.0 ** 400", "float overflow"),
+        ("1.0e308 * 10", "float overflow"),
+        ("2.0 ^ 2000", "float overflow"),
+        ("0 ^ -1", "division by zero"),
+        ("sqrt(-1.0)", "undefined"),
+        ("2 ^ 8000 + 0.5", "float"),
+    ],
+)
+def test_results_out_of_range_are_errors(expr, fragment):
+    """Integers past MAX_INT_BITS and floats that overflow are one-line errors, never inf or a hang."""
+    for codegen in (True, False):
+        engine = Engine(parse_program(f"p(X) <- X is {expr}.\nq <- 1 < {expr}.", "r.pl"), codegen=codegen)
+        for goal in ("p(X)", "q"):
+            with pytest.raises(RuleRuntimeError, match=fragment) as info:
+                engine.query(goal)
+            assert str(info.value).startswith("r.pl:")
+
+
+def test_integer_literals_are_bounded_too():
+    """An integer literal past the bound, or a float literal that overflows, is a syntax error."""
+    with pytest.raises(RuleSyntaxError, match="integers are limited to 8192 bits"):
+        parse_program("p(" + "9" * 3000 + ").")
+    with pytest.raises(RuleSyntaxError, match="too large"):
+        parse_program("p(1.0e400).")
+    assert value("2 ^ 8000 - 2 ^ 8000") == 0

@@ -107,7 +107,7 @@ def _int_power(a: int, b: int) -> int:
 
 def _negative_power(a: int, b: int) -> Any:
     if a in {1, -1}:
-        return a**b  # stays an integer, as in SWI-Prolog
+        return 1 if a == 1 or b % 2 == 0 else -1  # stays an integer, as in SWI-Prolog
     if a == 0:
         raise ArithError("division by zero in ^")
     return _float_power(float(a), b)
