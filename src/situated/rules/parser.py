@@ -156,7 +156,7 @@ def _read_text(path: str | Path) -> str:
         # Only a regular file, and a bounded one: a FIFO would block and /dev/zero never end.
         data = read_input(Path(path), what="rule file", limit=MAX_FILE_BYTES, decode=False)
     except SituatedError as e:
-        message = str(e).removeprefix(f"{path}: ")
+        message = "cannot read the file: " + str(e).removeprefix(f"{path}: ")
         raise RuleLoadError([Diagnostic("error", str(path), 1, 1, message)]) from None
     try:
         text = data.decode("utf-8")
