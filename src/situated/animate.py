@@ -62,8 +62,9 @@ SUFFIXES = (".gif", ".mp4")
 DEFAULT_FPS = 15
 #: Without ``--stride``, the stride is chosen so that a run has at most this many frames.
 AUTO_FRAMES = 150
-#: At most this many frames are drawn, whatever the stride: a GIF holds all of them in memory.
-MAX_FRAMES = 2000
+#: At most this many frames are drawn, whatever the stride: Pillow holds all of a GIF's frames in memory
+#: (a quarter of a megabyte each).
+MAX_FRAMES = 1000
 #: Seconds the last frame is held.
 HOLD_END = 2.0
 #: Colours in a GIF's one palette.
@@ -313,11 +314,21 @@ def _write_gif(drawing: _Frames, frames: Indices, fps: int, tmp: Path) -> None:
     from PIL import Image
 
     palette = _palette(drawing, frames)
-    images = [drawing.frame(int(i)).quantize(palette=palette, dither=Image.Dither.NONE) for i in frames]
+
+    def image(i: int) -> Image.Image:
+        return drawing.frame(i).quantize(palette=palette, dither=Image.Dither.NONE)
+
+    # Browsers show a GIF frame shorter than 20 ms for 100 ms.
     ms = max(20, round(1000 / fps))
-    durations = [ms] * (len(images) - 1) + [max(ms, round(HOLD_END * 1000))]
-    images[0].save(
-        tmp, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0, optimize=False
+    durations = [ms] * (frames.size - 1) + [max(ms, round(HOLD_END * 1000))]
+    image(int(frames[0])).save(
+        tmp,
+        format="GIF",
+        save_all=True,
+        append_images=(image(int(i)) for i in frames[1:]),
+        duration=durations,
+        loop=0,
+        optimize=False,
     )
 
 

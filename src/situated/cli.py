@@ -216,7 +216,7 @@ def cli() -> None:
 )
 @click.option(
     "--fps",
-    type=click.IntRange(min=1, max=100),
+    type=click.IntRange(min=1, max=50),
     default=15,
     show_default=True,
     help="Animation frames a second.",

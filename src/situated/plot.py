@@ -1,14 +1,14 @@
 """The "Simulation of the Robot" picture: walls, locations, and the path coloured by the whisker.
 
 The picture explains itself: the plan's stops are numbered at their locations,
-each arrival (and each give-up) is marked where it happened and labelled with
-its tick, the arrive-within circle is drawn around every stop, locations the
-plan does not visit are hollow and grey, the axes are in world units, and the
-title names the world, the plan and how the run ended.
+each arrival (and each give-up) is marked where it happened and listed with its
+tick beside the picture, the arrive-within circle is drawn around every stop,
+locations the plan does not visit are hollow and grey, the axes are in world
+units, and the title names the world, the plan and how the run ended.
 
 A long path is thinned before it is drawn (:func:`thin`): points that add less
 than half a pixel are dropped, every whisker change is kept, and each colour is
-one line, so the plot of a 55,000-tick run costs about what a short one does.
+one line, so the plot of a 55,000-tick run costs little more than a short one.
 """
 
 from __future__ import annotations
@@ -131,11 +131,6 @@ class RunPath:
     def tick_at(self, index: int) -> int:
         """The tick of point ``index``."""
         return self.start + index * self.period
-
-    def index_at(self, tick: int) -> int:
-        """The last point recorded at or before ``tick`` (0 before the first)."""
-        n = len(self.x)
-        return max(0, min(n - 1, (tick - self.start) // self.period))
 
 
 def thin(x: Floats, y: Floats, whisker: Bools, tolerance: float, *, max_rounds: int = 64) -> Indices:
@@ -280,8 +275,8 @@ def _title(run: RunPath, title: str | None = None) -> str:
 
 
 def _bounds(world: World, x: Floats, y: Floats, run: RunPath) -> tuple[float, float, float, float]:
-    xs = [*x.tolist()[:1], world.start.x]
-    ys = [*y.tolist()[:1], world.start.y]
+    xs = [*x[:1].tolist(), world.start.x]
+    ys = [*y[:1].tolist(), world.start.y]
     for seg in world.walls.values():
         xs += [seg.start.x, seg.end.x]
         ys += [seg.start.y, seg.end.y]
