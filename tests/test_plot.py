@@ -167,7 +167,7 @@ def texts_of(fig: Figure) -> list[str]:
 
 def by_gid(fig: Figure, gid: str) -> Any:
     ax = fig.axes[0]
-    found = [a for a in (*ax.get_lines(), *ax.patches, *ax.texts) if a.get_gid() == gid]
+    found = [a for a in ax.get_children() if a.get_gid() == gid]
     assert len(found) == 1, gid
     return found[0]
 
@@ -236,7 +236,7 @@ def test_a_location_outside_the_plan_is_hollow_grey_without_a_circle(capsys, tmp
     fig, _ = plot_of(capsys, tmp_path, figures)
     marker = by_gid(fig, "other:mail")
     assert marker.get_markerfacecolor() == "none"
-    assert not [p for p in fig.axes[0].patches if p.get_gid() == "arrive-within:mail"]
+    assert not [a for a in fig.axes[0].get_children() if a.get_gid() == "arrive-within:mail"]
     assert not [t for t in texts_of(fig) if t.startswith("mail: stop")]
 
 

@@ -326,7 +326,7 @@ def _draw_world(ax: Axes, world: World, run: RunPath, bounds: tuple[float, float
                 (p.x, p.y), run.arrive_within, fill=False, color=STOP, linestyle="--", lw=1, zorder=2
             )
             circle.set_gid(f"arrive-within:{name}")
-            ax.add_patch(circle)
+            ax.add_artist(circle)  # not add_patch: the limits are set at the end, and updating them is slow
         stops = numbers[name]
         more = ", …" if len(stops) > STOPS_LISTED else ""
         text = (
