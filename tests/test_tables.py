@@ -249,7 +249,9 @@ def test_a_streamed_parquet_file_equals_the_whole_table(tmp_path_factory, levels
             streamed(folder / "t.parquet", boundaries, last, size)
         return
     streamed(folder / "t.parquet", boundaries, last, size)
-    assert pq.read_table(folder / "t.parquet").equals(whole)
+    got = pq.read_table(folder / "t.parquet")
+    assert got.schema == whole.schema
+    assert same(got.to_pydict(), whole.to_pydict())  # nan equals nan here, as it does not in Arrow
     assert [p.name for p in folder.iterdir()] == ["t.parquet"]
 
 
