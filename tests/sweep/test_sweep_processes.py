@@ -159,9 +159,27 @@ def test_progress_is_shown_on_a_terminal(tmp_path):
     assert b"episodes" in seen and b"100%" in seen
 
 
-def _start(tmp_path: Path, *args: str) -> subprocess.Popen[str]:
+# A sweep that, after writing its first part, waits until the file ``go`` exists: it is still
+# writing while the test looks, however fast the machine.
+HOLD = """\
+import time
+from pathlib import Path
+from situated.sweep import _run
+_write = _run._write_part
+def _write_then_wait(output, rows):
+    _write(output, rows)
+    while not Path("go").exists():
+        time.sleep(0.01)
+_run._write_part = _write_then_wait
+"""
+
+
+def _start(tmp_path: Path, *args: str, hold: bool = False) -> subprocess.Popen[str]:
+    cmd = situated_cmd(*args)
+    if hold:
+        cmd[2] = HOLD + cmd[2]
     return subprocess.Popen(  # noqa: S603 - our own interpreter and arguments
-        situated_cmd(*args),
+        cmd,
         cwd=tmp_path,
         stdin=subprocess.DEVNULL,
         stdout=subprocess.PIPE,
@@ -192,7 +210,9 @@ def test_a_second_sweep_on_the_same_output_is_refused(tmp_path):
     (tmp_path / "first.yaml").write_text(LONG.format(seeds="0, 1, 2, 3, 4, 5, 6, 7"))
     (tmp_path / "second.yaml").write_text(LONG.format(seeds="20, 21"))
     (tmp_path / "alias.parquet").symlink_to("out.parquet")
-    first = _start(tmp_path, "sweep", "first.yaml", "-o", "out.parquet", "--chunk", "2", "--workers", "1")
+    first = _start(
+        tmp_path, "sweep", "first.yaml", "-o", "out.parquet", "--chunk", "2", "--workers", "1", hold=True
+    )
     try:
         _wait_for_parts(tmp_path / "out.parquet.parts", first)
         for target in ["out.parquet", "alias.parquet"]:
@@ -200,6 +220,7 @@ def test_a_second_sweep_on_the_same_output_is_refused(tmp_path):
             assert second.returncode == 2
             assert second.stderr.count("\n") == 1 and "another sweep is writing it" in second.stderr
             assert target in second.stderr
+        (tmp_path / "go").touch()
         out, err = first.communicate(timeout=600)
     finally:
         _kill_group(first)
