@@ -279,29 +279,51 @@ def rules() -> None:
 @rules.command("check")
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
 def rules_check(files: tuple[Path, ...]) -> None:
-    """Load FILES as one program and report its errors and warnings (exit status 2 on errors)."""
-    from situated.delivery.rules import load_rules
-    from situated.rules import check_program
+    """Load FILES as one program and report its errors and warnings (exit status 2 on errors).
 
-    diagnostics = check_program(load_rules(files))
+    A file whose header says "Goes with: other.pl" is checked with those files too, as it is run.
+    """
+    from situated.delivery.rules import load_rules
+    from situated.rules import check_program, companions
+
+    given = list(files)
+    for f in files:
+        for other in companions(f):
+            if other not in given:
+                given.append(other)
+                click.echo(f"{f}: goes with {other} (its header says so); checking them together", err=True)
+    diagnostics = check_program(load_rules(given))
     for d in diagnostics:
         click.echo(str(d))
     errors = sum(d.severity == "error" for d in diagnostics)
     warnings = len(diagnostics) - errors
-    click.echo(f"{len(files)} file(s): {errors} error(s), {warnings} warning(s)", err=True)
+    click.echo(f"{len(given)} file(s): {errors} error(s), {warnings} warning(s)", err=True)
     if errors:
         raise click.exceptions.Exit(EXIT_USAGE)
 
 
 @rules.command("simulate")
 @click.argument("files", nargs=-1, required=True, type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--from", "from_tick", type=click.IntRange(min=0), default=0, show_default=True)
-@click.option("--to", "to_tick", type=click.IntRange(min=0), required=True, help="Last tick to run.")
+@click.option(
+    "--from",
+    "from_tick",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="First tick to print.",
+)
+@click.option(
+    "--to", "to_tick", type=click.IntRange(min=0), required=True, help="Last tick to run and print."
+)
 @click.option(
     "--show", "shows", multiple=True, required=True, help="A goal whose bindings to print each tick."
 )
 def rules_simulate(files: tuple[Path, ...], from_tick: int, to_tick: int, shows: tuple[str, ...]) -> None:
-    """Run a whole-system program (robot and environment as rules); print --show's bindings, a line a tick."""
+    """Run a whole-system program (robot and environment as rules); print --show's bindings, a line a tick.
+
+    The program always runs from tick 0; only ticks --from to --to are printed,
+    so a window shows exactly the lines of the whole run.
+    """
     from situated.delivery.rules import load_rules
     from situated.rules import Engine, RuleError
 

@@ -79,15 +79,59 @@ def test_a_tick_is_derived_before_the_next_begins():
     assert e.fluents.assignments("count") == [(0, 0), (1, 3)]
 
 
-def test_assign_rules_do_not_see_each_others_results_at_the_same_tick():
-    """All assignments for T are stored together, so no assign rule depends on another at T."""
-    e = Engine(
-        parse_program("assign(a, 1, T) <- T > 0.\nassign(b, X, T) <- T > 0 ∧ val(a, X, T).\nassign(a, 0, 0).")
-    )
+def test_val_sees_other_fluents_assigned_at_the_same_tick():
+    """val(F, V, T) reads F's assignments at T when there are any, whichever order the clauses are in."""
+    text = "assign(b, X, T) <- T > 0 ∧ val(a, X, T).\nassign(a, T, T) <- T > 0.\nassign(a, 0, 0)."
+    e = Engine(parse_program(text))
     e.begin_tick(1)
-    assert e.query("val(b, X, 1)") == [{"X": 0}]
+    assert e.query("val(b, X, 1)") == [{"X": 1}]
+    assert e.query("was(b, X, _, 2)") == [{"X": 1}]
     e.begin_tick(2)
-    assert e.query("val(b, X, 2)") == [{"X": 1}]
+    assert e.derive_assignments() == [("b", 2), ("a", 2)]
+
+
+def test_was_reads_strictly_before_the_tick():
+    """was(F, V, T1, T) is the latest assignment before T, even when F is assigned at T itself."""
+    e = Engine(parse_program("assign(n, T, T) <- T > 0.\nbefore(V, T) <- was(n, V, _, T)."))
+    e.begin_tick(3)
+    assert e.query("before(V, 3)") == []
+    e.begin_tick(4)
+    assert e.query("before(V, 4), val(n, N, 4)") == [{"V": 3, "N": 4}]
+
+
+def test_a_fluent_depending_on_itself_at_one_tick_is_refused_at_load():
+    """A cycle through val and predicates is one load error naming the fluents, the path and was/4."""
+    text = (
+        "assign(goal_pos, C, T) <- arrived(T) ∧ C = (1, 2).\n"
+        "arrived(T) <- robot_pos(P, T) ∧ P = (0, 0).\n"
+        "robot_pos(P, T) <- val(pose, P, T).\n"
+        "assign(pose, P, T) <- val(goal_pos, P, T).\n"
+    )
+    with pytest.raises(RuleLoadError) as info:
+        Engine(parse_program(text, source="prog.pl"))
+    assert str(info.value) == (
+        "prog.pl:1:1: goal_pos at T depends on itself at T"
+        " (goal_pos -> arrived -> robot_pos -> pose -> goal_pos); read it with was/4"
+    )
+
+
+def test_reading_the_previous_tick_is_no_cycle():
+    """T - 1, and was, read the history: a fluent may be computed from its own past."""
+    text = "assign(n, 0, 0).\nassign(n, M, T) <- T0 is T - 1 ∧ val(n, N, T0) ∧ M is N + 1.\n"
+    e = Engine(parse_program(text))
+    for t in range(1, 4):
+        e.begin_tick(t)
+    assert e.query("val(n, N, 3)") == [{"N": 3}]
+
+
+def test_a_cycle_found_only_when_running_stops_with_the_same_message():
+    """A cycle the load-time check cannot see (a time from a fact) is stopped when reached, in one line."""
+    text = ":- input now/1.\nassign(a, X, T) <- now(N) ∧ val(a, X, N) ∧ T > 0.\n"
+    e = Engine(parse_program(text, source="r.pl"))
+    e.begin_tick(1)
+    e.add_fact("now", (1,))
+    with pytest.raises(RuleRuntimeError, match=r"^r.pl:2:1: a at T depends on itself at T \(a -> a\)"):
+        e.derive()
 
 
 def test_ticks_only_move_forward():
@@ -124,8 +168,8 @@ def test_a_declared_external_must_be_supplied():
         Engine(parse_program(":- external at/2.\ngoal(C) <- at(o109, C)."))
 
 
-def test_tabled_predicates_answer_per_input_and_tick():
-    """A predicate called from several places is computed once per input but stays correct."""
+def test_a_predicate_called_from_several_places_answers_per_input_and_tick():
+    """A predicate called from several places answers for each tick's inputs."""
     e = Engine(
         parse_program(
             ":- input x.\nsq(Y, T) <- val(x, X, T) ∧ Y is X * X.\na(Y, T) <- sq(Y, T).\nb(Y, T) <- sq(Y, T)."

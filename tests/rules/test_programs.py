@@ -6,15 +6,21 @@ import math
 
 import pytest
 
-from situated.rules import Engine, check_program, load_program, program_path
+from situated import Runner
+from situated.delivery import delivery_robot, plan_finished
+from situated.rules import Engine, check_program, companions, load_program, program_path
 from situated.rules.programs import PROGRAMS
+from situated.scenario import load_scenario
 
 LOCATIONS = {"mail": (-5.0, 10.0), "o103": (50.0, 10.0), "o109": (100.0, 10.0), "storage": (101.0, 51.0)}
 WALLS = (((20.0, 0.0), (30.0, 20.0)), ((70.0, -5.0), (70.0, 25.0)))
 
 
 def _middle() -> Engine:
-    return Engine(load_program([program_path("delivery_middle.pl"), program_path("delivery_missing.pl")]))
+    return Engine(
+        load_program([program_path("delivery_middle.pl"), program_path("delivery_missing.pl")]),
+        {"straight_within/1": [(11.0,)], "arrive_within/1": [(3.0,)]},
+    )
 
 
 def _top() -> Engine:
@@ -25,18 +31,12 @@ def _top() -> Engine:
 
 
 @pytest.mark.parametrize("name", PROGRAMS)
-def test_shipped_programs_have_no_errors(name):
-    """Every shipped program (with its companions) loads without errors."""
-    companions = {
-        "delivery_middle.pl": ["delivery_missing.pl"],
-        "delivery_missing.pl": ["delivery_middle.pl"],
-        "delivery_top.pl": ["delivery_startup.pl"],
-        "delivery_startup.pl": ["delivery_top.pl"],
-        "delivery_give_up.pl": ["delivery_middle.pl", "delivery_missing.pl"],
-        "delivery_report.pl": ["delivery_top.pl", "delivery_startup.pl"],
-    }.get(name, [])
-    program = load_program([program_path(n) for n in [name, *companions]])
-    assert [d for d in check_program(program) if d.severity == "error"] == []
+def test_shipped_programs_check_clean(name):
+    """Every shipped program checks with no error and no warning, alone or with the files its header names."""
+    path = program_path(name)
+    files = [path, *companions(path)]
+    assert all(f.exists() for f in files)
+    assert [str(d) for d in check_program(load_program(files))] == []
 
 
 def _python_steer(x, y, compass, whisker, goal):
@@ -93,23 +93,39 @@ def test_rule_layers_match_the_python_formulas_tick_for_tick():
     assert visited == [LOCATIONS[n] for n in ("o109", "storage", "o109", "o103")]
 
 
-def test_whole_system_program_visits_the_plan():
-    """The whole-system program, run alone, takes the robot to each location of the plan in turn."""
+def test_whole_system_program_reproduces_situated_run():
+    """The whole-system program, written as the seed writes axioms, runs exactly as `situated run` does."""
+    sc = load_scenario("default")
+    runner = Runner(delivery_robot(sc.world, sc.plan))
+    runner.run(5000, plan_finished)
+    poses = runner.boundary("body").percepts.data
+    arrivals = [t for t, r in enumerate(runner.boundaries[-1].percepts.data, start=1) if r.arrived]
     engine = Engine(load_program([program_path("whole_system.pl")]))
-    goals, arrivals = [], 0
-    for step in engine.simulate(0, 300, ["val(goal_pos, G, T)", "arrived(T)"]):
-        for answer in step.answers[0]:
-            if not goals or goals[-1] != answer["G"]:
-                goals.append(answer["G"])
-        arrivals += bool(step.answers[1])
-    assert goals == [(100, 10), (101, 51), (100, 10), (50, 10)]
-    assert arrivals >= 4
+    arrived = []
+    shows = ["val(robot_pos, (X, Y), T)", "val(compass, C, T)", "arrived(T)"]
+    for step, pose in zip(engine.simulate(1, len(poses), shows), poses, strict=True):
+        ((position,), (heading,), arrival) = step.answers
+        assert abs(position["X"] - pose.x) <= 1e-9 and abs(position["Y"] - pose.y) <= 1e-9
+        assert heading["C"] == pose.compass
+        if arrival and step.tick > 1:  # at tick 1, the seed's start-up says arrived(1)
+            arrived.append(step.tick)
+    assert arrived == arrivals == [127, 168, 213, 281]
+
+
+def test_simulate_windows_equal_the_whole_run():
+    """Simulating from any tick shows exactly the whole run's lines for those ticks."""
+    program = load_program([program_path("whole_system.pl")])
+    shows = ["val(robot_pos, (X, Y), T)", "val(goal_pos, G, T)"]
+    whole = [str(s) for s in Engine(program).simulate(0, 200, shows)]
+    for start, end in ((0, 3), (120, 160), (199, 200)):
+        window = [str(s) for s in Engine(program).simulate(start, end, shows)]
+        assert window == whole[start : end + 1]
 
 
 def test_simulate_prints_one_line_a_tick():
     """Each simulated tick formats as one line with the shown goals' bindings."""
     engine = Engine(load_program([program_path("whole_system.pl")]))
     lines = [str(s) for s in engine.simulate(0, 2, ["val(robot_pos, (X, Y), T)"])]
-    assert lines[0] == "0: X=0.0, Y=0.0"
-    assert len(lines) == 3
+    assert lines[0] == "0: no"
+    assert lines[1] == "1: X=0.0, Y=0.0"
     assert lines[2].startswith("2: X=")

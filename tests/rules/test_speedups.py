@@ -1,4 +1,4 @@
-"""The engine's shortcuts (skipped clauses, direct queries, shared code) change no answer or error."""
+"""The compiler's shortcuts (indexes, facts matched when compiling, shared code) change no answer or error."""
 
 from __future__ import annotations
 
@@ -55,16 +55,28 @@ def test_assignments_with_a_fixed_time_and_guarded_assignments():
     assert [a["V"] for a in e.query("val(f, V, T)", T=3)] == ["two"]
 
 
-def test_direct_queries_keep_the_depth_and_step_limits():
-    """A query that is one call stops at the same limits, naming the same predicate."""
-    program = parse_program("p(X) <- q(X).\nq(1).")
+def test_depth_and_step_limits_name_the_predicate():
+    """Recursion past max_depth, and more than max_steps calls, stop naming the predicate."""
+    program = parse_program("p(X) <- q(X).\nq(1).\nn(0).\nn(X) <- n(Y) ∧ X is Y + 1.")
     assert Engine(program).query("p(X)") == [{"X": 1}]
-    with pytest.raises(RuleRuntimeError, match="recursion deeper than 0 calls in p/1"):
-        Engine(program, max_depth=0).query("p(X)")
-    with pytest.raises(RuleRuntimeError, match="more than 1 calls in one query, the last to p/1"):
+    with pytest.raises(RuleRuntimeError, match="recursion deeper than 3 calls in n/1"):
+        Engine(program, max_depth=3).query("n(5)")
+    with pytest.raises(RuleRuntimeError, match="more than 1 calls in one query, the last to q/1"):
         Engine(program, max_steps=1).query("p(X)")
-    with pytest.raises(RuleRuntimeError, match=r"more than 0 calls in one query, the last to '\$query'/1"):
+    with pytest.raises(RuleRuntimeError, match=r"more than 0 calls in one query"):
         Engine(program, max_steps=0).query("p(X)")
+
+
+def test_facts_of_the_program_are_matched_when_compiling():
+    """A predicate of a few facts answers as facts do: in order, each once, tested against the call."""
+    e = Engine(parse_program("c(1). c(2.0). c(a). c(f(b)).\np(X) <- c(X).\nq <- c(2).\nr <- c(2.0)."))
+    values = [a["X"] for a in e.query("p(X)")]
+    assert values[:3] == [1, 2.0, "a"]
+    assert [type(v) for v in values[:2]] == [int, float]
+    assert str(values[3]) == "f(b)"
+    assert e.query("q") == []
+    assert e.query("r") == [{}]
+    assert e.query("c(f(Y))") == [{"Y": "b"}]
 
 
 def test_shared_arithmetic_tells_integers_from_floats():
@@ -99,10 +111,9 @@ assign(f, X, T) <- at(T, X).
 """
 
 
-@pytest.mark.parametrize("codegen", [True, False])
-def test_positional_queries_answer_as_the_keyword_ones(codegen: bool) -> None:
-    """holds_fn and first_fn give what holds and first give, tick after tick."""
-    e = Engine(parse_program(POSITIONAL), codegen=codegen)
+def test_positional_queries_answer_as_the_keyword_ones() -> None:
+    """holds_fn and first_fn give what holds and first give, tick after tick, for times and other values."""
+    e = Engine(parse_program(POSITIONAL))
     p, q = e.compile_query("p(T, X)"), e.compile_query("q(T)")
     first, holds = p.first_fn("T"), q.holds_fn("T")
     assert p.shown == ("T", "X")

@@ -15,7 +15,7 @@ from situated.layer import Layer
 
 from .body import BodyPercept, Steer
 
-__all__ = ["MiddleConfig", "MiddleLayer", "MiddleState", "Progress"]
+__all__ = ["MiddleConfig", "MiddleLayer", "MiddleState", "Progress", "merge_progress"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +37,13 @@ class Progress:
 # Every Progress there can be, built once: the hot path never allocates one.
 _PROGRESS: Final = tuple(Progress(bool(i & 4), bool(i & 2), bool(i & 1)) for i in range(8))
 NOTHING: Final = _PROGRESS[0]
+
+
+def merge_progress(earlier: Progress, later: Progress) -> Progress:
+    """Two reports the top layer has not seen yet, as one: arrival and giving up are kept."""
+    return _PROGRESS[
+        4 * (earlier.arrived or later.arrived) + 2 * (earlier.gave_up or later.gave_up) + later.crashed
+    ]
 
 
 class MiddleState(NamedTuple):
@@ -133,9 +140,7 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
 
     def merge(self, earlier: Progress, later: Progress) -> Progress:
         """Keep arrival and giving up until the top layer has seen them."""
-        return _PROGRESS[
-            4 * (earlier.arrived or later.arrived) + 2 * (earlier.gave_up or later.gave_up) + later.crashed
-        ]
+        return merge_progress(earlier, later)
 
     def command(self, state: MiddleState, percept: BodyPercept, command: Point | None) -> Steer:
         """The steering direction; it needs only the percept and the goal from above."""

@@ -1,8 +1,11 @@
 """The delivery robot's middle and top layers run from the seed's own rules.
 
 The shipped programs (``situated/rules/programs``) are the seed's code as the
-seed writes it, plus two clearly marked files: the predicates the seed leaves
+seed writes it, plus clearly marked files: the predicates the seed leaves
 out, and situated's extensions (giving up, and the top layer's report).
+The world's controller numbers (``straight_within``, ``arrive_within``,
+``give_up_after``) reach the middle layer's program as externals of those
+names, as they reach the Python middle layer through its config.
 """
 
 from __future__ import annotations
@@ -13,13 +16,14 @@ from pathlib import Path
 from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.geometry import Point
-from situated.rules import Engine, Program, RuleError, load_program, parse_program, program_path
+from situated.rules import Engine, Program, RuleError, load_program, program_path
+from situated.rules.engine import External
 from situated.rules.layer import RuleIO, RuleLayer
-from situated.rules.terms import NIL, Atom, Compound, list_items, to_term
+from situated.rules.terms import NIL, Atom, Clause, Compound, DeclKind, list_items, make_list
 from situated.world import World
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
-from .middle import NOTHING, MiddleConfig, Progress
+from .middle import NOTHING, MiddleConfig, Progress, merge_progress
 from .top import PlanReport
 
 __all__ = [
@@ -55,8 +59,13 @@ def load_rules(files: Iterable[str | Path]) -> Program:
 
 def plan_program(plan: Sequence[str]) -> Program:
     """The seed's start-up for ``plan``: ``assign(to_do, [goto(...), ...], 0).`` and ``arrived(1).``."""
-    goals = ", ".join(f"goto({to_term(name)})" for name in plan)
-    return parse_program(f"assign(to_do, [{goals}], 0).\narrived(1).\n", "<plan>")
+    to_do = make_list([Compound("goto", (Atom(name),)) for name in plan])
+    return Program(
+        (
+            Clause(Compound("assign", (Atom("to_do"), to_do, 0)), source="<plan>", line=1, column=1),
+            Clause(Compound("arrived", (1,)), source="<plan>", line=2, column=1),
+        )
+    )
 
 
 def startup_plan(program: Program) -> tuple[str, ...] | None:
@@ -190,13 +199,11 @@ def _defines(engine: Engine, indicator: str) -> bool:
 
 
 def _inputs(engine: Engine) -> set[str]:
-    from situated.rules.terms import DeclKind
-
     return {d.indicator for d in engine.program.declared(DeclKind.INPUT) if d.arity is not None}
 
 
 class MiddleRules(RuleLayer[BodyPercept, Steer, Progress, "Point | None"]):
-    """The seed's middle layer, run from rules."""
+    """The seed's middle layer, run from rules, with the controller's numbers as externals."""
 
     name = "middle"
 
@@ -208,20 +215,32 @@ class MiddleRules(RuleLayer[BodyPercept, Steer, Progress, "Point | None"]):
         *,
         period: int = 1,
     ) -> None:
-        """Run ``program`` (the shipped middle-layer files by default) on ``below``."""
-        cfg = config if config is not None else MiddleConfig()
+        """Run ``program`` (the shipped middle-layer files by default) on ``below``.
+
+        The program may declare the externals ``straight_within/1``,
+        ``arrive_within/1`` and ``give_up_after/1``; they hold the numbers of
+        ``config`` (no ``give_up_after`` fact when it never gives up).
+        """
+        program = program if program is not None else load_rules(program_path(f) for f in MIDDLE_PROGRAMS)
+        self.config = cfg = config if config is not None else MiddleConfig()
         limit = cfg.give_up_after
-        rows: list[tuple[object, ...]] = [] if limit is None else [(limit,)]
+        numbers: dict[str, External] = {
+            "straight_within/1": [(cfg.straight_within,)],
+            "arrive_within/1": [(cfg.arrive_within,)],
+            "give_up_after/1": [] if limit is None else [(limit,)],
+        }
+        declared = {d.indicator for d in program.declared(DeclKind.EXTERNAL)}
         super().__init__(
-            below,
-            program if program is not None else load_rules(program_path(f) for f in MIDDLE_PROGRAMS),
-            externals={"give_up_after/1": lambda: rows} if _needs(program, "give_up_after/1") else None,
-            period=period,
+            below, program, externals={k: v for k, v in numbers.items() if k in declared}, period=period
         )
 
     def make_io(self, engine: Engine) -> _MiddleIO:
         """Whisker, position and compass in; steer and arrived out."""
         return _MiddleIO(engine)
+
+    def merge(self, earlier: Progress, later: Progress) -> Progress:
+        """Keep arrival and giving up until the top layer has seen them, as the Python layer does."""
+        return merge_progress(earlier, later)
 
 
 class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
@@ -255,14 +274,6 @@ class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
     def make_io(self, engine: Engine) -> _TopIO:
         """Arrived in; the goal position down; reached, given up and done to the runner."""
         return _TopIO(engine)
-
-
-def _needs(program: Program | None, indicator: str) -> bool:
-    if program is None:
-        return True
-    from situated.rules.terms import DeclKind
-
-    return any(d.indicator == indicator for d in program.declared(DeclKind.EXTERNAL))
 
 
 def rule_robot(  # noqa: PLR0913 - each part of the robot may be replaced

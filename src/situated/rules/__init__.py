@@ -22,6 +22,8 @@ The tick order is described in :mod:`situated.rules.engine`, arithmetic in
 
 from situated.rules.check import Diagnostic as Diagnostic
 from situated.rules.check import check_program as check_program
+from situated.rules.check import companions as companions
+from situated.rules.engine import CompiledProgram as CompiledProgram
 from situated.rules.engine import Engine as Engine
 from situated.rules.engine import External as External
 from situated.rules.engine import Query as Query
@@ -49,6 +51,7 @@ from situated.rules.terms import to_term as to_term
 __all__ = [
     "Atom",
     "Clause",
+    "CompiledProgram",
     "Compound",
     "Diagnostic",
     "Engine",
@@ -65,6 +68,7 @@ __all__ = [
     "UndefinedPredicateError",
     "Var",
     "check_program",
+    "companions",
     "from_term",
     "load_program",
     "parse_program",

@@ -1,1156 +1,1167 @@
-"""Compiling clauses to Python closures, once, when an engine is built.
+"""Rule programs compiled to Python generator functions: the engine's one solver.
 
-A compiled goal is one of two kinds:
+Every predicate, in each *mode* it is called in, becomes one generator
+function; so do queries and each fluent's ``assign`` clauses. A mode says of
+each argument whether the caller passes a ground value (``i`` an integer,
+``s`` an atom, ``g`` any ground term), any term (``a``, which may contain
+unbound variables), or a fresh variable (``f``), whose values the function
+yields::
 
-- *deterministic*, ``det(env) -> bool``: built-ins such as ``is``, ``<``,
-  ``=`` and negation, which succeed at most once;
-- *general*, ``goal(env, depth) -> Result``: ``True`` or ``False`` when the
-  goal turned out to have at most one solution (the common case, and no
-  generator is made), else an iterator whose items are the solutions.
+    def p3(a1, d):              # steer(D, T), T an integer: yields D
+        ...                     # steer(left, T) <- whisker_sensor(on, T).
+        for r in I2.get('on', ()):
+            if r[1] == a1 and type(r[1]) is int:
+                yield 'left'
+        ...
 
-A clause's variables live in a list, its environment. A variable's first
-occurrence in the head, or in a value matched from a fact, a table or a
-fluent (outside any disjunction or negation), stores the value in its slot
-without making a variable at all. Other bindings go on a trail: every
-iterator undoes what was bound since it started before it tries its next
-solution, and whoever starts a query undoes the rest.
+A clause's variables are Python locals. The compiler knows, at each goal,
+which are unbound, which hold ground values, and which may hold anything;
+ground values are matched by tests written out in the code, anything else
+by unification on variables (:class:`~situated.rules._runtime.Ref`) recorded
+on a trail, undone on backtracking. A predicate that is not recursive is
+written out at its call (inlined), so most queries are one function.
 
-Facts (the program's ground facts, the tick's inputs, externals) are matched
-against the call's argument patterns directly. A non-recursive predicate
-called from several places is *tabled*: its solutions for one pattern of
-input arguments are computed once per engine version (a tick, or a change of
-inputs) and then matched like facts.
+The fluent predicates (``val``, ``was`` and ``assign``, see
+:mod:`situated.rules.engine`) read the fluent store; ``val`` and ``assign``
+at the current tick first ask the engine to derive that fluent's
+assignments (``_ensure``).
+
+No program text becomes code: atoms and numbers enter the source as Python
+literals (``repr``), other constants through the table ``K``, and every name
+is made up here. The code of a program is generated once, in *units*
+compiled on demand (a new query mode, say), and run by every engine built
+from it, each in its own namespace.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
-from operator import itemgetter
+import math
+import re
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
 from typing import Any, TypeAlias
 
-from situated.rules._runtime import Ref, deref, from_surface, index_key, is_ground, resolve, undo, unify
-from situated.rules.errors import RuleRuntimeError
-from situated.rules.fluents import FluentStore
+from situated.rules import _arith
+from situated.rules._runtime import from_python, from_surface, index_key, is_ground, same
 from situated.rules.terms import (
     Atom,
     Call,
     Clause,
     Compound,
     Conj,
+    DeclKind,
     Disj,
     Goal,
     Not,
+    Program,
     Term,
     Var,
     format_term,
-    variables,
 )
 
-__all__ = ["SAME_ROWS", "Machine", "Pred", "compile_clause", "finalize", "ground_fact"]
-
-Env: TypeAlias = list[Any]
-Result: TypeAlias = "bool | Iterator[None]"
-Det: TypeAlias = Callable[[Env], bool]
-Gen: TypeAlias = Callable[[Env, int], Any]  # returns a Result
-Matcher: TypeAlias = Callable[[Any, Env], bool]
-Runner: TypeAlias = Callable[[tuple[Any, ...], int], Any]  # returns a Result
-Guard: TypeAlias = Callable[[tuple[Any, ...]], bool]  # False: the clause cannot succeed on these arguments
-Compiled: TypeAlias = tuple[str, Any]  # ("det", Det) or ("gen", Gen)
-Builtin: TypeAlias = Callable[["ClauseCompiler", Call, "Status"], Compiled]
-
-_PLAIN = object()  # a table entry: these solutions are not ground, so call the predicate
-
-
-def _true(env: Env) -> bool:
-    del env
-    return True
-
-
-def _false(env: Env) -> bool:
-    del env
-    return False
-
-
-def each(r: Any) -> Iterator[None]:
-    """The solutions of a Result, as an iterator (``True`` is one, ``False`` none)."""
-    if r is True:
-        return iter((None,))
-    if r is False:
-        return iter(())
-    return r  # type: ignore[no-any-return]
-
-
-class Machine:
-    """The mutable state every compiled closure of one engine shares."""
-
-    __slots__ = ("budget", "derived", "max_depth", "max_steps", "store", "tick", "trail", "version")
-
-    def __init__(self, store: FluentStore, max_depth: int, max_steps: int) -> None:
-        """A machine with an empty trail at tick 0."""
-        self.trail: list[Ref] = []
-        self.store = store
-        self.max_depth = max_depth
-        self.max_steps = max_steps
-        self.budget = max_steps
-        self.tick = 0
-        self.version = 0
-        self.derived = -1  # the version this tick's assignments were derived at
-
-
-class Pred:
-    """A predicate: its compiled clauses and facts, and ``solve(args, depth) -> Result``."""
-
-    __slots__ = (
-        "arity",
-        "call_sites",
-        "column",
-        "external",
-        "external_tick",
-        "fact_index",
-        "facts",
-        "has_rules",
-        "indicator",
-        "line",
-        "name",
-        "recursive",
-        "runners",
-        "solve",
-        "source",
-        "static_facts",
-        "table",
-        "table_version",
-    )
-
-    def __init__(self, name: str, arity: int) -> None:
-        """An empty predicate (no clauses, no facts)."""
-        self.name = name
-        self.arity = arity
-        self.indicator = f"{format_term(Atom(name))}/{arity}"
-        # (first-argument key or None for a variable, runner, guard or None), in program order;
-        # the runner does not test the guard itself
-        self.runners: list[tuple[Any, Runner, Guard | None]] = []
-        self.static_facts: list[tuple[Any, ...]] = []
-        self.facts: list[tuple[Any, ...]] = []
-        self.fact_index: dict[Any, list[tuple[Any, ...]]] = {}
-        self.external: Callable[[], Iterator[tuple[Any, ...]]] | None = None
-        self.external_tick = -1
-        self.has_rules = False  # set before any clause is compiled, unlike runners
-        self.call_sites = 0
-        self.recursive = False
-        self.table: dict[Any, Any] = {}
-        self.table_version = -1
-        self.solve: Runner = _no_solutions
-        self.source, self.line, self.column = "<engine>", 0, 0
-
-    @property
-    def fact_only(self) -> bool:
-        """Whether the predicate is only facts (of the program, the tick, or Python)."""
-        return not self.has_rules
-
-    @property
-    def tabled(self) -> bool:
-        """Whether calls are answered from a table computed once per engine version."""
-        return self.has_rules and self.call_sites > 1 and not self.recursive
-
-    def reset_facts(self) -> None:
-        """Back to the program's own facts (a new tick drops the last tick's inputs)."""
-        self.facts[:] = self.static_facts  # the same list: compiled calls hold it
-        self.fact_index.clear()
-        for f in self.static_facts:
-            self._index(f)
-
-    def add_fact(self, fact: tuple[Any, ...]) -> None:
-        """Add a ground fact (an input, or one the program states)."""
-        self.facts.append(fact)
-        self._index(fact)
-
-    def _index(self, fact: tuple[Any, ...]) -> None:
-        if fact:
-            self.fact_index.setdefault(index_key(fact[0]), []).append(fact)
-
-    def refresh(self, m: Machine) -> None:
-        """Read an external predicate's facts, once a tick; the same rows as last time are kept."""
-        if self.external is not None and self.external_tick != m.tick:
-            self.external_tick = m.tick
-            rows = self.external()
-            if rows is SAME_ROWS:
-                return
-            self.reset_facts()
-            for row in rows:
-                self.add_fact(row)
-
-
-#: What an external's reader returns when its rows are the very objects it returned last time.
-SAME_ROWS: Any = object()
-
-
-def _no_solutions(args: tuple[Any, ...], depth: int) -> bool:
-    del args, depth
-    return False
-
-
-# -- predicate solvers -------------------------------------------------------
-
-
-def too_deep(m: Machine, p: Pred) -> RuleRuntimeError:
-    """The error for recursion past ``max_depth``."""
-    return RuleRuntimeError(
-        p.source,
-        p.line,
-        p.column,
-        f"recursion deeper than {m.max_depth} calls in {p.indicator}: runaway recursion?",
-    )
-
-
-def too_long(m: Machine, p: Pred) -> RuleRuntimeError:
-    """The error for more than ``max_steps`` calls."""
-    return RuleRuntimeError(
-        p.source,
-        p.line,
-        p.column,
-        f"more than {m.max_steps} calls in one query, the last to {p.indicator}: runaway search?",
-    )
-
-
-def _unifier(n: int, trail: list[Ref]) -> Callable[[tuple[Any, ...], tuple[Any, ...]], bool]:
-    if n == 0:
-        return lambda a, f: True  # noqa: ARG005 - every closure of this kind takes the same arguments
-    if n == 1:
-        return lambda a, f: unify(a[0], f[0], trail)
-    if n == 2:
-        return lambda a, f: unify(a[0], f[0], trail) and unify(a[1], f[1], trail)
-    return lambda a, f: all(unify(x, y, trail) for x, y in zip(a, f, strict=True))
-
-
-def finalize(p: Pred, m: Machine) -> None:  # noqa: C901, PLR0915 - a compiler of specialised closures branches on every case
-    """Build ``p.solve`` from its runners and facts."""
-    trail = m.trail
-    unify_all = _unifier(p.arity, trail)
-    runners = [(g, r) for _, r, g in p.runners]
-    facts = p.facts
-    fact_index = p.fact_index
-    external = p.external
-
-    # First-argument index of the clauses: for each key, the clauses that may match.
-    clause_index: dict[Any, list[tuple[Guard | None, Runner]]] = {}
-    for k, _, _ in p.runners:
-        if k is not None and k not in clause_index:
-            clause_index[k] = [(g, r) for k2, r, g in p.runners if k2 is None or k2 == k]
-    var_first = [(g, r) for k, r, g in p.runners if k is None]
-    use_index = p.arity > 0 and len(runners) > 1 and bool(clause_index)
-
-    def fact_candidates(args: tuple[Any, ...]) -> list[tuple[Any, ...]]:
-        if not args:
-            return facts
-        a0 = deref(args[0])
-        if type(a0) is Ref:
-            return facts
-        return fact_index.get(index_key(a0), [])
-
-    def facts_from(candidates: list[tuple[Any, ...]], args: tuple[Any, ...]) -> Iterator[None]:
-        mark = len(trail)
-        for f in candidates:
-            if unify_all(args, f):
-                yield
-            undo(trail, mark)
-
-    if not runners:
-
-        def solve_facts(args: tuple[Any, ...], depth: int) -> Any:
-            # One step, as the fact goal in a query's own clause would take.
-            del depth
-            m.budget -= 1
-            if m.budget < 0:
-                raise too_long(m, p)
-            if external is not None:
-                p.refresh(m)
-            candidates = fact_candidates(args)
-            if len(candidates) == 1:
-                return unify_all(args, candidates[0])
-            if not candidates:
-                return False
-            return facts_from(candidates, args)
-
-        p.solve = solve_facts
-        return
-
-    def many(
-        candidates: list[tuple[Guard | None, Runner]], args: tuple[Any, ...], depth: int
-    ) -> Iterator[None]:
-        mark = len(trail)
-        for guard, run in candidates:
-            # Guards are tested in clause order: a failing one charges its fact goal's step.
-            if guard is not None and not guard(args):
-                continue
-            r = run(args, depth)
-            if r is True:
-                yield
-            elif r is not False:
-                yield from r
-            undo(trail, mark)
-        if facts:
-            yield from facts_from(fact_candidates(args), args)
-
-    max_depth = m.max_depth  # fixed when the engine is built
-    if len(runners) == 1 and external is None:
-        ((only_guard, only_run),) = runners
-
-        def solve_one(args: tuple[Any, ...], depth: int) -> Any:
-            # The usual predicate: one clause. As solve_rules, with nothing to choose.
-            if depth > max_depth:
-                raise too_deep(m, p)
-            m.budget -= 1
-            if m.budget < 0:
-                raise too_long(m, p)
-            if facts:
-                return many(runners, args, depth + 1)
-            if only_guard is not None and not only_guard(args):
-                return False
-            return only_run(args, depth + 1)
-
-        p.solve = solve_one
-        return
-
-    def solve_rules(args: tuple[Any, ...], depth: int) -> Any:
-        if depth > max_depth:
-            raise too_deep(m, p)
-        m.budget -= 1
-        if m.budget < 0:
-            raise too_long(m, p)
-        if external is not None:
-            p.refresh(m)
-        candidates = runners
-        if use_index:
-            a0 = deref(args[0])
-            if type(a0) is not Ref:
-                candidates = clause_index.get(index_key(a0), var_first)
-        if facts:
-            return many(candidates, args, depth + 1)
-        # Leading clauses whose first goal finds no fact cannot succeed: they are
-        # passed over in order (each charging its fact goal's step) before any runs.
-        i, n = 0, len(candidates)
-        while i < n:
-            guard, run = candidates[i]
-            if guard is not None and not guard(args):
-                i += 1
-                continue
-            if i == n - 1:
-                return run(args, depth + 1)
-            return many([(None, run), *candidates[i + 1 :]], args, depth + 1)
-        return False
-
-    p.solve = solve_rules
-
-
-# -- clauses -----------------------------------------------------------------
-
-
-class Status:
-    """What is known at a point in a clause body about each variable's slot."""
-
-    __slots__ = ("known", "maybe", "top")
-
-    def __init__(self, known: set[str], maybe: set[str], *, top: bool) -> None:
-        """``known``: set to a value or a Ref; ``maybe``: possibly still ``None``."""
-        self.known = known
-        self.maybe = maybe
-        # Outside any disjunction or negation, a variable's first value may be
-        # stored in its slot: backtracking to before it re-runs that goal.
-        self.top = top
-
-    def branch(self) -> Status:
-        """The status inside a disjunction's branch or a negation."""
-        return Status(set(self.known), set(self.maybe), top=False)
-
-    def copy(self) -> Status:
-        """An independent copy."""
-        return Status(set(self.known), set(self.maybe), top=self.top)
-
-    def is_fresh(self, name: str) -> bool:
-        """Whether ``name`` has no slot value on any path to here."""
-        return name != "_" and name not in self.known and name not in self.maybe
-
-
-def _has_vars(term: Term) -> bool:
-    return any(True for _ in variables(term))
-
-
-class ClauseCompiler:
-    """Compiles one clause (or query) against the engine's predicates."""
-
-    def __init__(
-        self, clause: Clause, preds: dict[str, Pred], m: Machine, builtins: dict[str, Builtin]
-    ) -> None:
-        """Prepare to compile ``clause``; nothing is compiled yet."""
-        self.clause = clause
-        self.preds = preds
-        self.m = m
-        self.trail = m.trail
-        self.builtins = builtins
-        self.slots: dict[str, int] = {}
-        self.template: list[Any] = []
-
-    @property
-    def context(self) -> str:
-        """Where an error happened: the rule and its line (made only for an error)."""
-        return f"in rule {format_term(self.clause.head)} at line {self.clause.line}"
-
-    # slots
-
-    def slot(self, name: str) -> int:
-        """The slot of variable ``name``, made on first use."""
-        s = self.slots.get(name)
-        if s is None:
-            s = self.slots[name] = self.new_slot()
-        return s
-
-    def new_slot(self, value: Any = None) -> int:
-        """A new slot holding ``value`` when the clause starts."""
-        self.template.append(value)
-        return len(self.template) - 1
-
-    def error(self, goal: Call | None, message: str) -> RuleRuntimeError:
-        """A runtime error at ``goal`` (or the clause), naming the rule."""
-        line = goal.line if goal is not None and goal.line else self.clause.line
-        column = goal.column if goal is not None and goal.line else self.clause.column
-        return RuleRuntimeError(self.clause.source, line, column, f"{message}, {self.context}")
-
-    # head
-
-    def head_matcher(self, pattern: Term, seen: set[str]) -> Matcher | None:
-        """A matcher of one head argument; ``None`` when anything matches (``_``)."""
-        trail = self.trail
-        if isinstance(pattern, Var):
-            if pattern.name == "_":
-                return None
-            first = pattern.name not in seen
-            seen.add(pattern.name)
-            s = self.slot(pattern.name)
-            if first:
-                return _storer(s)
-            return lambda a, env: unify(env[s], a, trail)
-        if not isinstance(pattern, Compound) or not _has_vars(pattern):
-            return _const_matcher(from_surface(pattern), trail)
-        new = [v.name for v in variables(pattern) if v.name != "_" and v.name not in seen]
-        new_slots = [self.slot(n) for n in dict.fromkeys(new)]
-        subs = [self.head_matcher(a, seen) for a in pattern.args]
-        build = self.builder(pattern)
-        return _struct_matcher(pattern.functor, subs, build, new_slots, trail)
-
-    def compile_head(self) -> tuple[Any, Callable[[tuple[Any, ...], Env], bool] | None]:
-        """(first-argument key, head matcher); no matcher when the head is distinct variables.
-
-        Then the variables' slots are 0..n-1, in argument order.
-        """
-        head = self.clause.head
-        args = head.args if isinstance(head, Compound) else ()
-        names = [a.name for a in args if isinstance(a, Var)]
-        if len(names) == len(args) and len(set(names)) == len(names) and "_" not in names:
-            for n in names:
-                self.slot(n)
-            return None, None
-        seen: set[str] = set()
-        active = [(i, mt) for i, a in enumerate(args) if (mt := self.head_matcher(a, seen)) is not None]
-        key = None
-        if args and not isinstance(args[0], Var):
-            key = index_key(from_surface(args[0], {}))
-        return key, _all_match(active)
-
-    # building terms from the environment
-
-    def builder(self, term: Term) -> Callable[[Env], Any]:
-        """A closure building ``term`` from slots already set (a fresh Ref for each ``_``)."""
-        if isinstance(term, Var):
-            if term.name == "_":
-                return lambda env: Ref()  # noqa: ARG005 - every closure of this kind takes the same arguments
-            return itemgetter(self.slot(term.name))
-        if not isinstance(term, Compound) or not _has_vars(term):
-            c = from_surface(term)
-            return lambda env: c  # noqa: ARG005 - every closure of this kind takes the same arguments
-        f = term.functor
-        subs = [self.builder(a) for a in term.args]
-        if len(subs) == 1:
-            (b0,) = subs
-            return lambda env: (f, b0(env))
-        if len(subs) == 2:
-            b0, b1 = subs
-            return lambda env: (f, b0(env), b1(env))
-        return lambda env: (f, *[b(env) for b in subs])
-
-    def prepare(self, terms: Sequence[Term], st: Status) -> Callable[[Env], None] | None:
-        """Make every variable of ``terms`` hold a value or a Ref; ``None`` if nothing to do."""
-        fresh: list[int] = []
-        lazy: list[int] = []
-        for name in dict.fromkeys(v.name for t in terms for v in variables(t)):
-            if name == "_" or name in st.known:
-                continue
-            (lazy if name in st.maybe else fresh).append(self.slot(name))
-            st.known.add(name)
-            st.maybe.discard(name)
-        if not fresh and not lazy:
-            return None
-        if not lazy and len(fresh) == 1:
-            (s,) = fresh
-
-            def prep_one(env: Env) -> None:
-                env[s] = Ref()
-
-            return prep_one
-
-        def prep(env: Env) -> None:
-            for s in fresh:
-                env[s] = Ref()
-            for s in lazy:
-                if env[s] is None:
-                    env[s] = Ref()
-
-        return prep
-
-    def arg_getter(self, args: Sequence[Term], st: Status) -> tuple[Callable[[Env], None] | None, Any]:
-        """(preparation, getter): ``getter(env)`` is the tuple of call arguments."""
-        prep = self.prepare(args, st)
-        builds: list[tuple[int, Callable[[Env], Any]]] = []
-        positions: list[int] = []
-        for a in args:
-            if isinstance(a, Var) and a.name != "_":
-                positions.append(self.slot(a.name))
-            elif isinstance(a, Var) or (isinstance(a, Compound) and _has_vars(a)):
-                t = self.new_slot()
-                builds.append((t, self.builder(a)))
-                positions.append(t)
-            else:
-                positions.append(self.new_slot(from_surface(a)))
-        if builds:
-            before = prep
-
-            def prep_builds(env: Env) -> None:
-                if before is not None:
-                    before(env)
-                for t, b in builds:
-                    env[t] = b(env)
-
-            prep = prep_builds
-        if not positions:
-            return prep, lambda env: ()  # noqa: ARG005 - every closure of this kind takes the same arguments
-        if len(positions) == 1:
-            (p0,) = positions
-            return prep, lambda env: (env[p0],)
-        return prep, itemgetter(*positions)
-
-    def value_matcher(self, pattern: Term, st: Status) -> Matcher | None:  # noqa: C901, PLR0911 - a compiler of specialised closures branches on every case
-        """A matcher of a ground value (a fact, a table's answer, a fluent's value) against ``pattern``."""
-        trail = self.trail
-        if isinstance(pattern, Var):
-            name = pattern.name
-            if name == "_":
-                return None
-            s = self.slot(name)
-            if name in st.known:
-
-                def known(v: Any, env: Env) -> bool:
-                    a = env[s]
-                    ta = type(a)
-                    if ta is str or ta is int or ta is float:  # unify's own test on constants
-                        return a is v or (ta is type(v) and a == v)
-                    return unify(a, v, trail)
-
-                return known
-            if name in st.maybe:
-                st.known.add(name)
-                st.maybe.discard(name)
-
-                def lazy(v: Any, env: Env) -> bool:
-                    if env[s] is None:
-                        env[s] = Ref()
-                    return unify(env[s], v, trail)
-
-                return lazy
-            st.known.add(name)
-            if st.top:
-                return _storer(s)
-
-            def bind_new(v: Any, env: Env) -> bool:
-                r = env[s] = Ref()
-                r.ref = v
-                trail.append(r)
-                return True
-
-            return bind_new
-        if not isinstance(pattern, Compound) or not _has_vars(pattern):
-            return _const_matcher(from_surface(pattern), trail)
-        f, n = pattern.functor, len(pattern.args) + 1
-        subs = [self.value_matcher(a, st) for a in pattern.args]
-        active = [(i + 1, mt) for i, mt in enumerate(subs) if mt is not None]
-        # Values matched here are ground (facts, tables, fluents): no Ref to follow.
-        if len(active) == 2:
-            (i0, m0), (i1, m1) = active
-
-            def match2(v: Any, env: Env) -> bool:
-                return type(v) is tuple and len(v) == n and v[0] == f and m0(v[i0], env) and m1(v[i1], env)
-
-            return match2
-
-        args_match = _all_match(active)
-
-        def match(v: Any, env: Env) -> bool:
-            return type(v) is tuple and len(v) == n and v[0] == f and args_match(v, env)
-
-        return match
-
-    # body
-
-    def compile_body(self, goal: Goal, st: Status) -> Compiled:
-        """("det", det) or ("gen", gen) for ``goal``."""
-        if isinstance(goal, Conj):
-            return self.compile_conj(goal.goals, st)
-        if isinstance(goal, Disj):
-            return self.compile_disj(goal.goals, st)
-        if isinstance(goal, Not):
-            return self.compile_not(goal, st)
-        return self.compile_call(goal, st)
-
-    def compile_conj(self, goals: Sequence[Goal], st: Status) -> Compiled:
-        """Goals in sequence; runs of deterministic goals become one test."""
-        groups: list[Compiled] = []
-        for g in goals:
-            kind, fn = self.compile_body(g, st)
-            if kind == "det" and groups and groups[-1][0] == "det":
-                groups[-1] = ("det", _and(groups[-1][1], fn))
-            else:
-                groups.append((kind, fn))
-        if not groups:
-            return "det", _true
-        rest = groups[-1]
-        for kind, fn in reversed(groups[:-1]):
-            rest = _then(kind, fn, rest)
-        return rest
-
-    def compile_disj(self, goals: Sequence[Goal], st: Status) -> Compiled:
-        """Each branch in turn, undoing the last one's bindings first."""
-        branches: list[Gen] = []
-        known_after: set[str] | None = None
-        touched: set[str] = set()
-        for g in goals:
-            b = st.branch()
-            branches.append(as_gen(self.compile_body(g, b)))
-            new = b.known - st.known
-            touched |= new | (b.maybe - st.maybe)
-            known_after = new if known_after is None else known_after & new
-        known_after = known_after or set()
-        st.known |= known_after
-        st.maybe |= touched - known_after
-        trail = self.trail
-
-        def disj(env: Env, depth: int) -> Iterator[None]:
-            mark = len(trail)
-            for b in branches:
-                r = b(env, depth)
-                if r is True:
-                    yield
-                elif r is not False:
-                    yield from r
-                undo(trail, mark)
-
-        return "gen", disj
-
-    def compile_not(self, goal: Not, st: Status) -> Compiled:
-        """Negation as failure: no solution, and nothing stays bound."""
-        b = st.branch()
-        kind, fn = self.compile_body(goal.goal, b)
-        st.maybe |= (b.known | b.maybe) - st.known
-        trail = self.trail
-        if kind == "det":
-            inner: Det = fn
-
-            def not_det(env: Env) -> bool:
-                mark = len(trail)
-                ok = inner(env)
-                undo(trail, mark)
-                return not ok
-
-            return "det", not_det
-        gen: Gen = fn
-
-        def not_gen(env: Env) -> bool:
-            mark = len(trail)
-            r = gen(env, 0)
-            found = r if type(r) is bool else next(r, False) is None
-            undo(trail, mark)
-            return not found
-
-        return "det", not_gen
-
-    def compile_call(self, goal: Call, st: Status) -> Compiled:
-        """A built-in, a fact lookup, a tabled call or a plain call."""
-        term = goal.term
-        if isinstance(term, Var):
-            raise self.error(goal, f"cannot call the variable {term.name} as a goal")
-        special = self.builtins.get(goal.indicator)
-        if special is not None:
-            return special(self, goal, st)
-        pred = self.preds[goal.indicator]
-        args = term.args if isinstance(term, Compound) else ()
-        if pred.fact_only:
-            return "gen", self.fact_call(pred, args, st)
-        if pred.tabled:
-            return "gen", self.tabled_call(pred, args, st)
-        prep, getter = self.arg_getter(args, st)
-        return "gen", _call(pred, prep, getter)
-
-    def fact_call(self, pred: Pred, args: Sequence[Term], st: Status) -> Gen:  # noqa: C901 - a compiler of specialised closures branches on every case
-        """Match the facts (indexed on the first argument) against the call's patterns."""
-        m, trail = self.m, self.trail
-        facts, index = pred.facts, pred.fact_index
-        first = args[0] if args else None
-        key_of: Callable[[Env], Any] | None = None
-        static_key: Any = None
-        if isinstance(first, Var) and first.name in st.known | st.maybe:
-            key_of = self.builder(first)
-        elif first is not None and not isinstance(first, Var):
-            static_key = index_key(from_surface(first, {}))
-        match = _match_all([self.value_matcher(a, st) for a in args])
-        external = pred if pred.external is not None else None
-
-        def candidates(env: Env) -> list[tuple[Any, ...]]:
-            if external is not None:
-                external.refresh(m)
-            if static_key is not None:
-                return index.get(static_key, [])
-            if key_of is not None:
-                a0 = key_of(env)
-                if type(a0) is Ref:
-                    a0 = deref(a0)
-                if a0 is not None and type(a0) is not Ref:
-                    return index.get(index_key(a0), [])
-            return facts
-
-        def facts_gen(cands: list[tuple[Any, ...]], env: Env) -> Iterator[None]:
-            mark = len(trail)
-            for f in cands:
-                if match(f, env):
-                    yield
-                undo(trail, mark)
-
-        def fact_goal(env: Env, depth: int) -> Any:
-            # One step, as a call to a predicate: backtracking over facts is bounded by max_steps.
-            del depth
-            m.budget -= 1
-            if m.budget < 0:
-                raise too_long(m, pred)
-            cands = candidates(env)
-            if len(cands) == 1:
-                return match(cands[0], env)
-            if not cands:
-                return False
-            return facts_gen(cands, env)
-
-        return fact_goal
-
-    def tabled_call(self, pred: Pred, args: Sequence[Term], st: Status) -> Gen:  # noqa: C901, PLR0915 - a compiler of specialised closures branches on every case
-        """Answer from the predicate's table for this tick, computing it on first use."""
-        m, trail = self.m, self.trail
-        plain_prep, plain_getter = self.arg_getter(args, st.copy())
-        plain = _call(pred, plain_prep, plain_getter)
-        inputs: list[tuple[int, Callable[[Env], Any]]] = []
-        outputs: list[tuple[int, Term]] = []
-        for i, a in enumerate(args):
-            names = {v.name for v in variables(a)}
-            if all(n != "_" and (n in st.known or n in st.maybe) for n in names):
-                inputs.append((i, self.builder(a)))
-            else:
-                outputs.append((i, a))
-        match = _match_all([self.value_matcher(a, st) for _, a in outputs])
-        out_positions = [i for i, _ in outputs]
-        n = len(args)
-        table = pred.table
-
-        single = inputs[0][1] if len(inputs) == 1 else None
-
-        def key_of(env: Env) -> tuple[Any, ...] | None:
-            if single is not None:
-                # One input, an atom or a number: the usual call with T bound.
-                v = single(env)
-                tv = type(v)
-                if tv is int or tv is str or tv is float:
-                    return (v,)
-            key = []
-            for _, b in inputs:
-                v = b(env)
-                if v is None:
-                    return None
-                v = resolve(v)
-                if not is_ground(v):
-                    return None
-                key.append(v)
-            return tuple(key)
-
-        def compute(key: tuple[Any, ...], depth: int) -> Any:
-            call_args: list[Any] = [None] * n
-            for (i, _), v in zip(inputs, key, strict=True):
-                call_args[i] = v
-            outs = [Ref() for _ in out_positions]
-            for i, r in zip(out_positions, outs, strict=True):
-                call_args[i] = r
-            mark = len(trail)
-            solutions: list[tuple[Any, ...]] = []
-            try:
-                r = pred.solve(tuple(call_args), depth)
-                if r is False:  # the usual case of a test that fails: no iterator to make
-                    return solutions
-                for _ in each(r):
-                    sol = tuple(resolve(r) for r in outs)
-                    if not all(is_ground(v) for v in sol):
-                        return _PLAIN
-                    solutions.append(sol)
-            finally:
-                undo(trail, mark)
-            return solutions
-
-        def answers(sols: list[tuple[Any, ...]], env: Env) -> Iterator[None]:
-            mark = len(trail)
-            for s in sols:
-                if match(s, env):
-                    yield
-                undo(trail, mark)
-
-        def tabled(env: Env, depth: int) -> Any:
-            key = key_of(env)
-            if key is None:
-                return plain(env, depth)
-            if pred.table_version != m.version:
-                table.clear()
-                pred.table_version = m.version
-            sols = table.get(key)
-            if sols is None:
-                sols = table[key] = compute(key, depth)
-            elif sols is not _PLAIN:  # answered from the table: one step, as the call took
-                m.budget -= 1
-                if m.budget < 0:
-                    raise too_long(m, pred)
-            if sols is _PLAIN:
-                return plain(env, depth)
-            if len(sols) == 1:
-                return match(sols[0], env)
-            if not sols:
-                return False
-            return answers(sols, env)
-
-        return tabled
-
-
-def _storer(s: int) -> Matcher:
-    def store(v: Any, env: Env) -> bool:
-        env[s] = v
-        return True
-
-    return store
-
-
-def _call(pred: Pred, prep: Callable[[Env], None] | None, getter: Any) -> Gen:
-    if prep is None:
-
-        def call(env: Env, depth: int) -> Any:
-            return pred.solve(getter(env), depth)
-
-        return call
-
-    def call_prepared(env: Env, depth: int) -> Any:
-        prep(env)
-        return pred.solve(getter(env), depth)
-
-    return call_prepared
-
-
-def _and(a: Det, b: Det) -> Det:
-    return lambda env: a(env) and b(env)
-
-
-def as_gen(compiled: Compiled) -> Gen:
-    """A general goal for either kind."""
-    kind, fn = compiled
-    if kind == "gen":
-        return fn  # type: ignore[no-any-return]
-    det: Det = fn
-
-    def once(env: Env, depth: int) -> bool:
-        del depth
-        return det(env)
-
-    return once
-
-
-def _then(kind: str, fn: Any, rest: Compiled) -> Compiled:  # noqa: C901 - a compiler of specialised closures branches on every case
-    """``fn`` followed by ``rest``; a generator only when ``fn`` had several solutions."""
-    rkind, rfn = rest
-    if kind == "det":
-        test: Det = fn
-        if rkind == "det":
-            return "det", _and(test, rfn)
-        after: Gen = rfn
-
-        def det_then(env: Env, depth: int) -> Any:
-            return after(env, depth) if test(env) else False
-
-        return "gen", det_then
-    first: Gen = fn
-    if rkind == "det":
-        last: Det = rfn
-
-        def each_then_det(r: Iterator[None], env: Env) -> Iterator[None]:
-            for _ in r:
-                if last(env):
-                    yield
-
-        def then_det(env: Env, depth: int) -> Any:
-            r = first(env, depth)
-            if r is True:
-                return last(env)
-            if r is False:
-                return False
-            return each_then_det(r, env)
-
-        return "gen", then_det
-    tail: Gen = rfn
-
-    def each_then(r: Iterator[None], env: Env, depth: int) -> Iterator[None]:
-        for _ in r:
-            r2 = tail(env, depth)
-            if r2 is True:
-                yield
-            elif r2 is not False:
-                yield from r2
-
-    def then(env: Env, depth: int) -> Any:
-        r = first(env, depth)
-        if r is True:
-            return tail(env, depth)
-        if r is False:
-            return False
-        return each_then(r, env, depth)
-
-    return "gen", then
-
-
-def _const_matcher(c: Any, trail: list[Ref]) -> Matcher:
-    tc = type(c)
-    if tc is str or tc is int or tc is float:
-
-        def constant(a: Any, env: Env) -> bool:  # noqa: ARG001 - every closure of this kind takes the same arguments
-            if type(a) is Ref:
-                a = deref(a)
-                if type(a) is Ref:
-                    a.ref = c
-                    trail.append(a)
-                    return True
-            return type(a) is tc and a == c
-
-        return constant
-    return lambda a, env: unify(a, c, trail)  # noqa: ARG005 - every closure of this kind takes the same arguments
-
-
-def _struct_matcher(
-    f: str,
-    subs: list[Matcher | None],
-    build: Callable[[Env], Any],
-    new_slots: list[int],
-    trail: list[Ref],
-) -> Matcher:
-    n = len(subs) + 1
-    args_match = _all_match([(i + 1, mt) for i, mt in enumerate(subs) if mt is not None])
-
-    def match(a: Any, env: Env) -> bool:
-        if type(a) is tuple:  # the usual case, a value from a fact or a fluent: no Ref to follow
-            return len(a) == n and a[0] == f and args_match(a, env)
-        a = deref(a)
-        if type(a) is tuple:
-            return len(a) == n and a[0] == f and args_match(a, env)
-        if type(a) is Ref:
-            for s in new_slots:
-                env[s] = Ref()
-            a.ref = build(env)
-            trail.append(a)
-            return True
-        return False
-
-    return match
-
-
-def _all_match(active: list[tuple[int, Matcher]]) -> Callable[[tuple[Any, ...], Env], bool]:
-    if not active:
-        return lambda args, env: True  # noqa: ARG005 - every closure of this kind takes the same arguments
-    if len(active) == 1:
-        ((i0, m0),) = active
-        return lambda args, env: m0(args[i0], env)
-    if len(active) == 2:
-        (i0, m0), (i1, m1) = active
-        return lambda args, env: m0(args[i0], env) and m1(args[i1], env)
-    if len(active) == 3:
-        (i0, m0), (i1, m1), (i2, m2) = active
-        return lambda args, env: m0(args[i0], env) and m1(args[i1], env) and m2(args[i2], env)
-    return lambda args, env: all(mt(args[i], env) for i, mt in active)
-
-
-def _match_all(matchers: list[Matcher | None]) -> Callable[[tuple[Any, ...], Env], bool]:
-    return _all_match([(i, mt) for i, mt in enumerate(matchers) if mt is not None])
-
-
-def compile_clause(
-    clause: Clause, preds: dict[str, Pred], m: Machine, builtins: dict[str, Builtin], *, probe: bool = False
-) -> tuple[Any, Runner, Guard | None]:
-    """(first-argument key, runner, guard) of ``clause``: ``runner(args, depth)`` is a Result.
-
-    When there is a guard, the runner may be called only on arguments the guard accepts.
-    With ``probe`` (an ``assign`` clause, called with its fluent and value unbound),
-    the head cannot fail, so the clause may be guarded whatever its head.
-    """
-    cc = ClauseCompiler(clause, preds, m, builtins)
-    key, head = cc.compile_head()
-    st = Status(set(cc.slots), set(), top=True)
-    body: Gen | None = None
-    if clause.body != Conj(()):
-        body = as_gen(cc.compile_body(clause.body, st))
-    template = cc.template
-    n_head = len(clause.head.args) if isinstance(clause.head, Compound) else 0
-    pad = template[n_head:]
-    guard = _first_goal_guard(clause, preds, m, builtins) if probe or head is None else None
-    return key, _runner(head, body, template, pad), guard
-
-
-def _runner(
-    head: Callable[[tuple[Any, ...], Env], bool] | None, body: Gen | None, template: Env, pad: Env
-) -> Runner:
-    if head is None:
-        if body is None:
-
-            def fact(args: tuple[Any, ...], depth: int) -> bool:
-                del args, depth
-                return True
-
-            return fact
-        run_body = body
-
-        def run_simple(args: tuple[Any, ...], depth: int) -> Any:
-            return run_body([*args, *pad], depth)
-
-        return run_simple
-
-    match_head = head
-    if body is None:
-
-        def run_fact(args: tuple[Any, ...], depth: int) -> bool:
-            del depth
-            return match_head(args, template.copy())
-
-        return run_fact
-    run = body
-
-    def run_clause(args: tuple[Any, ...], depth: int) -> Any:
-        env = template.copy()
-        return run(env, depth) if match_head(args, env) else False
-
-    return run_clause
-
-
-def _first_goal(goal: Goal) -> Goal:
-    while isinstance(goal, Conj) and goal.goals:
-        goal = goal.goals[0]
-    return goal
-
-
-def _first_goal_guard(  # noqa: C901 - one test per kind of first argument
-    clause: Clause, preds: dict[str, Pred], m: Machine, builtins: dict[str, Builtin]
-) -> Guard | None:
-    """A quick test that the clause can succeed, from its first goal, if that looks up facts.
-
-    A clause whose body starts with a call to a predicate made only of facts
-    (an input such as ``arrived(T)``) fails when no fact can match the call's
-    first argument. It is guarded only when its head cannot fail (distinct
-    variables), so nothing before that goal can bind, fail or raise: failing
-    at once, after charging the fact goal's step, is exactly what solving
-    would do, without making the clause's environment.
-    """
-    first = _first_goal(clause.body)
-    if not isinstance(first, Call) or isinstance(first.term, Var):
-        return None
-    ind = first.indicator
-    pred = preds.get(ind)
-    if ind in builtins or pred is None or not pred.fact_only or pred.external is not None:
-        return None
-    facts, index = pred.facts, pred.fact_index
-    call_args = first.term.args if isinstance(first.term, Compound) else ()
-    head_args = clause.head.args if isinstance(clause.head, Compound) else ()
-
-    def fails() -> bool:
-        m.budget -= 1  # the fact goal's step
-        if m.budget < 0:
-            raise too_long(m, pred)
-        return False
-
-    if call_args:
-        a0 = call_args[0]
-        if not _has_vars(a0):
-            static = index_key(from_surface(a0))
-            return lambda args: static in index or fails()  # noqa: ARG005 - every guard takes the call's arguments
-        position = next(
-            (i for i, h in enumerate(head_args) if isinstance(a0, Var) and a0.name != "_" and h == a0), None
-        )
-        if position is not None:
-            k = position
-
-            def keyed(args: tuple[Any, ...]) -> bool:
-                a = args[k]
-                if type(a) is int:  # the usual case, the time: index_key's own key
-                    return (False, a) in index or fails()
-                if type(a) is Ref:
-                    a = deref(a)
-                    if type(a) is Ref:
-                        return bool(facts) or fails()
-                return index_key(a) in index or fails()
-
-            return keyed
-    return lambda args: bool(facts) or fails()  # noqa: ARG005 - every guard takes the call's arguments
-
-
-def ground_fact(clause: Clause) -> tuple[Any, ...] | None:
-    """The runtime arguments of a ground fact, or ``None`` if the clause is not one."""
-    if clause.body != Conj(()):
-        return None
-    head = clause.head
-    args = head.args if isinstance(head, Compound) else ()
-    if any(_has_vars(a) for a in args):
-        return None
-    return tuple(from_surface(a) for a in args)
+__all__ = [
+    "BUILTINS",
+    "Code",
+    "Hole",
+    "Pred",
+    "ProgramInfo",
+    "Where",
+    "arithmetic_functions",
+    "calls_of",
+    "fluent_key",
+    "goal_variables",
+]
+
+BUILTINS = frozenset(
+    {
+        "true/0",
+        "fail/0",
+        "false/0",
+        "=/2",
+        "\\=/2",
+        "is/2",
+        "</2",
+        ">/2",
+        "=</2",
+        ">=/2",
+        "=:=/2",
+        "=\\=/2",
+        "val/3",
+        "was/4",
+        "assign/3",
+    }
+)
+_COMPARE = {"<": "<", ">": ">", "=<": "<=", ">=": ">=", "=:=": "==", "=\\=": "!="}
+_GROUND = frozenset("isgn")  # the kinds of a ground value: int, atom, any ground, number
+_MAX_INDENT = 16  # deeper code goes on in a new function: Python allows 20 nested loops
+_MAX_LINES = 600  # a function this long inlines no more predicates
+_MAX_INLINE = 6  # predicates inlined inside one another, at most
+_SMALL = 48  # a non-ground term with more nodes is built at run time from a template
+_BINDS = re.compile(r"_unify\(|Ref\(\)|_fg\(|_inst\(|\b[pc]\d+\(")  # code that may bind variables
+_UNROLL = 4  # a predicate of at most this many facts of the program is matched at compile time
+
+Val: TypeAlias = tuple[Any, ...]
+Env: TypeAlias = dict[Any, Val]  # variable key -> what it is bound to
+Kont: TypeAlias = Callable[["_Fn", Env, int], None]
 
 
 def calls_of(goal: Goal) -> Iterator[Call]:
     """Every call in ``goal``, left to right."""
-    if isinstance(goal, Call):
-        yield goal
-    elif isinstance(goal, Conj | Disj):
-        for g in goal.goals:
-            yield from calls_of(g)
-    elif isinstance(goal, Not):
-        yield from calls_of(goal.goal)
+    stack = [goal]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, Call):
+            yield g
+        elif isinstance(g, Conj | Disj):
+            stack.extend(reversed(g.goals))
+        else:
+            stack.append(g.goal)
 
 
-def mark_recursion(clauses: dict[str, list[Clause]], preds: dict[str, Pred]) -> None:
-    """Count each predicate's call sites and mark those on a cycle of calls."""
-    graph: dict[str, set[str]] = {}
-    for ind, cs in clauses.items():
-        for c in cs:
-            for call in calls_of(c.body):
-                p = preds.get(call.indicator)
-                if p is not None:
-                    p.call_sites += 1
-                    graph.setdefault(ind, set()).add(call.indicator)
-    for ind, p in preds.items():
-        # Depth-first search for a path back to ind.
-        stack, seen = list(graph.get(ind, ())), set()
+def fluent_key(clause: Clause) -> Any:
+    """The runtime key of the fluent an ``assign`` clause assigns, or ``None`` if not ground."""
+    head = clause.head
+    if not isinstance(head, Compound) or len(head.args) != 3:
+        return None
+    try:
+        return from_surface(head.args[0])
+    except ValueError:
+        return None
+
+
+def _goals(body: Goal) -> list[Goal]:
+    return list(body.goals) if isinstance(body, Conj) else [body]
+
+
+def _args(term: Term) -> tuple[Term, ...]:
+    return term.args if isinstance(term, Compound) else ()
+
+
+@dataclass(eq=False)
+class Pred:
+    """A predicate as the compiler sees it: clauses solved in order, then rows of facts."""
+
+    indicator: str
+    arity: int
+    clauses: list[Clause] = field(default_factory=list)
+    table: int | None = None  # rows of facts (the program's, the tick's inputs, an external's)
+    recursive: bool = False
+    hidden: bool = False  # made by the compiler (a disjunction): takes no step of its own
+    where: tuple[str, int, int] = ("<engine>", 0, 0)
+
+
+class ProgramInfo:
+    """What compiling reads off a program: predicates, fact tables, fluents."""
+
+    def __init__(self, program: Program, externals: Mapping[str, object]) -> None:
+        """Group the clauses; ``externals`` are the predicates supplied in Python, by ``name/arity``.
+
+        An external given as rows rather than a function is fixed: its rows
+        are facts of the program, known when the code is generated.
+        """
+        self.program = program
+        self.preds: dict[str, Pred] = {}
+        self.assigns: dict[Any, list[Clause]] = {}  # fluent key -> its assign clauses, in order
+        #: Per table: the predicate, its rows from the program (ground facts), and who fills it.
+        self.tables: list[tuple[str, list[tuple[Any, ...]], str]] = []
+        self.inputs = {d.indicator for d in program.declared(DeclKind.INPUT) if d.arity is not None}
+        self.input_fluents = frozenset(d.name for d in program.declared(DeclKind.INPUT) if d.arity is None)
+        self.externals = set(externals)
+        self._lifted = 0
+        groups: dict[str, list[Clause]] = {}
+        for c in program.clauses:
+            if c.indicator == "assign/3":
+                self.assigns.setdefault(fluent_key(c), []).append(self.lift(c))
+            else:
+                groups.setdefault(c.indicator, []).append(c)
+        names = list(groups)
+        names += [i for i in sorted(self.inputs | self.externals) if i not in groups]
+        for ind in names:
+            clauses = groups.get(ind, [])
+            p = self.preds[ind] = Pred(ind, int(ind.rpartition("/")[2]))
+            if clauses:
+                p.where = (clauses[0].source, clauses[0].line, clauses[0].column)
+            rows = [_fact_row(c) for c in clauses]
+            filled = "input" if ind in self.inputs else "external" if ind in self.externals else "program"
+            fixed = externals.get(ind)
+            if fixed is not None and not callable(fixed):
+                rows += [_row(ind, r) for r in fixed]  # type: ignore[attr-defined]
+                filled = "program"
+            if all(r is not None for r in rows):
+                self._table(p, [r for r in rows if r is not None], filled)
+            else:
+                p.clauses = [self.lift(c) for c in clauses]
+                if filled != "program":
+                    self._table(p, [], filled)
+        for d in program.declarations:
+            declared = self.preds.get(d.indicator) if d.arity is not None else None
+            if declared is not None and not declared.clauses and declared.where[1] == 0:
+                declared.where = (d.source, d.line, d.column)
+        self._mark_recursion()
+
+    def _table(self, p: Pred, rows: list[tuple[Any, ...]], filled: str) -> None:
+        p.table = len(self.tables)
+        self.tables.append((p.indicator, rows, filled))
+
+    def lift(self, clause: Clause) -> Clause:
+        """``clause`` with each disjunction made a hidden predicate of its variables, a clause a branch."""
+        if not _has_disj(clause.body):
+            return clause
+
+        def lift(goal: Goal) -> Goal:
+            if isinstance(goal, Conj):
+                return Conj(tuple(lift(g) for g in goal.goals))
+            if isinstance(goal, Not):
+                return Not(lift(goal.goal), goal.line, goal.column)
+            if not isinstance(goal, Disj):
+                return goal
+            names: list[str] = []
+            for call in calls_of(goal):
+                for v in _term_vars(call.term):
+                    if v != "_" and v not in names:
+                        names.append(v)
+            self._lifted += 1
+            name = f"$or{self._lifted}"
+            head: Atom | Compound = Compound(name, tuple(Var(n) for n in names)) if names else Atom(name)
+            p = self.preds[f"{name}/{len(names)}"] = Pred(f"{name}/{len(names)}", len(names), hidden=True)
+            p.where = (clause.source, clause.line, clause.column)
+            p.clauses = [Clause(head, lift(g), clause.source, clause.line, clause.column) for g in goal.goals]
+            return Call(head, clause.line, clause.column)
+
+        return Clause(clause.head, lift(clause.body), clause.source, clause.line, clause.column)
+
+    def _mark_recursion(self) -> None:
+        graph = {
+            ind: {call.indicator for c in p.clauses for call in calls_of(c.body)}
+            for ind, p in self.preds.items()
+        }
+        for ind, p in self.preds.items():
+            stack, seen = list(graph[ind]), set()
+            while stack:
+                x = stack.pop()
+                if x == ind:
+                    p.recursive = True
+                    break
+                if x not in seen and x in graph:
+                    seen.add(x)
+                    stack.extend(graph[x])
+
+
+def _has_disj(goal: Goal) -> bool:
+    stack = [goal]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, Disj):
+            return True
+        if isinstance(g, Conj):
+            stack.extend(g.goals)
+        elif isinstance(g, Not):
+            stack.append(g.goal)
+    return False
+
+
+def _term_vars(term: Term) -> Iterator[str]:
+    stack = [term]
+    while stack:
+        t = stack.pop()
+        if isinstance(t, Var):
+            yield t.name
+        elif isinstance(t, Compound):
+            stack.extend(reversed(t.args))
+
+
+def _row(indicator: str, row: Any) -> tuple[Any, ...]:
+    """A fixed external's row as runtime terms."""
+    arity = int(indicator.rpartition("/")[2])
+    if len(row) != arity:
+        raise ValueError(f"external {indicator}: the row {row!r} does not have {arity} values")
+    out = tuple(from_python(v) for v in row)
+    if not all(is_ground(v) for v in out):
+        raise ValueError(f"external {indicator}: the row {row!r} is not ground")
+    return out
+
+
+def _fact_row(c: Clause) -> tuple[Any, ...] | None:
+    """The runtime arguments of a ground fact, or ``None`` if the clause is not one."""
+    if not c.is_fact:
+        return None
+    args = _args(c.head)
+    for a in args:
+        if any(True for _ in _term_vars(a)):
+            return None
+    return tuple(from_surface(a) for a in args)
+
+
+# -- the generated code ----------------------------------------------------------
+#
+# A value known at compile time (a Val) is one of:
+#   ("c", term)             a ground constant (runtime form);
+#   ("x", expr, kind)       held by a Python expression; kind i, s, g, n (ground) or a (anything);
+#   ("f", key)              a variable, unbound so far (keys are unique to a clause instance);
+#   ("s", functor, vals)    a compound term of Vals;
+#   ("t", term, inst)       a large non-ground term, built at run time from a template.
+# An environment maps variable keys to the Vals they are bound to (aliases included).
+
+
+@dataclass(frozen=True)
+class Where:
+    """Where an error is reported: a goal's position, its clause, and what the goal is."""
+
+    source: str
+    line: int
+    column: int
+    context: str
+    indicator: str
+
+
+class _Fn:
+    """One generated function: its lines, its parameters, and whether it yields or returns."""
+
+    def __init__(self, header: str, params: list[str], *, generator: bool = True) -> None:
+        self.lines = [header]
+        self.params = params
+        self.generator = generator  # else it returns True at its first solution (a negation)
+        self.inline = 0  # predicates being inlined, one inside another
+
+    def add(self, indent: int, text: str) -> None:
+        self.lines.append("    " * (indent + 1) + text)
+
+
+@dataclass
+class _Proc:
+    """A predicate in one mode: one generated function."""
+
+    name: str
+    pred: Pred
+    modes: tuple[str, ...]
+    outs: list[str]  # the kind of each value yielded; "a" until the function is generated
+
+
+class Code:
+    """A program's generated code, shared by every engine built from it.
+
+    Functions are generated on demand and compiled in units; an engine runs
+    every unit, in order, in its own namespace (:meth:`units`).
+    """
+
+    def __init__(self, info: ProgramInfo) -> None:
+        """Nothing is generated yet."""
+        self.info = info
+        self.consts: list[Any] = []  # K: constants that are not literals
+        self.where: list[Where] = []  # W: where errors are reported
+        self.preds: list[Pred] = []  # predicates named by errors
+        self.names: dict[str, str] = {}  # function name -> the predicate it solves, for errors
+        self._pred_ids: dict[str, int] = {}
+        self._procs: dict[tuple[str, tuple[str, ...]], _Proc] = {}
+        self._units: list[Any] = []
+        self.sources: list[str] = []  # the source of each unit, for reading
+        self._pending: list[_Fn] = []
+        self._counter = 0
+        self._queries: dict[Any, tuple[str, tuple[str, ...]]] = {}
+
+    # -- names and tables ----------------------------------------------------------
+
+    def local(self, prefix: str = "v") -> str:
+        """A new name."""
+        self._counter += 1
+        return f"{prefix}{self._counter}"
+
+    def const(self, value: Any) -> str:
+        """A Python expression for a ground runtime term."""
+        tv = type(value)
+        if tv is str or tv is int or (tv is float and math.isfinite(value)):
+            return repr(value)
+        self.consts.append(value)
+        return f"K[{len(self.consts) - 1}]"
+
+    def at(self, clause: Clause | None, goal: Call | None, indicator: str) -> int:
+        """The index of a new error position: ``goal`` in ``clause`` (or the clause itself)."""
+        line = goal.line if goal is not None and goal.line else clause.line if clause else 1
+        column = goal.column if goal is not None and goal.line else clause.column if clause else 1
+        source = clause.source if clause else "<query>"
+        context = f"in rule {format_term(clause.head)} at line {clause.line}" if clause else "in the query"
+        self.where.append(Where(source, line, column, context, indicator))
+        return len(self.where) - 1
+
+    def pred_id(self, p: Pred) -> int:
+        """The index of ``p`` in :attr:`preds`."""
+        i = self._pred_ids.get(p.indicator)
+        if i is None:
+            i = self._pred_ids[p.indicator] = len(self.preds)
+            self.preds.append(p)
+        return i
+
+    def units(self, start: int) -> list[Any]:
+        """The compiled units from ``start`` on, after compiling what is pending."""
+        if self._pending:
+            source = "\n\n".join("\n".join(_filled(fn.lines)) for fn in self._pending)
+            self._pending = []
+            self.sources.append(source)
+            self._units.append(compile(source, "<rules>", "exec"))
+        return self._units[start:]
+
+    # -- entry points --------------------------------------------------------------
+
+    def query(self, goal: Goal, bound: dict[str, str]) -> tuple[str, tuple[str, ...]]:
+        """A generator function of all the answers to ``goal``, given the variables in ``bound``.
+
+        ``bound`` maps each given variable to the kind of its value. The
+        function takes the given values in the order the goal names its
+        variables, then the depth (0), and yields the values of the others,
+        in order (a tuple of them when there are several). Also returned: their names.
+        """
+        names = goal_variables(goal)
+        key = ("all", str(goal), tuple(sorted(bound.items())))
+        hit = self._queries.get(key)
+        if hit is None:
+            modes = tuple(bound.get(n, "f") for n in names)
+            proc = _Proc(self.local("q"), self._query_pred(goal, names), modes, ["a"] * modes.count("f"))
+            self._generate(proc)
+            hit = self._queries[key] = (proc.name, tuple(n for n in names if n not in bound))
+        return hit
+
+    def entry(self, goal: Goal, params: tuple[str, ...], kinds: tuple[str, ...], *, first: bool) -> str:
+        """A function of the values of ``params`` (of ``kinds``): the first answer, or whether there is one.
+
+        The first answer is the tuple of the Python values of the goal's
+        named variables not starting with ``_``, in order, or ``None``. The
+        function sets the step budget, and undoes its bindings, itself.
+        """
+        key = ("first" if first else "holds", str(goal), params, kinds)
+        hit = self._queries.get(key)
+        if hit is not None:
+            return hit[0]
+        names = goal_variables(goal)
+        bound = dict(zip(params, kinds, strict=True))
+        p = self._query_pred(goal, names)
+        name = self.local("e")
+        given = [f"b{i}" for i in range(len(params))]
+        fn = _Fn(f"def {name}({', '.join(given)}):", [*given, "d"], generator=False)
+        self._pending.append(fn)
+        self.names[name] = p.indicator
+        args: list[Val] = [
+            ("x", f"b{params.index(n)}", bound[n]) if n in bound else ("f", ("arg", i))
+            for i, n in enumerate(names)
+        ]
+        shown = [i for i, n in enumerate(names) if not n.startswith("_")]
+
+        def finish(fn2: _Fn, env: Env, ind: int) -> None:
+            if not first:
+                fn2.add(ind, "return True")
+                return
+            outs = [self._python(fn2, args[i], env, ind) for i in shown]
+            fn2.add(ind, f"return ({''.join(o + ', ' for o in outs)})")
+
+        self._clauses(fn, p, args, {}, 1, finish)
+        fn.add(1, "return None" if first else "return False")
+        body = fn.lines[1:]
+        # Values of other kinds than these go to the general function, {name}_any.
+        tests = [
+            f"type({g}) is not {'int' if k == 'i' else 'str'}"
+            for g, k in zip(given, kinds, strict=True)
+            if k in "is"
+        ]
+        head = [f"if {' or '.join(tests)}: return {name}_any({', '.join(given)})"] if tests else []
+        head += ["M.s = S0 - 1", f"if M.s < 0: raise _long({self.pred_id(p)})", "d = 0"]
+        binds = any(_BINDS.search(line) for line in body)
+        if binds:
+            head.append("mk = len(TR)")
+        fn.lines[1:] = ["    " + line for line in [*head, "try:"]]
+        fn.lines += body
+        for line in ("except RecursionError as e:", "    raise _rec(e) from None"):
+            fn.add(0, line)
+        if binds:
+            fn.add(0, "finally:")
+            fn.add(1, "if len(TR) > mk: _undo(TR, mk)")
+        self._queries[key] = (name, ())
+        return name
+
+    def _query_pred(self, goal: Goal, names: list[str]) -> Pred:
+        head = Compound("$query", tuple(Var(n) for n in names)) if names else Atom("$query")
+        clause = self.info.lift(Clause(head, goal, "<query>", 1, 1))
+        return Pred(f"$query/{len(names)}", len(names), [clause], where=("<query>", 1, 1))
+
+    def _python(self, fn: _Fn, v: Val, env: Env, ind: int) -> str:
+        """An expression for the Python value of ``v`` (see :func:`~situated.rules._runtime.to_python`)."""
+        v = self._resolve(v, env)
+        if v[0] == "c" and (type(v[1]) in {int, float} or (type(v[1]) is str and v[1] != "[]")):
+            return self.const(v[1])
+        expr, kind = self._value(fn, v, env, ind)
+        if kind in "in":
+            return expr
+        if kind == "s" and expr.isidentifier():
+            return f"({expr} if {expr} != '[]' else [])"
+        return f"_py({expr})"
+
+    def ensurer(self, key: Any) -> str:
+        """The function deriving fluent ``key``'s assignments at the current tick, once a tick.
+
+        This is the seed's ``assign`` at the current tick: every ``assign``
+        clause for the fluent is solved with the tick bound, in order, and the
+        values found are stored together (``_store``). ``DN`` records the
+        fluents done at this tick, ``False`` while being derived: reaching a
+        fluent again then is a cycle.
+        """
+        hit = self._queries.get(("ensure", key))
+        if hit is not None:
+            return hit[0]
+        name = self.local("E")
+        self._queries["ensure", key] = (name, ())  # before its code: the code may need it
+        k = self.const(key)
+        fn = _Fn(f"def {name}():", ["a1", "d", "V"], generator=False)
+        self._pending.append(fn)
+        fn.add(0, f"s = DN.get({k})")
+        fn.add(0, "if s is not None:")
+        fn.add(1, "if s: return")
+        fn.add(1, f"raise _cycle({k})")
+        fn.add(0, f"DN[{k}] = False")
+        fn.add(0, "a1 = M.tick")
+        fn.add(0, "d = 0")
+        fn.add(0, "V = []")
+        fn.add(0, "mk = len(TR)")
+        fn.add(0, "try:")
+        start = len(fn.lines)
+        for c in self.info.assigns.get(key, []):
+            inst = (self.local("i"), c)
+            value, time = (self._val(h, inst) for h in _args(c.head)[1:])
+            body = [(g, inst) for g in _goals(c.body)]
+
+            def store(fn2: _Fn, env: Env, ind: int, c: Clause = c, value: Val = value) -> None:
+                expr, kind = self._value(fn2, value, env, ind)
+                if kind not in _GROUND:
+                    w = self.at(c, None, "assign/3")
+                    fn2.add(ind, f"if not _ground({expr}): raise _nong({w}, {k}, {expr}, a1)")
+                    expr = f"_res({expr})"
+                fn2.add(ind, f"V.append({expr})")
+
+            def after_head(
+                fn2: _Fn, env: Env, ind: int, body: list[tuple[Goal, Any]] = body, k2: Kont = store
+            ) -> None:
+                self._seq(fn2, body, 0, env, ind, k2)
+
+            self._unify_all(fn, [(("x", "a1", "i"), time)], {}, 1, after_head)
+        if len(fn.lines) == start:
+            fn.add(1, "pass")
+        fn.add(0, "except BaseException:")
+        fn.add(1, f"del DN[{k}]")
+        fn.add(1, "_undo(TR, mk)")
+        fn.add(1, "raise")
+        fn.add(0, "if len(TR) > mk: _undo(TR, mk)")
+        fn.add(0, f"if V: _store({k}, V)")
+        fn.add(0, f"DN[{k}] = True")
+        return name
+
+    # -- functions ------------------------------------------------------------------
+
+    def _proc(self, p: Pred, modes: tuple[str, ...]) -> _Proc:
+        proc = self._procs.get((p.indicator, modes))
+        if proc is None:
+            proc = _Proc(self.local("p"), p, modes, ["a"] * modes.count("f"))
+            self._procs[p.indicator, modes] = proc
+            self._generate(proc)
+        return proc
+
+    def _generate(self, proc: _Proc) -> None:
+        p = proc.pred
+        self.names[proc.name] = p.indicator
+        params = [f"a{i}" for i, m in enumerate(proc.modes) if m != "f"]
+        fn = _Fn(f"def {proc.name}({', '.join([*params, 'd'])}):", [*params, "d"])
+        self._pending.append(fn)
+        if not p.hidden:
+            self._step(fn, 0, p)
+            if p.recursive:
+                fn.add(0, f"if d > MD: raise _deep({self.pred_id(p)})")
+        args: list[Val] = [
+            ("f", ("arg", i)) if m == "f" else ("x", f"a{i}", m) for i, m in enumerate(proc.modes)
+        ]
+        kinds: list[list[str]] = [[] for _ in proc.outs]
+        self._clauses(fn, p, args, {}, 0, self._finish(args, kinds))
+        fn.add(0, "return")
+        fn.add(0, "yield")  # a generator even when no clause can succeed
+        # What every clause yields is what callers generated from now on may assume.
+        for i, ks in enumerate(kinds):
+            proc.outs[i] = _join(ks)
+
+    def _finish(self, args: list[Val], kinds: list[list[str]]) -> Kont:
+        """The end of a clause: yield the values of the arguments the caller left unbound."""
+
+        def finish(fn: _Fn, env: Env, ind: int) -> None:
+            outs = [self._value(fn, a, env, ind) for a in args if a[0] == "f"]
+            for i, (_, kind) in enumerate(outs):
+                kinds[i].append(kind)
+            exprs = [e for e, _ in outs]
+            if not exprs:
+                fn.add(ind, "yield None")
+            elif len(exprs) == 1:
+                fn.add(ind, f"yield {exprs[0]}")
+            else:
+                fn.add(ind, f"yield ({', '.join(exprs)})")
+
+        return finish
+
+    # -- goals ------------------------------------------------------------------------
+
+    def _seq(self, fn: _Fn, goals: list[tuple[Goal, Any]], i: int, env: Env, ind: int, k: Kont) -> None:
+        """Goals ``i..`` (each with its clause instance), then ``k``."""
+        if i == len(goals):
+            k(fn, env, ind)
+            return
+        if ind >= _MAX_INDENT:
+            self._split(fn, goals, i, env, ind, k)
+            return
+        goal, inst = goals[i]
+
+        def rest(fn2: _Fn, env2: Env, ind2: int) -> None:
+            self._seq(fn2, goals, i + 1, env2, ind2, k)
+
+        if isinstance(goal, Conj):
+            self._seq(fn, [(g, inst) for g in goal.goals], 0, env, ind, rest)
+        elif isinstance(goal, Not):
+            self._negation(fn, goal, inst, env, ind, rest)
+        elif isinstance(goal, Call):
+            self._call(fn, goal, inst, env, ind, rest)
+        else:  # a disjunction the compiler made itself: each branch, then the rest
+            for g in goal.goals:
+                self._seq(fn, [(g, inst)], 0, dict(env), ind, rest)
+
+    def _split(self, fn: _Fn, goals: list[tuple[Goal, Any]], i: int, env: Env, ind: int, k: Kont) -> None:
+        """Go on in a new function of what is bound: Python limits nesting in one function."""
+        name = self.local("c")
+        params = sorted(set(fn.params) | {n for v in env.values() for n in _names(v)})
+        inner = _Fn(f"def {name}({', '.join(params)}):", params, generator=fn.generator)
+        inner.inline = fn.inline
+        self._pending.append(inner)
+        call = f"{name}({', '.join(params)})"
+        fn.add(ind, f"yield from {call}" if fn.generator else f"if {call}: return True")
+        self._seq(inner, goals, i, dict(env), 0, k)
+        inner.add(0, "return" if fn.generator else "return False")
+        if fn.generator:
+            inner.add(0, "yield")
+
+    def _negation(self, fn: _Fn, goal: Not, inst: Any, env: Env, ind: int, k: Kont) -> None:
+        r"""``\+ G``: a local function returns whether G has a solution; what it binds is undone."""
+        name, mark = self.local("n"), self.local("m")
+        fn.add(ind, f"def {name}():")
+        generator, fn.generator = fn.generator, False
+
+        def found(fn2: _Fn, env2: Env, ind2: int) -> None:
+            del env2
+            fn2.add(ind2, "return True")
+
+        self._seq(fn, [(goal.goal, inst)], 0, dict(env), ind + 1, found)
+        fn.add(ind + 1, "return False")
+        fn.generator = generator
+        fn.add(ind, f"{mark} = len(TR)")
+        fn.add(ind, f"if not {name}():")
+        k(fn, env, ind + 1)
+        fn.add(ind, f"_undo(TR, {mark})")
+
+    def _call(self, fn: _Fn, goal: Call, inst: Any, env: Env, ind: int, k: Kont) -> None:
+        term = goal.term
+        if isinstance(term, Var):  # the checker refuses it; a query built by hand may still have it
+            fn.add(ind, f"raise _err({self.at(inst[1], goal, 'call/1')}, 'cannot call a variable as a goal')")
+            return
+        args = [self._val(a, inst) for a in _args(term)]
+        indicator = goal.indicator
+        if indicator in BUILTINS:
+            self._builtin(fn, goal, indicator, args, inst, dict(env), ind, k)
+            return
+        p = self.info.preds.get(indicator)
+        if p is None:  # the checker refuses it too
+            fn.add(ind, f"raise _err({self.at(inst[1], goal, indicator)}, 'undefined predicate {indicator}')")
+            return
+        if p.clauses and (p.recursive or fn.inline >= _MAX_INLINE or len(fn.lines) > _MAX_LINES):
+            self._call_proc(fn, p, args, dict(env), ind, k)
+            return
+        fn.inline += 1
+        self._clauses(fn, p, args, env, ind, k)
+        fn.inline -= 1
+
+    def _clauses(self, fn: _Fn, p: Pred, args: list[Val], env: Env, ind: int, k: Kont) -> None:
+        """Every solution of ``p`` on ``args``, written out here: its clauses, then its rows."""
+        for c in p.clauses:
+            inst = (self.local("i"), c)
+            heads = [self._val(h, inst) for h in _args(c.head)]
+            body = [(g, inst) for g in _goals(c.body)]
+
+            def after_head(fn2: _Fn, env2: Env, ind2: int, body: list[tuple[Goal, Any]] = body) -> None:
+                self._seq(fn2, body, 0, env2, ind2, k)
+
+            self._unify_all(fn, list(zip(args, heads, strict=True)), dict(env), ind, after_head)
+        if p.table is not None:
+            self._rows(fn, p, args, dict(env), ind, k)
+
+    def _call_proc(self, fn: _Fn, p: Pred, args: list[Val], env: Env, ind: int, k: Kont) -> None:
+        """Call the predicate's generated function for the mode of ``args``."""
+        count: dict[Any, int] = {}
+        for a in args:
+            r = self._resolve(a, env)
+            for key in _fresh(r, env):
+                count[key] = count.get(key, 0) + (1 if r[0] == "f" else 2)
+        modes: list[str] = []
+        given: list[str] = []
+        outs: list[Any] = []
+        for a in args:
+            r = self._resolve(a, env)
+            if r[0] == "f" and count[r[1]] == 1:
+                modes.append("f")
+                outs.append(r[1])
+            else:
+                expr, kind = self._value(fn, r, env, ind)
+                modes.append(kind if kind in "isa" else "g")
+                given.append(expr)
+        proc = self._proc(p, tuple(modes))
+        targets = [self._name(key) for key in outs]
+        depth = "d" if p.hidden else "d + 1"
+        call = f"{proc.name}({', '.join([*given, depth])})"
+        fn.add(ind, f"for {', '.join(targets) or '_'} in {call}:")
+        for key, local, kind in zip(outs, targets, proc.outs, strict=True):
+            env[key] = ("x", local, kind)
+        k(fn, env, ind + 1)
+
+    def _rows(self, fn: _Fn, p: Pred, args: list[Val], env: Env, ind: int, k: Kont) -> None:
+        """Match the predicate's rows of facts: one step, as a call takes."""
+        t = p.table
+        assert t is not None  # noqa: S101 - only tables have rows
+        _, static, filled = self.info.tables[t]
+        if not p.clauses:
+            self._step(fn, ind, p)
+        if filled == "program" and len(static) <= _UNROLL:
+            # Facts of the program itself: matched here and now, a branch of code per row.
+            for fact in static:
+                self._unify_all(
+                    fn, [(a, ("c", v)) for a, v in zip(args, fact, strict=True)], dict(env), ind, k
+                )
+            return
+        if filled == "external":
+            fn.add(ind, f"if XT[{t}] != M.tick: XR({t})")
+        row = self.local("r")
+        first: Val = self._resolve(args[0], env) if args else ("f", None)
+        exact = False  # whether every row the index gives has exactly this first argument
+        if first[0] == "c":
+            key = index_key(first[1])
+            fn.add(ind, f"for {row} in I{t}.get({self.const(key)}, ()):")
+            exact = type(key) is str or type(key) is int
+        elif first[0] == "x" and first[2] in "is":
+            fn.add(ind, f"for {row} in I{t}.get({first[1]}, ()):")
+            exact = True
+        elif first[0] == "x" and first[2] in _GROUND:
+            fn.add(ind, f"for {row} in I{t}.get(_ik({first[1]}), ()):")
+        else:
+            fn.add(ind, f"for {row} in L{t}:")
+        pairs: list[tuple[Val, Val]] = [
+            (a, ("x", f"{row}[{i}]", "g")) for i, a in enumerate(args) if i or not exact
+        ]
+        self._unify_all(fn, pairs, env, ind + 1, k)
+
+    def _step(self, fn: _Fn, ind: int, p: Pred) -> None:
+        """Charge one step against the budget, for a call to ``p``; consecutive steps are charged together."""
+        pid = self.pred_id(p)
+        lines = fn.lines
+        pad = "    " * (ind + 1)
+        if (
+            len(lines) >= 2
+            and lines[-2].startswith(pad + "M.s -= ")
+            and lines[-1].startswith(pad + "if M.s < 0")
+        ):
+            n = int(lines[-2][len(pad) + 7 :]) + 1
+            lines[-2:] = [f"{pad}M.s -= {n}", f"{pad}if M.s < 0: raise _long({pid})"]
+            return
+        fn.add(ind, "M.s -= 1")
+        fn.add(ind, f"if M.s < 0: raise _long({pid})")
+
+    # -- built-ins ------------------------------------------------------------------
+
+    def _builtin(
+        self, fn: _Fn, goal: Call, indicator: str, args: list[Val], inst: Any, env: Env, ind: int, k: Kont
+    ) -> None:
+        clause = inst[1]
+        if indicator == "true/0":
+            k(fn, env, ind)
+        elif indicator == "=/2":
+            self._unify_all(fn, [(args[0], args[1])], env, ind, k)
+        elif indicator == "\\=/2":
+            a = self._value(fn, args[0], env, ind)
+            b = self._value(fn, args[1], env, ind)
+            test = f"not {_eq(a, b)}" if a[1] in _GROUND and b[1] in _GROUND else f"_differ({a[0]}, {b[0]})"
+            fn.add(ind, f"if {test}:")
+            k(fn, env, ind + 1)
+        elif indicator == "is/2":
+            value = self._arith(fn, goal, [_args(goal.term)[1]], inst, env, ind)
+            self._unify_all(fn, [(args[0], ("x", value, "n"))], env, ind, k)
+        elif indicator[:-2] in _COMPARE:
+            left, right = _args(goal.term)
+            test = self._arith(fn, goal, [left, right], inst, env, ind, _COMPARE[indicator[:-2]])
+            fn.add(ind, f"if {test}:")
+            k(fn, env, ind + 1)
+        elif indicator in {"val/3", "was/4", "assign/3"}:
+            self._fluent(fn, self.at(clause, goal, indicator), indicator[0], args, env, ind, k)
+        # fail/0 and false/0: nothing follows
+
+    def _arith(
+        self, fn: _Fn, goal: Call, terms: list[Term], inst: Any, env: Env, ind: int, op: str = ""
+    ) -> str:
+        """Evaluate ``terms`` (one, or two compared by ``op``) into a new local; its name."""
+        w = self.at(inst[1], goal, goal.indicator)
+        pre: list[str] = []
+        exprs = [self._expr(t, inst, env, pre) for t in terms]
+        out = self.local("x")
+        fn.add(ind, "try:")
+        for line in pre:
+            fn.add(ind + 1, line)
+        fn.add(ind + 1, f"{out} = {exprs[0]} {op} {exprs[1]}" if op else f"{out} = {exprs[0]}")
+        fn.add(ind, "except _AE as e:")
+        fn.add(ind + 1, f"raise _aerr({w}, e) from None")
+        return out
+
+    def _expr(self, term: Term, inst: Any, env: Env, pre: list[str]) -> str:  # noqa: C901, PLR0911 - one case per kind of node
+        """A Python expression for the value of ``term``; statements it needs first go in ``pre``."""
+        value = _arith._fold(term)  # noqa: SLF001 - arithmetic's own constant folding
+        if value is not None:
+            return f"({value!r})" if math.isfinite(value) else self.const(value)
+        if isinstance(term, Var):
+            v = self._resolve(("f", (inst[0], term.name)), env) if term.name != "_" else ("f", None)
+            if v[0] == "c" and type(v[1]) in {int, float}:
+                return f"({v[1]!r})"
+            if v[0] == "x" and v[2] in "in":
+                return str(v[1])
+            if v[0] == "f":
+                return f"_unbound({term.name!r})"
+            expr, _ = self._value_pre(v, env, pre)
+            num = self.local("u")
+            pre.append(f"{num} = {expr} if type({expr}) is float else _num({expr}, {term.name!r})")
+            return num
+        if isinstance(term, Compound) and _arith.is_expression_functor(term):
+            name, args = term.functor, term.args
+            parts = [self._expr(a, inst, env, pre) for a in args]
+            if len(args) == 1:
+                return (
+                    f"(-{parts[0]})"
+                    if name == "-"
+                    else parts[0]
+                    if name == "+"
+                    else f"{_fn(name, 1)}({parts[0]})"
+                )
+            left, right = parts
+            divisor = _arith._fold(args[1])  # noqa: SLF001
+            if name in {"+", "-", "*"}:
+                return f"({left} {name} {right})"
+            if name in {"^", "**"} and type(divisor) is int and divisor == 2:
+                # The seed squares differences: x * x, exactly what Python code writes.
+                square = self.local("q")
+                pre.append(f"{square} = {left}")
+                return f"({square} * {square})"
+            if name == "mod" and divisor:
+                return f"({left} % {right})"
+            return f"{_fn(name, 2)}({left}, {right})"
+        if isinstance(term, Compound):
+            return f"_nofun({term.functor!r}, {len(term.args)})"
+        if isinstance(term, Atom):
+            return f"_num({term.name!r}, {term.name!r})"
+        return f"({term!r})"
+
+    def _fluent(self, fn: _Fn, w: int, kind: str, args: list[Val], env: Env, ind: int, k: Kont) -> None:
+        """``val``, ``was`` or ``assign`` (``kind`` v, w or a): read the store, deriving first if needed."""
+        fluent = self._resolve(args[0], env)
+        time = self._resolve(args[-1], env)
+        if fluent[0] != "c" or not (time[0] == "c" or (time[0] == "x" and time[2] in _GROUND)):
+            # The general case: any fluent, any time; the engine finds the candidates.
+            f = self._value(fn, fluent, env, ind)[0]
+            t = self._value(fn, time, env, ind)[0]
+            key, when, value = self.local("f"), self.local("t"), self.local("v")
+            fn.add(ind, f"for {key}, {when}, {value} in _fg({kind!r}, {f}, {t}, {w}):")
+            pairs: list[tuple[Val, Val]] = [(("x", f, "a"), ("x", key, "g")), (args[1], ("x", value, "g"))]
+            pairs.append((args[2] if kind == "w" else ("x", t, "a"), ("x", when, "i")))
+            self._generic_all(fn, pairs, env, ind + 1, k)
+            return
+        key_expr = self.const(fluent[1])
+        t, tkind = self._value(fn, time, env, ind)
+        if tkind != "i":
+            fn.add(ind, f"if type({t}) is not int: raise _terr({w}, {t})")
+        if fluent[1] in self.info.assigns:
+            # val and assign at the current tick (was after it) read this tick's own assignments.
+            op = ">" if kind == "w" else ">="
+            fn.add(ind, f"if {t} {op} M.tick and not DN.get({key_expr}): {self.ensurer(fluent[1])}()")
+        h, value = self.local("h"), self.local("v")
+        fn.add(ind, f"{h} = H.get({key_expr})")
+        fn.add(ind, f"if {h} is not None:")
+        pairs = [(args[1], ("x", value, "g"))]
+        if kind == "v":
+            fn.add(ind + 1, f"for {value} in ({h}.lv if {h}.lt <= {t} else _vals({h}, {t})):")
+        elif kind == "a":
+            fn.add(ind + 1, f"for {value} in _at({h}, {t}):")
+        else:
+            when, values = self.local("t"), self.local("w")
+            fn.add(ind + 1, f"{when}, {values} = ({h}.lt, {h}.lv) if {h}.lt < {t} else _was({h}, {t})")
+            fn.add(ind + 1, f"for {value} in {values}:")
+            pairs.append((args[2], ("x", when, "i")))
+        self._unify_all(fn, pairs, env, ind + 2, k)
+
+    # -- terms ------------------------------------------------------------------------
+
+    def _val(self, term: Term, inst: Any) -> Val:
+        """The compile-time description of ``term`` in clause instance ``inst``."""
+        if isinstance(term, Var):
+            return ("f", (inst[0], self.local("_") if term.name == "_" else term.name))
+        if isinstance(term, Atom):
+            return ("c", term.name)
+        if not isinstance(term, Compound):
+            return ("c", term)
+        nodes, ground = 0, True
+        stack: list[Term] = [term]
         while stack:
-            x = stack.pop()
-            if x == ind:
-                p.recursive = True
-                break
-            if x not in seen:
-                seen.add(x)
-                stack.extend(graph.get(x, ()))
+            t = stack.pop()
+            nodes += 1
+            if isinstance(t, Var):
+                ground = False
+            elif isinstance(t, Compound):
+                stack.extend(t.args)
+        if ground:
+            return ("c", from_surface(term))
+        if nodes > _SMALL:
+            return ("t", term, inst)
+        return ("s", term.functor, tuple(self._val(a, inst) for a in term.args))
+
+    def _resolve(self, v: Val, env: Env) -> Val:
+        while v[0] == "f" and v[1] in env:
+            v = env[v[1]]
+        return v
+
+    def _name(self, key: Any) -> str:
+        """A new local for variable ``key``, named after it to make the code readable."""
+        name = key[1] if isinstance(key, tuple) and isinstance(key[1], str) else "a"
+        return self.local("V" + "".join(ch for ch in name if ch.isalnum())[:12] + "_")
+
+    def _value(self, fn: _Fn, v: Val, env: Env, ind: int) -> tuple[str, str]:
+        """A Python expression building ``v`` and its kind; unbound variables become new Refs."""
+        pre: list[str] = []
+        out = self._value_pre(v, env, pre)
+        for line in pre:
+            fn.add(ind, line)
+        return out
+
+    def _value_pre(self, v: Val, env: Env, pre: list[str]) -> tuple[str, str]:
+        v = self._resolve(v, env)
+        tag = v[0]
+        if tag == "c":
+            c = v[1]
+            return self.const(c), {int: "i", str: "s", float: "n"}.get(type(c), "g")
+        if tag == "x":
+            return v[1], v[2]
+        if tag == "f":
+            local = self._name(v[1])
+            pre.append(f"{local} = Ref()")
+            env[v[1]] = ("x", local, "a")
+            return local, "a"
+        if tag == "t":
+            term, inst = v[1], v[2]
+            names = sorted(set(_term_vars(term)) - {"_"})
+            refs = [self._value_pre(("f", (inst[0], n)), env, pre)[0] for n in names]
+            template = self.const(_template(term, names))
+            return f"_inst({template}, ({''.join(r + ', ' for r in refs)}))", "a"
+        parts = [self._value_pre(a, env, pre) for a in v[2]]
+        kind = "g" if all(p[1] in _GROUND for p in parts) else "a"
+        return f"({v[1]!r}, {', '.join(p[0] for p in parts)})", kind
+
+    def _unify_all(self, fn: _Fn, pairs: list[tuple[Val, Val]], env: Env, ind: int, k: Kont) -> None:
+        """Unify each pair in turn, then ``k``: decided here where possible, else by code."""
+        if not pairs:
+            k(fn, env, ind)
+            return
+        (a, b), rest = pairs[0], pairs[1:]
+
+        def go_on(fn2: _Fn, env2: Env, ind2: int) -> None:
+            self._unify_all(fn2, rest, env2, ind2, k)
+
+        self._unify(fn, self._resolve(a, env), self._resolve(b, env), env, ind, go_on)
+
+    def _unify(self, fn: _Fn, a: Val, b: Val, env: Env, ind: int, k: Kont) -> None:  # noqa: C901, PLR0912 - one case per pair of kinds
+        if b[0] == "f" and a[0] != "f":
+            a, b = b, a
+        if a[0] == "f":
+            if b[0] == "f" and b[1] == a[1]:
+                k(fn, env, ind)
+            elif b[0] in {"s", "t"} and a[1] in _fresh(b, env):
+                self._generic(fn, a, b, env, ind, k)  # X = f(X): a cyclic term, as Prolog makes it
+            elif b[0] == "t" or (b[0] == "x" and not b[1].isidentifier()):
+                expr, kind = self._value(fn, b, env, ind)
+                local = self._name(a[1])
+                fn.add(ind, f"{local} = {expr}")
+                env[a[1]] = ("x", local, kind)
+                k(fn, env, ind)
+            else:
+                env[a[1]] = b  # a constant, a name, a structure or another variable: bound here
+                k(fn, env, ind)
+            return
+        if b[0] == "c" or (b[0] == "x" and a[0] == "s"):
+            a, b = b, a
+        ta, tb = a[0], b[0]
+        # Neither is unbound; a constant comes first, and a value before a structure.
+        if ta == "c" and tb == "c":
+            if same(a[1], b[1]):
+                k(fn, env, ind)
+        elif ta == "c" and tb == "s":
+            c = a[1]
+            if type(c) is tuple and len(c) == len(b[2]) + 1 and c[0] == b[1]:
+                self._unify_all(fn, [(("c", x), y) for x, y in zip(c[1:], b[2], strict=True)], env, ind, k)
+        elif ta == "s" and tb == "s":
+            if a[1] == b[1] and len(a[2]) == len(b[2]):
+                self._unify_all(fn, list(zip(a[2], b[2], strict=True)), env, ind, k)
+        elif tb == "x" and b[2] in _GROUND and (ta == "c" or (ta == "x" and a[2] in _GROUND)):
+            fn.add(ind, f"if {_eq(self._value(fn, a, env, ind), (b[1], b[2]))}:")
+            k(fn, env, ind + 1)
+        elif ta == "x" and a[2] in _GROUND and tb == "s":
+            # A ground value against a pattern: test its shape, then match its parts.
+            local = a[1]
+            if not local.isidentifier():
+                local = self.local("y")
+                fn.add(ind, f"{local} = {a[1]}")
+            n = len(b[2]) + 1
+            fn.add(ind, f"if type({local}) is tuple and len({local}) == {n} and {local}[0] == {b[1]!r}:")
+            parts = [(("x", f"{local}[{i + 1}]", "g"), sub) for i, sub in enumerate(b[2])]
+            self._unify_all(fn, parts, env, ind + 1, k)
+        else:
+            self._generic(fn, a, b, env, ind, k)
+
+    def _generic(self, fn: _Fn, a: Val, b: Val, env: Env, ind: int, k: Kont) -> None:
+        """Unification at run time, undone on backtracking."""
+        self._generic_all(fn, [(a, b)], env, ind, k)
+
+    def _generic_all(self, fn: _Fn, pairs: list[tuple[Val, Val]], env: Env, ind: int, k: Kont) -> None:
+        tests = []
+        for a, b in pairs:
+            ea, _ = self._value(fn, a, env, ind)
+            eb, _ = self._value(fn, b, env, ind)
+            tests.append(f"_unify({ea}, {eb}, TR)")
+        mark = self.local("m")
+        fn.add(ind, f"{mark} = len(TR)")
+        fn.add(ind, f"if {' and '.join(tests)}:")
+        k(fn, env, ind + 1)
+        fn.add(ind, f"_undo(TR, {mark})")
+
+
+def _filled(lines: list[str]) -> list[str]:
+    """``lines`` with ``pass`` in each block that nothing was written in (its goals cannot succeed)."""
+    out = []
+    for i, line in enumerate(lines):
+        out.append(line)
+        if line.endswith(":") and not line.lstrip().startswith("#"):
+            depth = len(line) - len(line.lstrip())
+            after = lines[i + 1] if i + 1 < len(lines) else ""
+            if len(after) - len(after.lstrip()) <= depth:
+                out.append(" " * (depth + 4) + "pass")
+    return out
+
+
+def goal_variables(goal: Goal) -> list[str]:
+    """The named variables of ``goal``, in order of first occurrence."""
+    names: list[str] = []
+    for call in calls_of(goal):
+        for v in _term_vars(call.term):
+            if v != "_" and v not in names:
+                names.append(v)
+    return names
+
+
+def _names(v: Val) -> Iterator[str]:
+    """The Python locals a Val refers to."""
+    stack = [v]
+    while stack:
+        x = stack.pop()
+        if x[0] == "x" and x[1].isidentifier():
+            yield x[1]
+        elif x[0] == "s":
+            stack.extend(x[2])
+
+
+def _join(kinds: list[str]) -> str:
+    """What is known of a value that may come from any of several places."""
+    if not kinds:
+        return "a"
+    if all(k == kinds[0] for k in kinds):
+        return kinds[0]
+    if all(k in "in" for k in kinds):
+        return "n"
+    return "g" if all(k in _GROUND for k in kinds) else "a"
+
+
+def _eq(a: tuple[str, str], b: tuple[str, str]) -> str:
+    """A test that two ground values are the same term, written for what is known of them."""
+    (ea, ka), (eb, kb) = a, b
+    if ka == "s" or kb == "s":
+        return f"({ea} == {eb})"  # only an atom equals an atom
+    if ka == "i" or kb == "i":
+        return f"({ea} == {eb} and type({eb if ka == 'i' else ea}) is int)"
+    if not (ea.isidentifier() and eb.isidentifier()):
+        return f"_same({ea}, {eb})"  # a literal: never the same object
+    return f"({ea} is {eb} or _same({ea}, {eb}))"
+
+
+def _fresh(v: Val, env: Env) -> list[Any]:
+    """The unbound variables in ``v``."""
+    out = []
+    stack = [v]
+    while stack:
+        x = stack.pop()
+        while x[0] == "f" and x[1] in env:
+            x = env[x[1]]
+        if x[0] == "f":
+            out.append(x[1])
+        elif x[0] == "s":
+            stack.extend(x[2])
+        elif x[0] == "t":
+            inst = x[2]
+            stack.extend(("f", (inst[0], n)) for n in set(_term_vars(x[1])) - {"_"})
+    return out
+
+
+class Hole:
+    """A variable's place in a template, filled by the ``index``-th value given."""
+
+    __slots__ = ("index",)
+
+    def __init__(self, index: int) -> None:
+        """The place of the ``index``-th variable."""
+        self.index = index
+
+
+def _template(term: Term, names: list[str]) -> Any:
+    """``term`` as a runtime term with a :class:`Hole` for each named variable (``None`` for ``_``)."""
+    position = {n: i for i, n in enumerate(names)}
+    out: list[Any] = []
+    stack: list[tuple[Term, bool]] = [(term, False)]
+    while stack:
+        t, done = stack.pop()
+        if done:
+            assert isinstance(t, Compound)  # noqa: S101 - only compounds are revisited
+            n = len(t.args)
+            args = out[len(out) - n :]
+            del out[len(out) - n :]
+            out.append((t.functor, *args))
+        elif isinstance(t, Compound):
+            stack.append((t, True))
+            stack.extend((a, False) for a in reversed(t.args))
+        elif isinstance(t, Var):
+            out.append(None if t.name == "_" else Hole(position[t.name]))
+        elif isinstance(t, Atom):
+            out.append(t.name)
+        else:
+            out.append(t)
+    return out[0]
+
+
+_FUNCTION_NAMES = {"/": "div", "mod": "mod", "^": "caret", "**": "power", "-": "minus", "+": "plus"}
+
+
+def _fn(name: str, arity: int) -> str:
+    return f"F{arity}_{_FUNCTION_NAMES.get(name, name)}"
+
+
+def arithmetic_functions() -> dict[str, Any]:
+    """The arithmetic functions the generated code calls, by their names in it."""
+    out: dict[str, Any] = {}
+    for name, f2 in _arith._BINARY.items():  # noqa: SLF001 - arithmetic's own tables
+        out[_fn(name, 2)] = f2
+    for name, f1 in _arith._UNARY.items():  # noqa: SLF001
+        out[_fn(name, 1)] = f1
+    return out

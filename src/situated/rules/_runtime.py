@@ -1,11 +1,15 @@
-"""The solver's own term representation, chosen for speed.
+"""The solver's own term representation, and the operations on it, none recursive.
 
 - an atom is a Python ``str``; a number is an ``int`` or a ``float``;
-- a compound term is a tuple ``(functor, arg1, ..., argN)``;
+- a compound term is a tuple ``(functor, arg1, ..., argN)``; a list is
+  ``('.', Head, Tail)`` ending in ``'[]'``;
 - a variable is a :class:`Ref`, bound by setting ``ref`` and recorded on a
   trail (a list) so that backtracking can unbind it.
 
 The public :mod:`situated.rules.terms` classes are converted at the edges.
+Every walk over a term uses an explicit stack, so a list of 100,000 items
+or a term nested 100,000 deep costs no Python recursion; Python's own ``==``
+and ``hash`` (recursive in C) are never applied to a whole term.
 """
 
 from __future__ import annotations
@@ -16,14 +20,15 @@ from situated.rules.terms import NIL, TUPLE, Atom, Compound, Term, Var
 
 __all__ = [
     "CONS",
+    "EMPTY",
     "Ref",
     "deref",
     "from_python",
     "from_surface",
-    "identical",
     "index_key",
     "is_ground",
     "resolve",
+    "same",
     "to_python",
     "to_surface",
     "undo",
@@ -46,8 +51,8 @@ class Ref:
         self.ref: Any = None
 
     def __repr__(self) -> str:
-        """``_G`` and the object's id, or what it is bound to."""
-        return f"_G{id(self) % 100000}" if self.ref is None else repr(self.ref)
+        """``_G`` and a number, whether bound or not (a bound one may be deep)."""
+        return f"_G{id(self) % 100000}"
 
 
 def deref(t: Any) -> Any:
@@ -60,45 +65,38 @@ def deref(t: Any) -> Any:
     return t
 
 
-def unify(a: Any, b: Any, trail: Trail) -> bool:  # noqa: C901 - a compiler of specialised closures branches on every case
+def unify(a: Any, b: Any, trail: Trail) -> bool:  # noqa: C901 - one case per pair of kinds of term
     """Unify two terms, recording new bindings on ``trail``; no occurs check, like Prolog.
 
-    Numbers unify only with numbers of the same type: ``1 = 1.0`` fails.
+    Numbers unify only with numbers of the same type: ``1 = 1.0`` fails. On
+    failure some bindings may have been made: the caller undoes them.
     """
-    while True:
-        while type(a) is Ref:
-            r = a.ref
-            if r is None:
-                break
-            a = r
-        while type(b) is Ref:
-            r = b.ref
-            if r is None:
-                break
-            b = r
+    stack = [(a, b)]
+    pop, push = stack.pop, stack.append
+    while stack:
+        a, b = pop()
+        while type(a) is Ref and a.ref is not None:
+            a = a.ref
+        while type(b) is Ref and b.ref is not None:
+            b = b.ref
         if a is b:
-            return True
-        ta = type(a)
+            continue
+        ta, tb = type(a), type(b)
         if ta is Ref:
             a.ref = b
             trail.append(a)
-            return True
-        tb = type(b)
-        if tb is Ref:
+        elif tb is Ref:
             b.ref = a
             trail.append(b)
-            return True
-        if ta is not tuple:
-            return ta is tb and a == b
-        n = len(a)
-        if tb is not tuple or len(b) != n or a[0] != b[0]:
-            return False
-        for i in range(1, n - 1):
-            if not unify(a[i], b[i], trail):
+        elif ta is not tuple:
+            if ta is not tb or a != b:
                 return False
-        # The last argument is a loop, not a call: long lists recurse no deeper.
-        a = a[n - 1]
-        b = b[n - 1]
+        elif tb is not tuple or len(a) != len(b) or a[0] != b[0]:
+            return False
+        else:
+            for i in range(len(a) - 1, 0, -1):  # the first argument first, as Prolog does
+                push((a[i], b[i]))
+    return True
 
 
 def undo(trail: Trail, mark: int) -> None:
@@ -107,45 +105,89 @@ def undo(trail: Trail, mark: int) -> None:
         trail.pop().ref = None
 
 
+def _rebuild(t: Any, leaf: Any) -> Any:
+    """``t`` with every variable replaced by ``leaf(variable)``; unchanged parts are shared."""
+    # Post-order over an explicit stack: (term, done) entries; results on `out`.
+    out: list[Any] = []
+    stack: list[tuple[Any, bool]] = [(t, False)]
+    while stack:
+        t, done = stack.pop()
+        if done:
+            n = len(t) - 1
+            args = out[len(out) - n :]
+            del out[len(out) - n :]
+            changed = False
+            for x, y in zip(args, t[1:], strict=True):
+                if x is not y:
+                    changed = True
+                    break
+            out.append((t[0], *args) if changed else t)
+            continue
+        while type(t) is Ref and t.ref is not None:
+            t = t.ref
+        if type(t) is tuple:
+            stack.append((t, True))
+            stack.extend((a, False) for a in reversed(t[1:]))
+        elif type(t) is Ref:
+            out.append(leaf(t))
+        else:
+            out.append(t)
+    return out[0]
+
+
 def resolve(t: Any) -> Any:
     """``t`` with every bound variable replaced by its value (unbound ones stay)."""
     t = deref(t)
     if type(t) is not tuple:
         return t
-    args = [resolve(a) for a in t[1:]]
-    if all(x is y for x, y in zip(args, t[1:], strict=True)):
-        return t
-    return (t[0], *args)
+    return _rebuild(t, lambda r: r)
 
 
 def is_ground(t: Any) -> bool:
     """Whether ``t`` contains no unbound variable."""
-    t = deref(t)
-    if type(t) is Ref:
-        return False
-    if type(t) is tuple:
-        return all(is_ground(a) for a in t[1:])
+    stack = [t]
+    while stack:
+        t = stack.pop()
+        while type(t) is Ref:
+            t = t.ref
+            if t is None:
+                return False
+        if type(t) is tuple:
+            stack.extend(t[1:])
     return True
 
 
-def identical(a: Any, b: Any) -> bool:
+def same(a: Any, b: Any) -> bool:
     """Whether two ground terms are the same term (``1`` and ``1.0`` are not)."""
-    if type(a) is not type(b):
-        return False
-    if type(a) is tuple:
-        return len(a) == len(b) and all(identical(x, y) for x, y in zip(a, b, strict=True))
-    return bool(a == b)
+    stack = [(a, b)]
+    while stack:
+        a, b = stack.pop()
+        if a is b:
+            continue
+        ta = type(a)
+        if ta is not type(b):
+            return False
+        if ta is tuple:
+            if len(a) != len(b):
+                return False
+            stack.extend(zip(a, b, strict=True))
+        elif a != b:
+            return False
+    return True
 
 
 def index_key(t: Any) -> Any:
-    """The first-argument index key of a non-variable term; equal keys may unify."""
+    """The first-argument index key of a non-variable term; equal keys may unify.
+
+    An atom or an integer is its own key, a float ``(None, value)`` (``1`` and
+    ``1.0`` never unify), a compound term ``(functor, arity + 1)``.
+    """
     tt = type(t)
-    if tt is str:
+    if tt is str or tt is int:
         return t
     if tt is tuple:
         return (t[0], len(t))
-    # Numbers are tagged: 1 and 1.0 are different keys (and different terms).
-    return (tt is float, t)
+    return (None, t)
 
 
 # -- conversions -------------------------------------------------------------
@@ -153,87 +195,154 @@ def index_key(t: Any) -> Any:
 
 def from_surface(term: Term, variables: dict[str, Ref] | None = None) -> Any:
     """The runtime form of a public term; variables map to Refs shared by name."""
-    if isinstance(term, Atom):
-        return term.name
-    if isinstance(term, Compound):
-        return (term.functor, *(from_surface(a, variables) for a in term.args))
-    if isinstance(term, Var):
-        if variables is None:
-            raise ValueError(f"the term is not ground: variable {term.name}")
-        if term.name == "_":
-            return Ref()
-        ref = variables.get(term.name)
-        if ref is None:
-            ref = variables[term.name] = Ref()
-        return ref
-    return term
+    out: list[Any] = []
+    stack: list[tuple[Term, bool]] = [(term, False)]
+    while stack:
+        t, done = stack.pop()
+        if done:
+            assert isinstance(t, Compound)  # noqa: S101 - only compounds are revisited
+            n = len(t.args)
+            args = out[len(out) - n :]
+            del out[len(out) - n :]
+            out.append((t.functor, *args))
+        elif isinstance(t, Compound):
+            stack.append((t, True))
+            stack.extend((a, False) for a in reversed(t.args))
+        elif isinstance(t, Atom):
+            out.append(t.name)
+        elif isinstance(t, Var):
+            if variables is None:
+                raise ValueError(f"the term is not ground: variable {t.name}")
+            if t.name == "_":
+                out.append(Ref())
+                continue
+            ref = variables.get(t.name)
+            if ref is None:
+                ref = variables[t.name] = Ref()
+            out.append(ref)
+        else:
+            out.append(t)
+    return out[0]
 
 
 def to_surface(t: Any) -> Term:
     """The public term for a runtime term; unbound variables become ``Var('_G…')``."""
-    t = deref(t)
-    tt = type(t)
-    if tt is str:
-        return Atom(t)
-    if tt is tuple:
-        return Compound(t[0], tuple(to_surface(a) for a in t[1:]))
-    if tt is Ref:
-        return Var(repr(t))
-    return t  # type: ignore[no-any-return]
+    out: list[Any] = []
+    stack: list[tuple[Any, bool]] = [(t, False)]
+    while stack:
+        t, done = stack.pop()
+        if done:
+            n = len(t) - 1
+            args = out[len(out) - n :]
+            del out[len(out) - n :]
+            out.append(Compound(t[0], tuple(args)))
+            continue
+        t = deref(t)
+        tt = type(t)
+        if tt is tuple:
+            stack.append((t, True))
+            stack.extend((a, False) for a in reversed(t[1:]))
+        elif tt is str:
+            out.append(Atom(t))
+        elif tt is Ref:
+            out.append(Var(repr(t)))
+        else:
+            out.append(t)
+    return out[0]  # type: ignore[no-any-return]
 
 
-def from_python(value: object) -> Any:
+def from_python(value: object) -> Any:  # noqa: C901, PLR0912 - one case per kind of value
     """The runtime term of a Python value, as :func:`situated.rules.terms.to_term` would make it."""
     tv = type(value)
-    if tv is str:
+    if tv is str or tv is int or tv is float:
         return value
-    if tv is int or tv is float:
-        return value
-    if isinstance(value, tuple):
-        items = value
-        if len(items) < 2:
-            raise TypeError(f"a tuple term needs two or more items, got {value!r}")
-        return (TUPLE, *(from_python(v) for v in items))
-    if tv is list:
-        out: Any = EMPTY
-        for v in reversed(value):  # type: ignore[call-overload]
-            out = (CONS, from_python(v), out)
-        return out
-    if isinstance(value, Atom | Compound | Var):
-        return from_surface(value, {})
-    if isinstance(value, bool):
-        raise TypeError("a bool is not a term; use the atoms true and false, or on and off")
-    if isinstance(value, int | float | str):
-        return value
-    raise TypeError(f"cannot make a term of {type(value).__name__} {value!r}")
+    out: list[Any] = []
+    # Entries: (value, None) to convert, or (kind, count) to assemble from `out`.
+    stack: list[tuple[Any, Any]] = [(value, None)]
+    while stack:
+        v, kind = stack.pop()
+        if kind is not None:
+            n = v
+            items = out[len(out) - n :]
+            del out[len(out) - n :]
+            if kind == "tuple":
+                out.append((TUPLE, *items))
+            else:
+                term: Any = EMPTY
+                for item in reversed(items):
+                    term = (CONS, item, term)
+                out.append(term)
+            continue
+        tv = type(v)
+        if tv is str or tv is int or tv is float:
+            out.append(v)
+        elif isinstance(v, tuple):
+            if len(v) < 2:
+                raise TypeError(f"a tuple term needs two or more items, got {v!r}")
+            stack.append((len(v), "tuple"))
+            stack.extend((x, None) for x in reversed(v))
+        elif tv is list:
+            stack.append((len(v), "list"))
+            stack.extend((x, None) for x in reversed(v))
+        elif isinstance(v, Atom | Compound | Var):
+            out.append(from_surface(v, {}))
+        elif isinstance(v, bool):
+            raise TypeError("a bool is not a term; use the atoms true and false, or on and off")
+        elif isinstance(v, int | float | str):
+            out.append(v)
+        else:
+            raise TypeError(f"cannot make a term of {type(v).__name__} {v!r}")
+    return out[0]
+
+
+def _list_items(t: Any) -> list[Any] | None:
+    """The items of a proper list term, or ``None``."""
+    items = []
+    t = deref(t)
+    while type(t) is tuple and len(t) == 3 and t[0] == CONS:
+        items.append(t[1])
+        t = deref(t[2])
+    return items if t == EMPTY else None
 
 
 def to_python(t: Any) -> object:
     """The Python value of a runtime term, as :func:`situated.rules.terms.from_term` gives it.
 
-    Unbound variables become ``Var`` terms rather than raising: an answer may
-    leave a variable free.
+    Tuple terms become tuples and proper lists lists; other compound terms
+    become public terms. Unbound variables become ``Var`` terms rather than
+    raising: an answer may leave a variable free.
     """
     t = deref(t)
     tt = type(t)
+    if tt is float or tt is int:
+        return t
     if tt is str:
         return [] if t == EMPTY else t
-    if tt is tuple:
-        f = t[0]
-        if f == TUPLE and len(t) >= 3:
-            return tuple(to_python(a) for a in t[1:])
-        if f == CONS and len(t) == 3:
-            items: list[object] = []
-            rest = t
-            while type(rest) is tuple and len(rest) == 3 and rest[0] == CONS:
-                items.append(to_python(rest[1]))
-                rest = deref(rest[2])
-            if rest == EMPTY:
-                return items
-        return to_surface(t)
-    if tt is Ref:
-        return Var(repr(t))
-    return t
+    out: list[Any] = []
+    stack: list[tuple[Any, Any]] = [(t, None)]
+    while stack:
+        t, kind = stack.pop()
+        if kind is not None:
+            done = out[len(out) - t :]
+            del out[len(out) - t :]
+            out.append(tuple(done) if kind == "tuple" else done)
+            continue
+        t = deref(t)
+        tt = type(t)
+        if tt is str:
+            out.append([] if t == EMPTY else t)
+        elif tt is tuple:
+            items: Any = t[1:] if t[0] == TUPLE and len(t) >= 3 else _list_items(t) if t[0] == CONS else None
+            if items is None:
+                out.append(to_surface(t))
+            else:
+                stack.append((len(items), "tuple" if t[0] == TUPLE else "list"))
+                stack.extend((x, None) for x in reversed(items))
+        elif tt is Ref:
+            out.append(Var(repr(t)))
+        else:
+            out.append(t)
+    return out[0]
 
 
 assert NIL.name == EMPTY  # noqa: S101 - the two modules must agree on the empty list

@@ -1,15 +1,17 @@
-"""Load-time checks of a rule program: undefined predicates, singletons, unused outputs."""
+"""Load-time checks of a rule program: undefined predicates, cycles of fluents, singletons, unused outputs."""
 
 from __future__ import annotations
 
 import difflib
+import re
 from collections import Counter
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 from situated.rules._arith import function_names
-from situated.rules._builtins import builtin_indicators
+from situated.rules._compile import BUILTINS
 from situated.rules.terms import (
     Atom,
     Call,
@@ -19,13 +21,14 @@ from situated.rules.terms import (
     DeclKind,
     Disj,
     Goal,
+    Not,
     Program,
     Term,
     Var,
     variables,
 )
 
-__all__ = ["Diagnostic", "check_program"]
+__all__ = ["Diagnostic", "check_program", "companions"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +46,31 @@ class Diagnostic:
     def __str__(self) -> str:
         """The one-line report."""
         return f"{self.source}:{self.line}:{self.column}: {self.severity}: {self.message}"
+
+
+_GOES_WITH = re.compile(r"%\s*Goes with:\s*(.+?)\.?\s*$", re.IGNORECASE)
+
+
+def companions(path: str | Path) -> list[Path]:
+    """The files a rule file's header says it goes with (``% Goes with: a.pl, b.pl.``), beside it.
+
+    The header is the comment lines at the top of the file. A file that is
+    only a part of a program (one that calls predicates another file defines)
+    says so there, and ``situated rules check`` checks them together.
+    """
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return []  # reading it is load_program's to report
+    out = []
+    for line in lines:
+        if not line.startswith("%"):
+            break
+        found = _GOES_WITH.match(line)
+        if found:
+            out += [path.parent / name.strip() for name in found.group(1).split(",") if name.strip()]
+    return out
 
 
 def _goals(goal: Goal) -> Iterator[Call]:
@@ -88,7 +116,7 @@ def check_program(program: Program, externals: Iterable[str] = ()) -> list[Diagn
     ``externals`` are ``name/arity`` of predicates supplied in Python; they
     count as defined, as do predicates declared ``:- external``.
     """
-    builtins = builtin_indicators()
+    builtins = BUILTINS
     functions = function_names()
     out: list[Diagnostic] = []
     heads = {c.indicator for c in program.clauses}
@@ -104,6 +132,13 @@ def check_program(program: Program, externals: Iterable[str] = ()) -> list[Diagn
         ind = clause.indicator
         if ind in builtins and ind != "assign/3":
             out.append(_at(clause, "error", f"cannot redefine the built-in {ind}", "builtin"))
+        if ind == "assign/3" and isinstance(clause.head, Compound) and _has_vars(clause.head.args[0]):
+            fluent = clause.head.args[0]
+            message = (
+                f"assign/3: a clause must name the fluent it assigns (an atom or a ground term), not {fluent}"
+            )
+            message = message.replace("(an atom or a ground term), ", "")
+            out.append(_at(clause, "error", message, "assign-fluent"))
         out.extend(_check_body(clause, defined, by_name, functions))
         out.extend(_singletons(clause))
 
@@ -142,6 +177,7 @@ def check_program(program: Program, externals: Iterable[str] = ()) -> list[Diagn
         for d in program.declared(DeclKind.EXTERNAL)
         if d.indicator in heads
     )
+    out.extend(_fluent_cycles(program))
     return sorted(out, key=lambda d: (d.source, d.line, d.column))
 
 
@@ -196,3 +232,159 @@ def _singletons(clause: Clause) -> Iterator[Diagnostic]:
                 f"singleton variable {name} in a clause of {clause.indicator} (write _{name} if it is meant)",
                 "singleton",
             )
+
+
+def _has_vars(term: Term) -> bool:
+    return any(True for _ in variables(term))
+
+
+# -- fluents that depend on themselves at one tick ---------------------------------
+#
+# The time arguments are followed through the clauses: the head's T of an
+# assign clause is "now"; T - 1 (T minus a positive number), and the T1 of
+# was(F, V, T1, T), are "before". val(F, V, T) and assign(F, V, T) with T now
+# read F's assignments at this tick, so F must be derived first; was never
+# does. A predicate is followed with what is known of each argument's time.
+
+_NOW, _BEFORE = "now", "before"
+Reads = dict[str, tuple[str, ...]]  # fluent -> the predicates on the way to it
+
+
+class _Times:
+    """Which fluents each predicate reads at "now", given what its arguments' times are."""
+
+    def __init__(self, program: Program) -> None:
+        self.groups: dict[str, list[Clause]] = {}
+        for c in program.clauses:
+            self.groups.setdefault(c.indicator, []).append(c)
+        # What each predicate was found to read, given its arguments' times; worked out again
+        # on each pass (``fresh``) until nothing changes, since a recursive call reads
+        # what the last pass found.
+        self.memo: dict[tuple[str, tuple[str | None, ...]], Reads] = {}
+        self.fresh: set[tuple[str, tuple[str | None, ...]]] = set()
+        self.changed = False
+
+    def pred(self, indicator: str, times: tuple[str | None, ...]) -> Reads:
+        key = (indicator, times)
+        if key in self.fresh:
+            return self.memo.get(key, {})
+        self.fresh.add(key)
+        self.memo.setdefault(key, {})
+        out: Reads = {}
+        for c in self.groups.get(indicator, []):
+            env: dict[str, str] = {}
+            for a, t in zip(c.head.args if isinstance(c.head, Compound) else (), times, strict=True):
+                if isinstance(a, Var) and t is not None:
+                    env.setdefault(a.name, t)
+            for fluent, path in self.clause(c.body, env).items():
+                out.setdefault(fluent, path)
+        if out.keys() != self.memo[key].keys():
+            self.changed = True
+        self.memo[key] = out
+        return out
+
+    def clause(self, goal: Goal, env: dict[str, str]) -> Reads:
+        out: Reads = {}
+        stack: list[tuple[Goal, dict[str, str]]] = [(goal, env)]
+        while stack:
+            g, e = stack.pop()
+            if isinstance(g, Conj):  # in order, sharing what each goal learns of the times
+                stack.extend((sub, e) for sub in reversed(g.goals))
+            elif isinstance(g, Disj | Not):
+                stack.extend((sub, dict(e)) for sub in (g.goals if isinstance(g, Disj) else (g.goal,)))
+            elif isinstance(g.term, Compound):
+                for fluent, path in self.call(g.term, e).items():
+                    out.setdefault(fluent, path)
+        return out
+
+    def call(self, term: Compound, env: dict[str, str]) -> Reads:  # noqa: C901 - one case per kind of goal
+        ind, args = f"{term.functor}/{len(term.args)}", term.args
+
+        def time(t: Term) -> str | None:
+            return env.get(t.name) if isinstance(t, Var) else None
+
+        if ind == "is/2" and isinstance(args[0], Var):
+            value = args[1]
+            if isinstance(value, Var) and time(value):
+                env.setdefault(args[0].name, time(value))  # type: ignore[arg-type]
+            elif (
+                isinstance(value, Compound)
+                and value.functor == "-"
+                and len(value.args) == 2
+                and time(value.args[0])
+                and isinstance(value.args[1], int | float)
+                and value.args[1] > 0
+            ):
+                env.setdefault(args[0].name, _BEFORE)
+        elif ind == "=/2":
+            for a, b in ((args[0], args[1]), (args[1], args[0])):
+                if isinstance(a, Var) and time(b):
+                    env.setdefault(a.name, time(b))  # type: ignore[arg-type]
+        elif ind == "was/4":
+            if time(args[3]) and isinstance(args[2], Var):
+                env.setdefault(args[2].name, _BEFORE)
+        elif ind in {"val/3", "assign/3"}:
+            if time(args[-1]) == _NOW and not _has_vars(args[0]):
+                return {str(args[0]): ()}
+        elif ind in self.groups:
+            times = tuple(time(a) for a in args)
+            if _NOW in times:
+                name = term.functor
+                return {f: (name, *path) for f, path in self.pred(ind, times).items()}
+        return {}
+
+
+def _fluent_cycles(program: Program) -> list[Diagnostic]:
+    """A cycle of fluents that need each other's assignments at the same tick, reported once."""
+    edges: dict[str, list[tuple[str, tuple[str, ...], Clause]]] = {}
+    times = _Times(program)
+    for _ in range(len(times.groups) + 2):  # until what predicates read is worked out
+        times.changed = False
+        times.fresh = set()
+        edges = {}
+        for c in program.clauses:
+            head = c.head
+            if c.indicator != "assign/3" or not isinstance(head, Compound) or _has_vars(head.args[0]):
+                continue
+            fluent = str(head.args[0])
+            found = edges.setdefault(fluent, [])
+            if isinstance(head.args[2], Var):
+                reads = times.clause(c.body, {head.args[2].name: _NOW})
+                found.extend((g, path, c) for g, path in reads.items())
+        if not times.changed:
+            break
+    out = []
+    reported: set[frozenset[str]] = set()
+    for start in edges:
+        cycle = _cycle_from(start, edges)
+        if cycle is None or frozenset(f for f, _, _ in cycle) in reported:
+            continue
+        reported.add(frozenset(f for f, _, _ in cycle))
+        chain = []
+        for f, path, _ in cycle:
+            chain.append(f)
+            chain.extend(path)
+        chain.append(start)
+        clause = cycle[0][2]
+        message = f"{start} at T depends on itself at T ({' -> '.join(chain)}); read it with was/4"
+        out.append(_at(clause, "error", message, "cycle"))
+    return out
+
+
+def _cycle_from(
+    start: str, edges: dict[str, list[tuple[str, tuple[str, ...], Clause]]]
+) -> list[tuple[str, tuple[str, ...], Clause]] | None:
+    """The edges of a cycle of fluents through ``start`` (each: fluent, path to the next, clause), if any."""
+    # Depth first, with an explicit stack of (fluent, the edges taken to reach it).
+    stack: list[tuple[str, list[tuple[str, tuple[str, ...], Clause]]]] = [(start, [])]
+    seen: set[str] = set()
+    while stack:
+        fluent, taken = stack.pop()
+        for target, path, clause in edges.get(fluent, []):
+            step = [*taken, (fluent, path, clause)]
+            if target == start:
+                return step
+            if target not in seen:
+                seen.add(target)
+                stack.append((target, step))
+    return None

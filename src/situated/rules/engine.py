@@ -1,22 +1,35 @@
-"""The engine: a compiled rule program run tick by tick.
+"""The engine: a rule program run tick by tick, with the seed's fluents.
+
+The seed ("Axiomatizing a Controller") defines three predicates on fluents,
+and this module is where they are evaluated (:meth:`Engine._ensure` and the
+fluent goals of :mod:`situated.rules._compile`):
+
+- ``assign(F, V, T)`` holds when a clause for it proves it at ``T``, or
+  when ``V`` was entered as an input for ``F`` at ``T``;
+- ``was(F, V, T1, T)`` reads the latest assignment to ``F`` strictly before ``T``;
+- ``val(F, V, T)`` reads ``F``'s assignments at ``T`` if there are any, else ``was``.
+
+So an assignment at ``T`` may depend on other fluents' assignments at
+``T``. At the current tick a fluent's assignments are derived when first
+read (by ``val`` or ``assign``, or by ``was`` after the tick): every
+``assign`` clause for it is solved, once, and the results are stored
+together. A fluent whose assignment at ``T`` needs its own assignment at
+``T`` is a cycle, refused when the program loads (:mod:`situated.rules.check`)
+and, should one be found only at run time, stopped with the same message.
 
 One tick ``T`` runs in this order:
 
-1. :meth:`Engine.begin_tick` drops the previous tick's input facts. Inputs for
-   ``T`` then enter: facts of declared input predicates (:meth:`Engine.add_fact`)
-   and assignments of declared input fluents (:meth:`Engine.assign_input`). They
-   may come in several phases; each invalidates what was derived from the last.
-2. The assignments for ``T`` are derived: every ``assign(F, V, T)`` clause is
-   solved with ``T`` bound, and the results are stored at ``T`` together. Their
-   bodies therefore see the inputs at ``T`` and the fluents' history before
-   ``T``, never each other's results at ``T``.
-3. Queries (:class:`Query`) read the outputs; a query derives step 2 first if
-   the inputs changed since it was last done.
+1. :meth:`Engine.begin_tick` stores whatever of the last tick was not yet
+   derived and drops its input facts. Inputs for ``T`` then enter: facts of
+   declared input predicates (:meth:`Engine.add_fact`) and assignments of
+   declared input fluents (:meth:`Engine.assign_input`). They may come in
+   several phases; each drops what was derived from the earlier ones.
+2. Queries (:class:`Query`) read what holds at ``T``, deriving fluents as they need them.
+3. :meth:`Engine.derive` derives the fluents nobody asked for.
 
-Time 0 is derived when the engine is built: the program's ``assign(..., 0)``
-facts are stored then. Input facts last one tick; fluents keep their whole
-history. What holds at ``T`` depends only on facts at ``T`` and the history
-before ``T``, so a rule layer is causal by construction.
+Time 0 is derived when the engine is built. Input facts last one tick;
+fluents keep their whole history. What holds at ``T`` depends only on facts
+at ``T`` and the history up to ``T``, so a rule layer is causal by construction.
 """
 
 from __future__ import annotations
@@ -25,202 +38,187 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from situated.rules._builtins import BUILTINS
-from situated.rules._codegen import CodeGen, NeedsDerivation, Space
+from situated.rules import _arith
 from situated.rules._compile import (
-    SAME_ROWS,
-    Guard,
-    Machine,
-    Pred,
-    Runner,
-    compile_clause,
-    each,
-    finalize,
-    ground_fact,
-    mark_recursion,
+    BUILTINS,
+    Code,
+    Hole,
+    ProgramInfo,
+    arithmetic_functions,
+    calls_of,
+    goal_variables,
 )
-from situated.rules._runtime import Ref, from_python, is_ground, resolve, to_python, undo
+from situated.rules._runtime import (
+    Ref,
+    deref,
+    from_python,
+    index_key,
+    is_ground,
+    resolve,
+    same,
+    to_python,
+    to_surface,
+    undo,
+    unify,
+)
 from situated.rules.check import Diagnostic, check_program
 from situated.rules.errors import RuleLoadError, RuleRuntimeError, UndefinedPredicateError
-from situated.rules.fluents import FluentStore
+from situated.rules.fluents import FluentStore, assigned, vals, was
 from situated.rules.parser import parse_query
-from situated.rules.terms import (
-    Atom,
-    Call,
-    Clause,
-    Compound,
-    Conj,
-    DeclKind,
-    Disj,
-    Goal,
-    Not,
-    Program,
-    Var,
-    format_term,
-    variables,
-)
+from situated.rules.terms import DeclKind, Goal, Program, Var, format_term
 
-__all__ = ["Engine", "External", "Query", "SimulationStep"]
+__all__ = ["CompiledProgram", "Engine", "External", "Query", "SimulationStep"]
 
-External = Callable[[], Iterable[Sequence[object]]]
-"""A predicate implemented in Python: called (at most once a tick) for its current facts.
-
-For ``at/2`` it returns rows such as ``("o109", (100.0, 10.0))``.
-"""
+External = Callable[[], Iterable[Sequence[object]]] | Sequence[Sequence[object]]
+"""A predicate supplied in Python: a function called (at most once a tick) for its rows,
+such as ``("o109", (100.0, 10.0))`` for ``at/2``, or the rows themselves, fixed."""
 
 
-def _calls(goal: Goal) -> Iterator[Call]:
-    if isinstance(goal, Call):
-        yield goal
-    elif isinstance(goal, Conj | Disj):
-        for g in goal.goals:
-            yield from _calls(g)
-    elif isinstance(goal, Not):
-        yield from _calls(goal.goal)
-
-
-class Engine:
-    """A rule program compiled for solving; see the module docstring for the tick order.
+class CompiledProgram:
+    """A program checked and compiled, with its externals: what every engine built from it shares.
 
     Raises :class:`~situated.rules.errors.RuleLoadError` (or its subclass
     :class:`~situated.rules.errors.UndefinedPredicateError`) when the program
-    has errors; its warnings are kept in :attr:`diagnostics`.
-
-    ``max_depth`` bounds the nesting of predicate calls and ``max_steps`` the
-    calls made by one query or one derivation; past either, solving stops with
-    a :class:`~situated.rules.errors.RuleRuntimeError` naming the predicate.
-
-    With ``codegen`` (the default), queries and assignments whose modes the
-    code generator handles run as generated Python functions (see
-    :mod:`situated.rules._codegen`); without it, everything runs on the
-    compiled closures, the reference the generated code is tested against.
+    has errors; its warnings are kept in :attr:`diagnostics`. A rule layer
+    makes one and builds a fresh engine from it on every reset.
     """
 
-    def __init__(
-        self,
-        program: Program,
-        externals: Mapping[str, External] | None = None,
-        *,
-        max_depth: int = 200,
-        max_steps: int = 1_000_000,
-        codegen: bool = True,
-    ) -> None:
-        """Check and compile ``program``, then derive time 0."""
-        externals = dict(externals or {})
-        diagnostics = _checked(program, externals)
-        for d in program.declared(DeclKind.EXTERNAL):
-            if d.indicator not in externals:
-                message = f"external {d.indicator} is declared but not supplied to the engine"
-                diagnostics.append(Diagnostic("error", d.source, d.line, d.column, message, "external"))
+    def __init__(self, program: Program, externals: Mapping[str, External] | None = None) -> None:
+        """Check ``program``; its code is generated as engines need it."""
+        self.program = program
+        self.externals = dict(externals or {})
+        diagnostics = check_program(program, self.externals)
+        diagnostics += [
+            Diagnostic(
+                "error",
+                d.source,
+                d.line,
+                d.column,
+                f"external {d.indicator} is declared but not supplied",
+                "external",
+            )
+            for d in program.declared(DeclKind.EXTERNAL)
+            if d.indicator not in self.externals
+        ]
         errors = [d for d in diagnostics if d.severity == "error"]
         if errors:
             cls = UndefinedPredicateError if errors[0].code == "undefined-predicate" else RuleLoadError
             raise cls(diagnostics)
-        self.program = program
         self.diagnostics: tuple[Diagnostic, ...] = tuple(diagnostics)
+        self.info = ProgramInfo(program, self.externals)
+        self.code = Code(self.info)
+        self._goals: dict[str, Goal] = {}
+
+    def goal(self, text: str) -> Goal:
+        """The goal parsed from ``text``, once."""
+        goal = self._goals.get(text)
+        if goal is None:
+            goal = self._goals[text] = parse_query(text, "<query>")
+        return goal
+
+
+class _Machine:
+    """What the generated code reads and changes: the step budget and the tick."""
+
+    __slots__ = ("s", "tick")
+
+    def __init__(self) -> None:
+        self.s = 0
+        self.tick = 0
+
+
+class Engine:
+    """A rule program run tick by tick; see the module docstring for the tick order.
+
+    ``program`` is a :class:`~situated.rules.terms.Program` (checked here, see
+    :class:`CompiledProgram`) or a :class:`CompiledProgram` with its externals.
+
+    ``max_depth`` bounds the nesting of calls to recursive predicates and
+    ``max_steps`` the calls made by one query or one derivation; past either,
+    solving stops with a :class:`~situated.rules.errors.RuleRuntimeError`
+    naming the predicate.
+    """
+
+    def __init__(
+        self,
+        program: Program | CompiledProgram,
+        externals: Mapping[str, External] | None = None,
+        *,
+        max_depth: int = 200,
+        max_steps: int = 1_000_000,
+    ) -> None:
+        """Build the engine and derive time 0."""
+        if isinstance(program, CompiledProgram):
+            if externals:
+                raise ValueError("a compiled program comes with its externals")
+            compiled = program
+        else:
+            compiled = CompiledProgram(program, externals)
+        self.compiled = compiled
+        self.program = compiled.program
+        self.diagnostics = compiled.diagnostics
+        self.input_fluents = compiled.info.input_fluents
         self.fluents = FluentStore()
-        self._m = m = Machine(self.fluents, max_depth, max_steps)
-        self._preds: dict[str, Pred] = {}
-        self._inputs: dict[str, Pred] = {}
-        self._inputs_by_name: dict[tuple[str, int], Pred] = {}
-        self._input_list: list[Pred] = []
-        self.input_fluents = frozenset(d.name for d in program.declared(DeclKind.INPUT) if d.arity is None)
-        # (clause, the tick it is for when its head fixes one, generated code or None)
-        self._assign: list[tuple[Clause, int | None, Callable[..., Any] | None]] = []
-        # The closures, built when first needed: (runner, guard) of each assign clause.
-        self._closures: list[tuple[Runner, Guard | None]] | None = None
-        self._rules: list[tuple[Pred, Clause]] = []
-        self._space: Space | None = None
-        self._derived_keys: list[Any] = []
-        # The assign clauses when every one has generated code, else None.
-        self._all_fast: list[tuple[Clause, int | None, Callable[..., Any]]] | None = None
+        self._code = code = compiled.code
+        self._info = info = compiled.info
+        self._max_steps = max_steps
+        self._m = m = _Machine()
+        self._trail: list[Ref] = []
+        self._done: dict[Any, bool] = {}  # fluents derived at this tick (False: being derived)
+        self._derived: dict[Any, list[Any]] = {}  # this tick's derived values, per fluent
         self._queries: dict[str, Query] = {}
-        # Every assign clause in one generated function of the tick, when each has generated code.
-        self._derive_all: Callable[[int, list[Any]], None] | None = None
-        self._build(program, externals, codegen=codegen)
-        inputs = self._input_list
-        self._plain_inputs = [(p.facts, p.fact_index) for p in inputs if not p.static_facts]
-        self._static_inputs = [p for p in inputs if p.static_facts]
-        self.derive_assignments()
-        del m
-
-    # -- building ------------------------------------------------------------
-
-    def _pred(self, indicator: str) -> Pred:
-        p = self._preds.get(indicator)
-        if p is None:
+        self._inputs: dict[tuple[str, int], int] = {}  # (name, arity) -> table
+        self._tables: list[tuple[list[tuple[Any, ...]], dict[Any, list[tuple[Any, ...]]]]] = []
+        # Input tables with rows of the program's own, reset every tick, and those emptied every tick.
+        self._static: list[tuple[Any, list[tuple[Any, ...]]]] = []
+        self._plain: list[Any] = []
+        self._external: dict[int, Callable[[], Iterable[Sequence[object]]]] = {}
+        ns: dict[str, Any] = {
+            **arithmetic_functions(),
+            **_HELPERS,
+            "M": m,
+            "MD": max_depth,
+            "TR": self._trail,
+            "H": self.fluents.table(),
+            "DN": self._done,
+            "_store": self._store,
+            "_cycle": self._cycle,
+            "K": code.consts,
+            "XT": [],
+            "XR": self._refresh,
+            "_fg": self._fluent_goal,
+            "_long": self._too_long,
+            "_deep": self._too_deep,
+            "_aerr": self._arith_error,
+            "_terr": self._time_error,
+            "_nong": self._not_ground,
+            "_err": self._error,
+            "_differ": _make_differ(self._trail),
+            "_rec": self._recursion_error,
+            "S0": max_steps,
+        }
+        for t, (indicator, rows, filled) in enumerate(info.tables):
+            index: dict[Any, list[tuple[Any, ...]]] = {}
+            table = (list(rows), index)
+            _index(table)
+            self._tables.append(table)
+            ns[f"L{t}"], ns[f"I{t}"] = table
+            ns["XT"].append(-1)
             name, _, arity = indicator.rpartition("/")
-            p = self._preds[indicator] = Pred(name, int(arity))
-        return p
-
-    def _build(self, program: Program, externals: dict[str, External], *, codegen: bool) -> None:  # noqa: C901, PLR0912 - a compiler of specialised closures branches on every case
-        layout = _layout_for(program, externals)
-        groups = layout.groups
-        for d in program.declared(DeclKind.INPUT):
-            if d.arity is not None:
-                p = self._inputs[d.indicator] = self._pred(d.indicator)
-                self._inputs_by_name[d.name, d.arity] = p
-                p.source, p.line, p.column = d.source, d.line, d.column
-        self._input_list = list(self._inputs.values())
-        for ind, fn in externals.items():
-            p = self._pred(ind)
-            p.external = _external_rows(fn, p)
-        for ind in groups:
-            if ind != "assign/3":
-                first = groups[ind][0]
-                p = self._pred(ind)
-                p.source, p.line, p.column = first.source, first.line, first.column
-        # Which predicates are facts only, and which are called from several
-        # places without recursion (tabled), must be known before compiling calls.
-        rules: list[tuple[Pred, Clause]] = []
-        for ind, clauses in groups.items():
-            if ind == "assign/3":
-                continue
-            p = self._preds[ind]
-            facts = layout.facts[ind]
-            if facts is not None:
-                p.static_facts = list(facts)
-                p.reset_facts()
-            else:
-                rules.extend((p, c) for c in clauses)
-                p.has_rules = True
-        for ind, (sites, recursive) in layout.calls.items():
-            p = self._preds[ind]
-            p.call_sites, p.recursive = sites, recursive
-        self._rules = rules
-        gen = None
-        if codegen:
-            gen = _codegen_for(program, externals, self._preds, groups, set(self._inputs))
-            extras = {
-                "_DERIVE": self._derive_store,
-                "_QREC": _query_recursion_error,
-                "_DREC": self._derive_recursion_error,
-            }
-            self._space = Space(gen, self._preds, self._m, self.fluents.table(), extras)
-        for i, c in enumerate(groups.get("assign/3", [])):
-            fast = self._space.function(("d", i)) if self._space is not None else None
-            self._assign.append((c, _fixed_time(c), fast))
-        if all(fast is not None for _, _, fast in self._assign):
-            self._all_fast = [(c, fixed, fast) for c, fixed, fast in self._assign if fast is not None]
-            if self._space is not None and self._assign:
-                self._derive_all = self._space.function(("D",))
-        # The closures raise the program's compile-time errors: built at once the
-        # first time, and after that (a reset's fresh engine) only if needed.
-        if gen is None or not gen.closures_ok:
-            self._build_closures()
-            if gen is not None:
-                gen.closures_ok = True
-
-    def _build_closures(self) -> None:
-        for p, c in self._rules:
-            p.runners.append(compile_clause(c, self._preds, self._m, BUILTINS))
-        closures = []
-        for c, _, _ in self._assign:
-            _, runner, guard = compile_clause(c, self._preds, self._m, BUILTINS, probe=True)
-            closures.append((runner, guard))
-        for p in self._preds.values():
-            finalize(p, self._m)
-        self._closures = closures
+            if filled == "input":
+                self._inputs[name, int(arity)] = t
+                if rows:
+                    self._static.append((table, rows))
+                else:
+                    self._plain.append(table)
+            elif filled == "external":
+                self._external[t] = compiled.externals[indicator]  # type: ignore[assignment]
+        self._ns = ns
+        self._units = 0
+        self._ensurers: dict[Any, Any] = {}
+        self._n_assigned = len(info.assigns)
+        self._last_rows: dict[int, list[Any]] = {}
+        self.derive()
 
     # -- ticks and inputs ----------------------------------------------------
 
@@ -230,24 +228,39 @@ class Engine:
         return self._m.tick
 
     def begin_tick(self, tick: int) -> None:
-        """Start tick ``tick`` (later than the current one): the last tick's input facts go."""
+        """Start tick ``tick`` (later than the current one): the last tick is completed, its inputs go."""
         m = self._m
         if type(tick) is not int or tick <= m.tick:
             raise ValueError(f"tick {tick!r} must be an integer after the current tick {m.tick}")
-        # The previous tick's assignments become history, derived if nobody asked yet.
-        if m.derived != m.version:
-            self._derive_store()
-        if self._derived_keys:
-            self._derived_keys = []
-        for facts, index in self._plain_inputs:
-            if facts:  # in place: compiled calls hold the list and the index
-                facts.clear()
+        if len(self._done) < self._n_assigned:
+            self.derive()
+        for rows, index in self._plain:
+            if rows:  # in place: the generated code holds the list and the index
+                rows.clear()
                 index.clear()
-        for p in self._static_inputs:
-            if len(p.facts) != len(p.static_facts):
-                p.reset_facts()
+        for table, static in self._static:
+            if len(table[0]) != len(static):
+                table[0][:] = static
+                _index(table)
         m.tick = tick
-        m.version += 1
+        self._done.clear()
+        if self._derived:
+            self._derived = {}
+
+    def _input_changed(self) -> None:
+        """An input arrived: what was derived at this tick from the earlier ones is dropped."""
+        for key, values in reversed(self._derived.items()):
+            for _ in values:
+                self.fluents.pop(key)
+        self._derived = {}
+        self._done.clear()
+
+    def _table_of(self, name: str, arity: int) -> int:
+        t = self._inputs.get((name, arity))
+        if t is None:
+            indicator = f"{name}/{arity}"
+            raise ValueError(f"{indicator} is not declared as an input (add ':- input {indicator}.')")
+        return t
 
     def add_fact(self, name: str, args: Sequence[object]) -> None:
         """Add the input fact ``name(args...)`` for the current tick.
@@ -255,118 +268,93 @@ class Engine:
         ``args`` are Python values or terms (see :func:`~situated.rules.terms.to_term`),
         e.g. ``engine.add_fact("whisker_sensor", ("off", 5))``.
         """
-        p = self._inputs_by_name.get((name, len(args)))
-        if p is None:
-            indicator = f"{name}/{len(args)}"
-            raise ValueError(f"{indicator} is not declared as an input (add ':- input {indicator}.')")
-        values: list[Any] = []
-        a: Any
-        for a in args:
-            ta = type(a)
-            if ta is str or ta is int or ta is float:
-                values.append(a)
-            elif ta is tuple and len(a) == 2 and type(a[0]) is float and type(a[1]) is float:
-                values.append((",", a[0], a[1]))
-            else:
-                values.append(_input_value(a))
-        fact = tuple(values)
-        if self._derived_keys:
-            self._invalidate()
-        else:
-            self._m.version += 1
-        p.facts.append(fact)
-        if fact:  # Pred.add_fact, with index_key written out
-            k: Any = fact[0]
-            tk = type(k)
-            key = k if tk is str else (k[0], len(k)) if tk is tuple else (tk is float, k)
-            index = p.fact_index
-            rows = index.get(key)
-            if rows is None:
-                index[key] = [fact]
-            else:
-                rows.append(fact)
+        rows, index = self._tables[self._table_of(name, len(args))]
+        row = tuple(_input_value(a) for a in args)
+        if self._done:
+            self._input_changed()
+        rows.append(row)
+        if row:
+            index.setdefault(index_key(row[0]), []).append(row)
 
-    def fact_adder(self, name: str, arity: int) -> Callable[..., None]:  # noqa: C901 - the hot path, inlined
+    def fact_adder(self, name: str, arity: int) -> Callable[..., None]:  # noqa: C901 - the usual arity written out
         """:meth:`add_fact` for ``name/arity`` as a function of the arguments, given positionally.
 
         ``engine.fact_adder("robot_pos", 2)((1.0, 2.0), 5)`` is
-        ``engine.add_fact("robot_pos", ((1.0, 2.0), 5))``, without looking the
-        predicate up on every call.
+        ``engine.add_fact("robot_pos", ((1.0, 2.0), 5))``; the very tuple of
+        floats given again (the same position) reuses its term.
         """
-        p = self._inputs_by_name.get((name, arity))
-        if p is None or arity != 2:
-            if p is None:
-                self.add_fact(name, (None,) * arity)  # raises: not declared
+        rows, index = self._tables[self._table_of(name, arity)]
+        done = self._done
+        last: list[Any] = [None, None]  # the last non-scalar given, and its term
 
-            def add(*args: object) -> None:
-                self.add_fact(name, args)
+        def term(a: Any) -> Any:
+            if a is last[0]:
+                return last[1]
+            v = _input_value(a)
+            if type(a) is tuple and len(v) == 3 and type(v[1]) is float and type(v[2]) is float:
+                last[0], last[1] = a, v  # a pair of floats cannot change inside
+            return v
 
+        def add(*args: object) -> None:
+            if len(args) != arity:
+                raise TypeError(f"{name}/{arity} takes {arity} arguments, got {len(args)}")
+            row = tuple(a if type(a) is str or type(a) is int or type(a) is float else term(a) for a in args)
+            if done:
+                self._input_changed()
+            rows.append(row)
+            if row:
+                index.setdefault(index_key(row[0]), []).append(row)
+
+        if arity != 2:
             return add
-        facts, index, m = p.facts, p.fact_index, self._m
-        last: list[Any] = [None, None]  # the last 2-tuple of floats given, and its term
 
-        def add2(a0: Any, a1: Any) -> None:
-            ta = type(a0)
-            if ta is tuple:
-                if a0 is last[0]:
-                    v0 = last[1]
-                elif len(a0) == 2 and type(a0[0]) is float and type(a0[1]) is float:
-                    v0 = last[1] = (",", a0[0], a0[1])
-                    last[0] = a0
-                else:
-                    v0 = _input_value(a0)
-            elif ta is str or ta is int or ta is float:
-                v0 = a0
+        def add2(a0: Any, a1: Any) -> None:  # the usual input, such as robot_pos(P, T): add, written out
+            t0 = type(a0)
+            if t0 is not str and t0 is not int and t0 is not float:
+                a0 = term(a0)
+            t1 = type(a1)
+            if t1 is not str and t1 is not int and t1 is not float:
+                a1 = term(a1)
+            if done:
+                self._input_changed()
+            row = (a0, a1)
+            rows.append(row)
+            key = a0 if t0 is str or t0 is int else index_key(a0)
+            got = index.get(key)
+            if got is None:
+                index[key] = [row]
             else:
-                v0 = _input_value(a0)
-            v1 = a1 if type(a1) is int else _input_value(a1)
-            if self._derived_keys:
-                self._invalidate()
-            else:
-                m.version += 1
-            fact = (v0, v1)
-            facts.append(fact)
-            tk = type(v0)
-            key = v0 if tk is str else (v0[0], len(v0)) if tk is tuple else (tk is float, v0)
-            rows = index.get(key)
-            if rows is None:
-                index[key] = [fact]
-            else:
-                rows.append(fact)
+                got.append(row)
 
         return add2
 
     def fluent_setter(self, fluent: object) -> Callable[[object], None]:
         """:meth:`assign_input` for the input fluent ``fluent``, as a function of the value.
 
-        Given the very tuple of two floats as last time, it reuses that value's
-        term: the fluent's two values are then one object, and comparing them is quick.
+        Given the very tuple of floats as last time, it reuses that value's
+        term: the fluent's two values are then one object, compared at once.
         """
         if fluent not in self.input_fluents:
             self.assign_input(fluent, None)  # raises: not declared
-        store, m = self.fluents, self._m
-        key = from_python(fluent)
+        key, store, m, done = from_python(fluent), self.fluents, self._m, self._done
+        table = store.table()
         last: list[Any] = [None, None]
 
         def assign(value: object) -> None:
             tv = type(value)
             if tv is float or tv is int or tv is str:
                 v: Any = value
-            elif tv is tuple:
-                if value is last[0]:
-                    v = last[1]
-                else:
-                    v = last[1] = _input_value(value)
-                    # Only a tuple of atoms and numbers cannot change inside.
-                    last[0] = value if all(type(x) in _SCALARS for x in value) else None  # type: ignore[attr-defined]
+            elif value is last[0]:
+                v = last[1]
             else:
                 v = _input_value(value)
-            if self._derived_keys:
-                self._invalidate()
-            else:
-                m.version += 1
-            h = store._histories.get(key)  # noqa: SLF001 - FluentStore.add, the usual case written out
-            if h is not None and h.times[-1] < m.tick:
+                if tv is tuple and all(type(x) is float for x in value):  # type: ignore[attr-defined]
+                    last[0], last[1] = value, v
+            if done:
+                self._input_changed()
+            h = table.get(key)
+            if h is not None and h.lt < m.tick:  # FluentStore.add, the usual case written out
+                h.pt, h.pv, h.lt, h.lv = h.lt, h.lv, m.tick, [v]
                 h.times.append(m.tick)
                 h.values.append(v)
             else:
@@ -378,160 +366,95 @@ class Engine:
         """Assign ``value`` to the declared input fluent ``fluent`` at the current tick."""
         if fluent not in self.input_fluents:
             raise ValueError(f"{fluent!r} is not declared as an input fluent (add ':- input {fluent}.')")
-        tv = type(value)
-        if tv is float or tv is int or tv is str:
-            v: Any = value
-        elif tv is tuple and len(value) == 2 and type(value[0]) is float and type(value[1]) is float:  # type: ignore[arg-type, index]
-            v = (",", value[0], value[1])  # type: ignore[index]
-        else:
-            v = _input_value(value)
-        if self._derived_keys:
-            self._invalidate()
-        else:
-            self._m.version += 1
-        self.fluents.add(fluent, v, self._m.tick)
+        v = _input_value(value)
+        if self._done:
+            self._input_changed()
+        self.fluents.add(from_python(fluent), v, self._m.tick)
+
+    def _fill(self, t: int, arity: int, rows: Iterable[Sequence[object]]) -> None:
+        indicator = self._info.tables[t][0]
+        out = []
+        for row in rows:
+            if len(row) != arity:
+                p = self._info.preds[indicator]
+                raise RuleRuntimeError(*p.where, f"external {indicator} returned the row {row!r}")
+            out.append(tuple(_input_value(a) for a in row))
+        table = self._tables[t]
+        table[0][:] = out
+        _index(table)
+
+    def _refresh(self, t: int) -> None:
+        """Read an external's rows, once a tick; rows that are the very objects of last time stay."""
+        self._ns["XT"][t] = self._m.tick
+        fn = self._external.get(t)
+        if fn is None:
+            return
+        got = list(fn())
+        last = self._last_rows.get(t)
+        if last is not None and len(last) == len(got) and all(a is b for a, b in zip(got, last, strict=True)):
+            return
+        self._fill(t, self._info.preds[self._info.tables[t][0]].arity, got)
+        # Only rows of atoms and numbers cannot change inside; others are read again.
+        kept = all(type(r) is tuple and all(type(a) in {str, int, float} for a in r) for r in got)
+        self._last_rows[t] = got if kept else []
+
+    # -- deriving: the seed's assign ------------------------------------------
+
+    def _ensure(self, key: Any) -> None:
+        """Derive fluent ``key``'s assignments at the current tick, unless done or it has no clauses."""
+        if key in self._info.assigns and not self._done.get(key):
+            fn = self._ensurers.get(key)
+            if fn is None:
+                fn = self._ensurers[key] = self._function(self._code.ensurer(key))
+            fn()
+
+    def _store(self, key: Any, values: list[Any]) -> None:
+        """Store what a fluent's clauses derived at this tick; the same value twice is stored once."""
+        tick, add = self._m.tick, self.fluents.add
+        new = [v for v in values if add(key, v, tick)]
+        if new:
+            self._derived[key] = new
 
     def derive(self) -> None:
-        """:meth:`derive_assignments`, without making the list of what was new."""
-        m = self._m
-        if m.derived != m.version:
-            self._derive_store()
-
-    def _invalidate(self) -> None:
-        """Inputs changed: forget this tick's derived assignments and cached answers."""
-        if self._derived_keys:
-            for key in reversed(self._derived_keys):
-                self.fluents.pop(key)
-            self._derived_keys = []
-        self._m.version += 1
-
-    # -- deriving ------------------------------------------------------------
+        """Derive every fluent's assignments at the current tick that nobody has asked for yet."""
+        done = self._done
+        if len(done) >= self._n_assigned:
+            return
+        self._m.s = self._max_steps
+        try:
+            for key in self._info.assigns:
+                if not done.get(key):
+                    self._ensure(key)
+        except RecursionError as e:
+            raise self._recursion_error(e) from None
 
     def derive_assignments(self) -> list[tuple[object, object]]:
-        """Derive and store this tick's assignments (step 2); the new ones, as Python values.
+        """Derive the current tick (as :meth:`derive`); every assignment derived at it, as Python values.
 
-        Nothing is done again until the inputs change.
+        They come fluent by fluent, in the order of the fluents' first ``assign`` clauses.
         """
-        m = self._m
-        if m.derived == m.version:
-            return []
-        return [(to_python(f), to_python(v)) for f, v in self._derive_store()]
+        self.derive()
+        return [
+            (to_python(key), to_python(v)) for key in self._info.assigns for v in self._derived.get(key, ())
+        ]
 
-    def _derive_store(self) -> list[tuple[Any, Any]]:
-        """Derive this tick's assignments now and store them; the new ones, as runtime terms."""
-        m = self._m
-        if self._derived_keys:
-            self._invalidate()
-        before = m.derived
-        m.derived = m.version  # what the clauses read (inputs, history) is all there
-        try:
-            run = self._derive_all
-            if run is not None:
-                m.budget = m.max_steps
-                made: list[tuple[Any, Any]] = []
-                run(m.tick, made)
-            else:
-                made = self._derive(m)
-        except BaseException:
-            m.derived = before
-            raise
-        if not made:
-            m.derived = m.version
-            return made
-        t = m.tick
-        table = self.fluents.table()
-        keys = self._derived_keys
-        new = []
-        for fv in made:
-            f, v = fv
-            h = table.get(f)  # FluentStore.add, the usual case written out
-            if h is not None and h.times[-1] < t:
-                h.times.append(t)
-                h.values.append(v)
-            elif not self.fluents.add(f, v, t):
-                continue
-            keys.append(f)
-            new.append(fv)
-        if new:
-            m.version += 1  # the fluents changed: tables and answers made before are stale
-        m.derived = m.version
-        return new
-
-    def _derive_recursion_error(self, i: int, error: RecursionError) -> RuleRuntimeError:
-        clause = self._assign[i][0]
-        return _recursion_error(clause.source, clause.line, clause.column, error)
-
-    def _derive(self, m: Machine) -> list[tuple[Any, Any]]:  # noqa: C901, PLR0912 - the hot path, inlined
-        t = m.tick
-        made: list[tuple[Any, Any]] = []
-        m.budget = m.max_steps
-        plan = self._all_fast
-        if plan is not None:  # the loop below, when every clause has generated code
-            where = None
-            try:
-                for where, fixed, run in plan:  # noqa: B007 - ``where`` names the clause in the error
-                    if fixed is None or fixed == t:
-                        run(t, 0, made)
-            except RecursionError as e:
-                assert where is not None  # noqa: S101 - the clause being derived
-                raise _recursion_error(where.source, where.line, where.column, e) from None
-            return made
-        trail = m.trail
-        probe: Any = None
-        for i, (clause, fixed, fast) in enumerate(self._assign):
-            # Skipped clauses are those whose head or first goal would fail at once.
-            if fixed is not None and fixed != t:
-                continue
-            if fast is not None:
-                try:
-                    fast(t, 0, made)
-                except RecursionError as e:
-                    raise _recursion_error(clause.source, clause.line, clause.column, e) from None
-                continue
-            if self._closures is None:
-                self._build_closures()
-            assert self._closures is not None  # noqa: S101 - just built
-            runner, guard = self._closures[i]
-            if probe is None:
-                probe = (Ref(), Ref(), t)  # what a guard sees: the fluent and value are unbound
-            if guard is not None and not guard(probe):
-                continue
-            fluent, value = Ref(), Ref()
-            mark = len(trail)
-            try:
-                r = runner((fluent, value, t), 0)
-                if r is False:
-                    continue
-                for _ in each(r):
-                    f, v = resolve(fluent), resolve(value)
-                    if not (is_ground(f) and is_ground(v)):
-                        what = format_term(Compound("assign", (_show(f), _show(v), t)))
-                        raise RuleRuntimeError(
-                            clause.source, clause.line, clause.column, f"the assignment {what} is not ground"
-                        )
-                    made.append((f, v))
-            except RecursionError as e:
-                raise _recursion_error(clause.source, clause.line, clause.column, e) from None
-            finally:
-                undo(trail, mark)
-        return made
+    def _cycle(self, key: Any) -> RuleRuntimeError:
+        deriving = [k for k, done in self._done.items() if not done]  # in the order they began
+        chain = [*deriving[deriving.index(key) :], key]
+        names = " -> ".join(format_term(to_surface(k)) for k in chain)
+        first = self._info.assigns[key][0]
+        name = format_term(to_surface(key))
+        message = f"{name} at T depends on itself at T ({names}); read it with was/4"
+        return RuleRuntimeError(first.source, first.line, first.column, message)
 
     # -- queries -------------------------------------------------------------
 
     def compile_query(self, goal: str | Goal) -> Query:
         """Compile ``goal`` (source text or a goal) once, to be run every tick."""
         if isinstance(goal, str):
-            cached = self._queries.get(goal)
-            if cached is not None:
-                return cached
-            parsed = _QUERY_GOALS.get(goal)
-            if parsed is None:
-                parsed = parse_query(goal, "<query>")
-                if len(_QUERY_GOALS) >= _CACHE_SIZE:
-                    _QUERY_GOALS.clear()
-                _QUERY_GOALS[goal] = parsed
-            query = Query(self, parsed)
-            self._queries[goal] = query
+            query = self._queries.get(goal)
+            if query is None:
+                query = self._queries[goal] = Query(self, self.compiled.goal(goal))
             return query
         return Query(self, goal)
 
@@ -542,159 +465,160 @@ class Engine:
     def simulate(
         self, from_tick: int, to_tick: int, show: Sequence[str | Query], *, time: str = "T"
     ) -> Iterator[SimulationStep]:
-        """Run ticks ``from_tick..to_tick`` with no inputs; yield each tick's answers to ``show``.
+        """Run up to tick ``to_tick`` with no inputs; yield the answers to ``show`` at ``from_tick..to_tick``.
 
-        For whole-system programs, where the environment is rules too. The
-        variable named ``time`` in each goal is bound to the tick.
+        For whole-system programs, where the environment is rules too. Every
+        tick from the engine's current one is run, shown or not, so a window
+        shows what the whole run shows. The variable named ``time`` in each
+        goal is bound to the tick.
         """
         queries = [q if isinstance(q, Query) else self.compile_query(q) for q in show]
-        if from_tick < self.tick:
-            raise ValueError(f"cannot simulate from tick {from_tick}: the engine is at tick {self.tick}")
-        for t in range(from_tick, to_tick + 1):
+        for t in range(self.tick, to_tick + 1):
             if t > self.tick:
                 self.begin_tick(t)
-            self.derive_assignments()
-            answers = tuple(tuple(q.all(**({time: t} if time in q.variables else {}))) for q in queries)
-            yield SimulationStep(t, tuple(q.text for q in queries), answers)
+            self.derive()
+            if t >= from_tick:
+                answers = tuple(tuple(q.all(**({time: t} if time in q.variables else {}))) for q in queries)
+                yield SimulationStep(t, tuple(q.text for q in queries), answers)
 
-    # -- for queries ---------------------------------------------------------
+    def _function(self, name: str) -> Any:
+        """The generated function ``name``, in this engine's namespace."""
+        fn = self._ns.get(name)
+        if fn is None:
+            for unit in self._code.units(self._units):
+                exec(unit, self._ns)  # noqa: S102 - code the compiler generated; no program text in it
+                self._units += 1
+            fn = self._ns[name]
+        return fn
 
-    @property
-    def version(self) -> int:
-        """Changes whenever an input or the tick does: answers cached under it are current."""
-        return self._m.version
+    def _run(self, name: str, args: Sequence[Any], n: int) -> list[Any]:
+        """All the answers of a query's generator function (``n`` values each), resolved."""
+        fn = self._function(name)
+        self._m.s = self._max_steps
+        trail = self._trail
+        mark = len(trail)
+        try:
+            if n == 1:
+                return [resolve(answer) for answer in fn(*args, 0)]
+            return [tuple(resolve(v) for v in answer) if n else () for answer in fn(*args, 0)]
+        except RecursionError as e:
+            raise self._recursion_error(e) from None
+        finally:
+            undo(trail, mark)
 
-    def _check_query(self, goal: Goal) -> None:
-        for call in _calls(goal):
-            term = call.term
-            ind = call.indicator
-            if isinstance(term, Var):
+    # -- errors, for the generated code ----------------------------------------
+
+    def _too_long(self, pid: int) -> RuleRuntimeError:
+        p = self._code.preds[pid]
+        last = _shown(p.indicator)
+        message = f"more than {self._max_steps} calls in one query, the last to {last}: runaway search?"
+        return RuleRuntimeError(*p.where, message)
+
+    def _too_deep(self, pid: int) -> RuleRuntimeError:
+        p = self._code.preds[pid]
+        message = f"recursion deeper than {self._ns['MD']} calls in {_shown(p.indicator)}: runaway recursion?"
+        return RuleRuntimeError(*p.where, message)
+
+    def _arith_error(self, w: int, e: Exception) -> RuleRuntimeError:
+        where = self._code.where[w]
+        message = "division by zero" if isinstance(e, ZeroDivisionError) else str(e)
+        return RuleRuntimeError(
+            where.source,
+            where.line,
+            where.column,
+            f"arithmetic error: {message} in {where.indicator}, {where.context}",
+        )
+
+    def _time_error(self, w: int, t: Any) -> RuleRuntimeError:
+        where = self._code.where[w]
+        t = deref(t)
+        what = "unbound" if type(t) is Ref else format_term(to_surface(t))
+        message = f"{where.indicator}: the time must be an integer, not {what}, {where.context}"
+        return RuleRuntimeError(where.source, where.line, where.column, message)
+
+    def _not_ground(self, w: int, fluent: Any, value: Any, t: int) -> RuleRuntimeError:
+        where = self._code.where[w]
+        what = f"assign({format_term(to_surface(fluent))}, {format_term(to_surface(value))}, {t})"
+        return RuleRuntimeError(
+            where.source, where.line, where.column, f"the assignment {what} is not ground"
+        )
+
+    def _error(self, w: int, message: str) -> RuleRuntimeError:
+        where = self._code.where[w]
+        return RuleRuntimeError(where.source, where.line, where.column, f"{message}, {where.context}")
+
+    def _recursion_error(self, error: RecursionError) -> RuleRuntimeError:
+        """Python's stack ran out before max_depth: name the deepest predicate being solved."""
+        indicator = None
+        tb = error.__traceback__
+        while tb is not None:
+            indicator = self._code.names.get(tb.tb_frame.f_code.co_name, indicator)
+            tb = tb.tb_next
+        p = self._info.preds.get(indicator or "")
+        source, line, column = p.where if p is not None else ("<query>", 1, 1)
+        what = f" in {_shown(indicator)}" if indicator else ""
+        message = f"recursion too deep for Python's stack{what}: runaway recursion? (lower max_depth)"
+        return RuleRuntimeError(source, line, column, message)
+
+    # -- the general fluent goal ----------------------------------------------
+
+    def _fluent_goal(  # noqa: C901, PLR0912 - the three fluent predicates, with anything unknown
+        self, kind: str, fluent: Any, time: Any, w: int
+    ) -> Iterator[tuple[Any, Any, Any]]:
+        """``(fluent, time, value)`` candidates for a fluent goal whose fluent or time is not known."""
+        t = deref(time)
+        if type(t) is not int and (kind != "a" or type(t) is not Ref):
+            if kind == "a":
+                return
+            raise self._time_error(w, t)
+        f = deref(fluent)
+        if is_ground(f):
+            keys = [resolve(f)]
+        else:
+            self.derive_pending()
+            keys = list(self.fluents.table())
+        for key in keys:
+            if key in self._info.assigns and (type(t) is Ref or t >= self._m.tick):  # type: ignore[operator]
+                self._ensure(key)
+            h = self.fluents.table().get(key)
+            if h is None:
                 continue
-            if ind not in self._preds and ind not in BUILTINS:
-                message = f"undefined predicate {ind} in the query"
-                diag = Diagnostic("error", "<query>", call.line, call.column, message, "undefined-predicate")
-                raise UndefinedPredicateError([diag])
+            if kind == "v":
+                for v in vals(h, t):  # type: ignore[arg-type]  # val and was have an integer time
+                    yield key, t, v
+            elif kind == "w":
+                when, values = was(h, t)  # type: ignore[arg-type]
+                for v in values:
+                    yield key, when, v
+            elif type(t) is int:
+                for v in assigned(h, t):
+                    yield key, t, v
+            else:
+                yield from ((key, ti, v) for ti, v in zip(list(h.times), list(h.values), strict=True))
 
-    def _compile_query(self, goal: Goal, names: tuple[str, ...]) -> Pred:
-        if self._closures is None:
-            self._build_closures()
-        head = Compound("$query", tuple(Var(n) for n in names)) if names else Atom("$query")
-        clause = Clause(head, goal, "<query>", 1, 1)
-        p = Pred("$query", len(names))
-        p.source, p.line, p.column = "<query>", 1, 1
-        p.has_rules = True
-        p.runners.append(compile_clause(clause, self._preds, self._m, BUILTINS))
-        finalize(p, self._m)
-        return p
-
-
-# A rule layer builds a fresh engine on every reset, from the same program and
-# the same query texts: checking the program and parsing the queries are done
-# once. Programs are immutable; the cache holds the program itself, so an id is
-# never mistaken for another program's.
-_CACHE_SIZE = 64
-_CHECKS: dict[int, tuple[Program, frozenset[str], tuple[Diagnostic, ...]]] = {}
-_CODEGENS: dict[int, tuple[Program, frozenset[str], CodeGen]] = {}
+    def derive_pending(self) -> None:
+        """Derive every fluent of this tick not yet derived, sharing the running query's step budget."""
+        for key in self._info.assigns:
+            if not self._done.get(key):  # one being derived is a cycle: _ensure says so
+                self._ensure(key)
 
 
-def _codegen_for(
-    program: Program,
-    externals: Mapping[str, External],
-    preds: dict[str, Pred],
-    groups: dict[str, list[Clause]],
-    inputs: set[str],
-) -> CodeGen:
-    """The program's generated code, shared by the engines built from it."""
-    names = frozenset(externals)
-    hit = _CODEGENS.get(id(program))
-    if hit is not None and hit[0] is program and hit[1] == names:
-        return hit[2]
-    gen = CodeGen(preds, groups, inputs)
-    if len(_CODEGENS) >= _CACHE_SIZE:
-        _CODEGENS.clear()
-    _CODEGENS[id(program)] = (program, names, gen)
-    return gen
+def _shown(indicator: str | None) -> str:
+    """``name/arity`` as the program writes it."""
+    if indicator is None:
+        return "?"
+    name, _, arity = indicator.rpartition("/")
+    from situated.rules.terms import Atom
+
+    return f"{format_term(Atom(name))}/{arity}"
 
 
-_QUERY_GOALS: dict[str, Goal] = {}
-
-
-class _Layout:
-    """What an engine's build reads off its program alone, worked out once per program."""
-
-    __slots__ = ("calls", "facts", "groups")
-
-    def __init__(self, program: Program, externals: Mapping[str, External]) -> None:
-        self.groups: dict[str, list[Clause]] = {}
-        for c in program.clauses:
-            self.groups.setdefault(c.indicator, []).append(c)
-        # The ground facts of a predicate made only of them, else None.
-        self.facts: dict[str, tuple[tuple[Any, ...], ...] | None] = {}
-        for ind, clauses in self.groups.items():
-            if ind != "assign/3":
-                facts = [ground_fact(c) for c in clauses]
-                ok = all(f is not None for f in facts)
-                self.facts[ind] = tuple(f for f in facts if f is not None) if ok else None
-        preds: dict[str, Pred] = {}
-        names = [ind for ind in self.groups if ind != "assign/3"] + list(externals)
-        names += [d.indicator for d in program.declared(DeclKind.INPUT) if d.arity is not None]
-        for ind in names:
-            if ind not in preds:
-                name, _, arity = ind.rpartition("/")
-                preds[ind] = Pred(name, int(arity))
-        mark_recursion(self.groups, preds)
-        # (call sites, recursive) of each predicate.
-        self.calls = {ind: (p.call_sites, p.recursive) for ind, p in preds.items()}
-
-
-_LAYOUTS: dict[int, tuple[Program, frozenset[str], _Layout]] = {}
-
-
-def _layout_for(program: Program, externals: Mapping[str, External]) -> _Layout:
-    names = frozenset(externals)
-    hit = _LAYOUTS.get(id(program))
-    if hit is not None and hit[0] is program and hit[1] == names:
-        return hit[2]
-    layout = _Layout(program, externals)
-    if len(_LAYOUTS) >= _CACHE_SIZE:
-        _LAYOUTS.clear()
-    _LAYOUTS[id(program)] = (program, names, layout)
-    return layout
-
-
-def _checked(program: Program, externals: Mapping[str, External]) -> list[Diagnostic]:
-    names = frozenset(externals)
-    hit = _CHECKS.get(id(program))
-    if hit is not None and hit[0] is program and hit[1] == names:
-        return list(hit[2])
-    diagnostics = check_program(program, externals)
-    if len(_CHECKS) >= _CACHE_SIZE:
-        _CHECKS.clear()
-    _CHECKS[id(program)] = (program, names, tuple(diagnostics))
-    return diagnostics
-
-
-_NEVER = -1  # no tick is negative
-
-
-def _fixed_time(clause: Clause) -> int | None:
-    """The only tick an ``assign`` clause can hold at, when its head's time is not a variable.
-
-    The time is always an integer when assignments are derived, so a head
-    whose time is anything else but a variable or an integer never holds.
-    """
-    time = clause.head.args[2] if isinstance(clause.head, Compound) and len(clause.head.args) == 3 else None
-    if time is None or isinstance(time, Var):
-        return None
-    if type(time) is int:
-        return time
-    return _NEVER
-
-
-def _show(t: Any) -> Any:
-    from situated.rules._runtime import to_surface
-
-    return to_surface(t)
+def _index(table: tuple[list[tuple[Any, ...]], dict[Any, list[tuple[Any, ...]]]]) -> None:
+    rows, index = table
+    index.clear()
+    for row in rows:
+        if row:
+            index.setdefault(index_key(row[0]), []).append(row)
 
 
 def _input_value(value: object) -> Any:
@@ -702,155 +626,93 @@ def _input_value(value: object) -> Any:
     tv = type(value)
     if tv is str or tv is float or tv is int:
         return value
-    if isinstance(value, tuple) and len(value) == 2:  # positions, the most common input
-        x, y = value[0], value[1]
-        if type(x) is float and type(y) is float:
-            return (",", x, y)
+    if tv is tuple:
+        pair: tuple[object, ...] = value  # type: ignore[assignment]
+        if len(pair) == 2 and type(pair[0]) is float and type(pair[1]) is float:
+            return (",", *pair)  # a position, the usual input
     term = from_python(value)
     if not is_ground(term):
         raise ValueError(f"the input {value!r} is not ground")
     return term
 
 
-_SCALARS = (str, int, float)
-
-
-def _external_rows(fn: External, p: Pred) -> Callable[[], Any]:
-    """The external's rows as runtime terms, or ``SAME_ROWS`` when they are unchanged.
-
-    Rows that are the very tuples of atoms and numbers returned last time (a
-    list kept by the caller, say) cannot have changed, so they are not
-    converted again.
-    """
-    last: list[Any] = []
-    kept = [False]
-
-    def rows() -> Any:
-        got = fn()
-        if kept[0] and type(got) is list and len(got) == len(last):
-            for a, b in zip(got, last, strict=True):
-                if a is not b:
-                    break
-            else:
-                return SAME_ROWS
-        raw = list(got)
-        out = []
-        for row in raw:
-            if len(row) != p.arity:
-                raise RuleRuntimeError(
-                    p.source, p.line, p.column, f"external {p.indicator} returned the row {row!r}"
-                )
-            out.append(tuple(from_python(a) for a in row))
-        last[:] = raw
-        kept[0] = all(type(row) is tuple and all(type(a) in _SCALARS for a in row) for row in raw)
-        return out
-
-    return rows
-
-
-def _query_recursion_error(error: RecursionError) -> RuleRuntimeError:
-    return _recursion_error("<query>", 1, 1, error)
-
-
-def _recursion_error(source: str, line: int, column: int, error: RecursionError) -> RuleRuntimeError:
-    """Python's stack ran out before max_depth: name the deepest predicate being solved."""
-    pred: Pred | None = None
-    tb = error.__traceback__
-    while tb is not None:
-        for candidate in tb.tb_frame.f_locals.values():
-            if isinstance(candidate, Pred) and candidate.name != "$query":
-                pred = candidate
-        tb = tb.tb_next
-    if pred is not None:
-        source, line, column = pred.source, pred.line, pred.column
-    where = f" in {pred.indicator}" if pred is not None else ""
-    return RuleRuntimeError(
-        source,
-        line,
-        column,
-        f"recursion too deep for Python's stack{where}: runaway recursion? (lower max_depth)",
-    )
+def _kind(value: Any) -> str:
+    tv = type(value)
+    if tv is int:
+        return "i"
+    if tv is str:
+        return "s"
+    return "g" if is_ground(value) else "a"
 
 
 class Query:
     """A goal compiled once; run it with :meth:`first`, :meth:`all` or :meth:`holds`.
 
-    Keyword arguments bind the goal's variables (``q.first(T=5)``); answers map
-    every other named variable (not starting with ``_``) to its Python value.
-    Answers are cached until the engine's inputs or tick change.
+    Keyword arguments bind the goal's variables (``q.first(T=5)``); an answer
+    maps every named variable not starting with ``_`` to its Python value.
     """
 
     def __init__(self, engine: Engine, goal: Goal) -> None:
-        """Compile ``goal`` against ``engine``'s predicates."""
+        """Check ``goal`` against ``engine``'s predicates."""
         self.engine = engine
         self.goal = goal
         self.text = str(goal)
-        names: list[str] = []
-        for call in _calls(goal):
-            for v in variables(call.term):
-                if v.name != "_" and v.name not in names:
-                    names.append(v.name)
-        self.variables: tuple[str, ...] = tuple(names)
-        self._shown = tuple(i for i, n in enumerate(names) if not n.startswith("_"))
-        engine._check_query(goal)  # noqa: SLF001 - the engine's own helper
-        self._solve: Runner | None = None  # the closures, compiled when first needed
-        if engine._space is None or not _simple(goal):  # noqa: SLF001
-            self._closures()  # they raise the goal's compile-time errors
-        # A goal that is one call with distinct variables, such as steer(D, T),
-        # calls the predicate directly: the same call the query's clause makes.
-        self._direct = _direct_target(engine, goal, self.variables)
-        m = engine._m  # noqa: SLF001 - the query is the engine's own helper
-        if m.max_steps < 1 or m.max_depth < 0:
-            self._direct = None  # the query's own predicate would stop at once: let it say so
-        # For the names last bound: for each variable of the goal, the name
-        # binding it, or None for a fresh variable.
-        self._plan_names: set[str] | None = None
-        self._plan_now: tuple[str | None, ...] = ()
-        self._last_version = -1
-        self._last_mode = -1
-        self._last_bindings: dict[str, object] = {}
-        self._last: Any = None
-        # Generated code, for the names last bound: (names, bound in order, [holds, first, all]).
-        space = engine._space  # noqa: SLF001 - the query is the engine's own helper
-        self._space = space if m.max_steps >= 1 and m.max_depth >= 0 else None
-        self._goal_id = space.gen.goal_key(goal) if space is not None else 0
-        self._fast_names: Any = None
-        self._fast_order: tuple[str, ...] = ()
-        self._one: str | None = None
-        self._fast: list[Any] = [None, None, None]
-        self._shown_names = tuple(names[i] for i in self._shown)
+        self.variables: tuple[str, ...] = tuple(goal_variables(goal))
+        self._shown_names = tuple(n for n in self.variables if not n.startswith("_"))
+        for call in calls_of(goal):
+            if isinstance(call.term, Var):
+                continue
+            ind = call.indicator
+            if ind not in engine._info.preds and ind not in BUILTINS:  # noqa: SLF001 - the engine's own helper
+                message = f"undefined predicate {ind} in the query"
+                diag = Diagnostic("error", "<query>", call.line, call.column, message, "undefined-predicate")
+                raise UndefinedPredicateError([diag])
 
     def __repr__(self) -> str:
         """The goal."""
         return f"Query({self.text!r})"
 
+    @property
+    def shown(self) -> tuple[str, ...]:
+        """The variables an answer binds: every named one not starting with ``_``, in order."""
+        return self._shown_names
+
+    def _check(self, names: Iterable[str]) -> None:
+        unknown = sorted(set(names) - set(self.variables))
+        if unknown:
+            raise ValueError(f"{', '.join(unknown)}: not variables of {self.text}")
+
     def all(self, **bindings: object) -> list[dict[str, object]]:
         """Every answer, in order."""
-        out = self._quick(bindings, _ALL)
-        return list(self._answers(bindings, _ALL) if out is _UNSUITED else out)
+        self._check(bindings)
+        values = {n: from_python(v) for n, v in bindings.items()}
+        name, outs = self.engine._code.query(self.goal, {n: _kind(v) for n, v in values.items()})  # noqa: SLF001
+        got = self.engine._run(name, [values[n] for n in self.variables if n in values], len(outs))  # noqa: SLF001
+        position = {n: i for i, n in enumerate(outs)}
+        shown = [(n, position.get(n, -1)) for n in self._shown_names]
+        single = len(outs) == 1
+        return [
+            {n: bindings[n] if i < 0 else to_python(answer if single else answer[i]) for n, i in shown}
+            for answer in got
+        ]
 
     def first(self, **bindings: object) -> dict[str, object] | None:
         """The first answer, or ``None`` if there is none."""
-        out = self._quick(bindings, _FIRST)
-        if out is _UNSUITED:
-            answers = self._answers(bindings, _FIRST)
-            return dict(answers[0]) if answers else None
-        return None if out is None else dict(out)
+        self._check(bindings)
+        answer = self._positional(tuple(bindings), first=True)(*bindings.values())
+        return None if answer is None else dict(zip(self._shown_names, answer, strict=True))
 
     def holds(self, **bindings: object) -> bool:
         """Whether the goal has an answer."""
-        out = self._quick(bindings, _HOLDS)
-        if out is _UNSUITED:
-            return self._answers(bindings, _HOLDS) is True
-        return out is True
+        self._check(bindings)
+        return self._positional(tuple(bindings), first=False)(*bindings.values())  # type: ignore[no-any-return]
 
     def holds_fn(self, *names: str) -> Callable[..., bool]:
         """:meth:`holds` as a function of the values of ``names``, given positionally.
 
-        ``q.holds_fn("T")(5)`` is ``q.holds(T=5)``, without the keyword
-        arguments, the answer cache or the checks made on every call.
+        ``q.holds_fn("T")(5)`` is ``q.holds(T=5)``.
         """
-        return self._positional(names, _HOLDS)  # type: ignore[no-any-return]
+        return self._positional(names, first=False)  # type: ignore[no-any-return]
 
     def first_fn(self, *names: str) -> Callable[..., tuple[object, ...] | None]:
         """:meth:`first` as a function of the values of ``names``, given positionally.
@@ -859,228 +721,32 @@ class Query:
         variable not starting with ``_``, in order), or ``None``:
         ``q.first_fn("T")(5)`` is ``tuple(q.first(T=5).values())``.
         """
-        return self._positional(names, _FIRST)  # type: ignore[no-any-return]
+        return self._positional(names, first=True)  # type: ignore[no-any-return]
 
-    @property
-    def shown(self) -> tuple[str, ...]:
-        """The variables an answer binds: every named one not starting with ``_``, in order."""
-        return self._shown_names
-
-    def _positional(self, names: tuple[str, ...], mode: int) -> Any:  # noqa: C901 - the hot path, inlined
-        self._plan(dict.fromkeys(names))  # checks the names
+    def _positional(self, names: tuple[str, ...], *, first: bool) -> Any:
+        """A generated function of ``names``' values, chosen by their kinds (an integer, an atom...)."""
+        self._check(names)
         if len(set(names)) != len(names):
             raise ValueError(f"{', '.join(names)}: a variable named twice")
-        order = tuple(n for n in self.variables if n in names)
-        key = ("q", self._goal_id, self.variables, frozenset(order), _STYLES[mode])
-        fast = self._space.function(key) if self._space is not None else None
-        shown = self._shown_names
+        engine, goal = self.engine, self.goal
+        code = engine._code  # noqa: SLF001 - the query is the engine's own helper
+        functions: dict[tuple[str, ...], Any] = {}
 
-        def slow(*values: object) -> Any:
-            bindings = dict(zip(names, values, strict=True))
-            if mode == _HOLDS:
-                return self.holds(**bindings)
-            answer = self.first(**bindings)
-            return None if answer is None else tuple(answer[n] for n in shown)
+        def function(kinds: tuple[str, ...]) -> Any:
+            name = code.entry(goal, names, kinds, first=first)
+            engine._ns[f"{name}_any"] = run  # noqa: SLF001 - where values of other kinds go
+            fn = functions[kinds] = engine._function(name)  # noqa: SLF001
+            return fn
 
-        if fast is None or len(order) != len(names):
-            return slow
-        entry_key = ("e", self._goal_id, self.variables, names, _STYLES[mode])
-        assert self._space is not None  # noqa: S101 - fast came from it
-        if len(names) != 1:
-            return self._space.entry(entry_key, slow) or slow
-        engine = self.engine
-        m = engine._m  # noqa: SLF001 - the query is the engine's own helper
-        first = mode == _FIRST
+        def run(*values: object) -> Any:
+            given = [v if type(v) is int or type(v) is str else from_python(v) for v in values]
+            kinds = tuple(_kind(v) for v in given)
+            fn = functions.get(kinds) or function(kinds)
+            return fn(*given)
 
-        def run(v: Any) -> Any:
-            if type(v) is not int and type(v) is not str and type(v) is not float:
-                w = from_python(v)
-                if not is_ground(w):
-                    return slow(v)
-                v = w
-            # What the query's own predicate does first: one step, at depth 0.
-            m.budget = m.max_steps - 1
-            try:
-                try:
-                    r = fast(v, 1)
-                except NeedsDerivation:
-                    engine.derive_assignments()
-                    m.budget = m.max_steps - 1
-                    r = fast(v, 1)
-            except RecursionError as e:
-                raise _recursion_error("<query>", 1, 1, e) from None
-            if not first:
-                return r is True
-            if r is None:
-                return None
-            out = []
-            for x in r:
-                tx = type(x)
-                out.append(x if tx is float or tx is int or (tx is str and x != "[]") else to_python(x))
-            return tuple(out)
-
-        # An int (a time) is what is given nearly always: then one generated function does all.
-        return self._space.entry(entry_key, run) or run
-
-    def _closures(self) -> Runner:
-        """The goal compiled to closures (the reference), when first needed."""
-        p = self.engine._compile_query(self.goal, self.variables)  # noqa: SLF001 - the engine's own helper
-        self._solve = p.solve
-        return p.solve
-
-    def _quick(self, bindings: dict[str, object], mode: int) -> Any:  # noqa: C901, PLR0912 - the hot path, inlined
-        """The answers from the generated code, or ``_UNSUITED`` when it does not apply."""
-        fast = self._fast[mode] if bindings.keys() == self._fast_names else None
-        if fast is None:
-            fast = self._generated(bindings, mode)
-        if fast is _UNSUITED:
-            return _UNSUITED
-        m = self.engine._m  # noqa: SLF001 - the query is the engine's own helper
-        # One answer is cached: asking again before the inputs change costs nothing.
-        if m.version == self._last_version and mode == self._last_mode and bindings == self._last_bindings:
-            return self._last
-        one = self._one
-        if one is not None:
-            v = bindings[one]
-            if type(v) is not int and type(v) is not str and type(v) is not float:
-                v = from_python(v)
-                if not is_ground(v):
-                    return _UNSUITED
-            values: Any = (v,)
-        else:
-            values = []
-            for n in self._fast_order:
-                v = bindings[n]
-                if type(v) is not int and type(v) is not str and type(v) is not float:
-                    v = from_python(v)
-                    if not is_ground(v):
-                        return _UNSUITED
-                values.append(v)
-        # What the query's own predicate does first: one step, at depth 0.
-        m.budget = m.max_steps - 1
-        try:
-            try:
-                r = fast(*values, 1)
-            except NeedsDerivation:
-                self.engine.derive_assignments()
-                m.budget = m.max_steps - 1
-                r = fast(*values, 1)
-        except RecursionError as e:
-            raise _recursion_error("<query>", 1, 1, e) from None
-        if mode == _HOLDS:
-            out: Any = r
-        elif mode == _FIRST:
-            out = None if r is None else {n: _python(v) for n, v in zip(self._shown_names, r, strict=True)}
-        else:
-            names = self._shown_names
-            out = [{n: _python(v) for n, v in zip(names, row, strict=True)} for row in r]
-        self._last_version = m.version
-        self._last_mode = mode
-        self._last_bindings = bindings
-        self._last = out
-        return out
-
-    def _plan(self, bindings: dict[str, object]) -> tuple[str | None, ...]:
-        names = self.variables
-        unknown = sorted(set(bindings) - set(names))
-        if unknown:
-            raise ValueError(f"{', '.join(unknown)}: not variables of {self.text}")
-        self._plan_names = set(bindings)
-        self._plan_now = tuple(n if n in bindings else None for n in names)
-        return self._plan_now
-
-    def _answers(self, bindings: dict[str, object], mode: int) -> Any:
-        engine = self.engine
-        m = engine._m  # noqa: SLF001 - the query is the engine's own helper
-        if m.derived != m.version:
-            engine.derive_assignments()
-        # One answer is cached: asking again before the inputs change costs nothing.
-        if m.version == self._last_version and mode == self._last_mode and bindings == self._last_bindings:
-            return self._last
-        # The names bound decide which arguments are fresh variables, not their order.
-        plan = self._plan_now if bindings.keys() == self._plan_names else self._plan(bindings)
-        solve = self._solve if self._solve is not None else self._closures()
-        args = tuple(
-            [Ref() if n is None else (v if type(v := bindings[n]) is int else from_python(v)) for n in plan]
-        )
-        trail = m.trail
-        mark = len(trail)
-        m.budget = m.max_steps
-        out: Any
-        try:
-            if self._direct is not None:
-                # What the query's own predicate does first: one step, at depth 0.
-                m.budget -= 1
-                r = self._direct.solve(args, 1)
-            else:
-                r = solve(args, 0)
-            if mode == _HOLDS:
-                out = r if r is True or r is False else next(r, False) is None
-            elif r is False:
-                out = []
-            else:
-                names, shown = self.variables, self._shown
-                out = []
-                for _ in each(r):
-                    out.append({names[i]: to_python(args[i]) for i in shown})
-                    if mode == _FIRST:
-                        break
-        except RecursionError as e:
-            raise _recursion_error("<query>", 1, 1, e) from None
-        finally:
-            if len(trail) > mark:
-                undo(trail, mark)
-        self._last_version = m.version
-        self._last_mode = mode
-        self._last_bindings = bindings
-        self._last = out
-        return out
-
-    def _generated(self, bindings: dict[str, object], mode: int) -> Any:
-        if self._space is None:
-            return _UNSUITED
-        if bindings.keys() != self._fast_names:
-            self._plan(bindings)  # checks the names
-            self._fast_names = set(bindings)
-            self._fast_order = tuple(n for n in self.variables if n in bindings)
-            self._one = self._fast_order[0] if len(self._fast_order) == 1 else None
-            self._fast = [None, None, None]
-        fast = self._fast[mode]
-        if fast is None:
-            key = ("q", self._goal_id, self.variables, frozenset(self._fast_order), _STYLES[mode])
-            fast = self._fast[mode] = self._space.function(key) or _UNSUITED
-        return fast
-
-
-def _python(v: Any) -> object:
-    """``to_python``, with the usual cases written out."""
-    tv = type(v)
-    if tv is float or tv is int or (tv is str and v != "[]"):
-        return v
-    return to_python(v)
-
-
-def _simple(goal: Goal) -> bool:
-    """Whether compiling ``goal`` to closures cannot raise: no arithmetic, no variable called."""
-    return all(not isinstance(c.term, Var) and c.indicator not in _ARITHMETIC for c in _calls(goal))
-
-
-_ARITHMETIC = frozenset({"is/2", "</2", ">/2", "=</2", ">=/2", "=:=/2", "=\\=/2"})
-
-
-_ALL, _FIRST, _HOLDS = 0, 1, 2
-_STYLES = ("all", "first", "holds")
-_UNSUITED: Any = object()  # no generated code for this query, or these bindings
-
-
-def _direct_target(engine: Engine, goal: Goal, names: tuple[str, ...]) -> Pred | None:
-    """The predicate a query calls, when its goal is just that call on its variables in order."""
-    if not isinstance(goal, Call) or not isinstance(goal.term, Compound) or goal.indicator in BUILTINS:
-        return None
-    args = goal.term.args
-    if tuple(a.name if isinstance(a, Var) else None for a in args) != names or "_" in names:
-        return None
-    return engine._preds.get(goal.indicator)  # noqa: SLF001 - the query is the engine's own helper
+        # An integer (a time) is what is given nearly always: that function is the answer,
+        # and it sends values of any other kind to ``run``.
+        return function(tuple("i" for _ in names))
 
 
 @dataclass(frozen=True, slots=True)
@@ -1111,3 +777,78 @@ def _value_text(value: object) -> str:
     from situated.rules.terms import to_term
 
     return str(to_term(value))
+
+
+# -- what the generated code calls ----------------------------------------------
+
+
+def _num(v: Any, name: str) -> Any:
+    """A variable's value as a number: follows bindings, evaluates a bound expression."""
+    v = deref(v)
+    if type(v) is int or type(v) is float:
+        return v
+    if type(v) is Ref:
+        raise _arith.ArithError(f"{name} is unbound")
+    return _arith.evaluate(v)
+
+
+def _unbound(name: str) -> Any:
+    raise _arith.ArithError(f"{name} is unbound")
+
+
+def _nofun(functor: str, arity: int) -> Any:
+    raise _arith.ArithError(f"unknown arithmetic function {functor}/{arity}")
+
+
+def _inst(template: Any, values: tuple[Any, ...]) -> Any:
+    """A template's term with each :class:`Hole` filled from ``values`` (and a fresh variable for ``_``)."""
+    out: list[Any] = []
+    stack: list[tuple[Any, bool]] = [(template, False)]
+    while stack:
+        t, done = stack.pop()
+        if done:
+            n = len(t) - 1
+            args = out[len(out) - n :]
+            del out[len(out) - n :]
+            out.append((t[0], *args))
+        elif type(t) is tuple:
+            stack.append((t, True))
+            stack.extend((a, False) for a in reversed(t[1:]))
+        elif type(t) is Hole:
+            out.append(values[t.index])
+        elif t is None:
+            out.append(Ref())
+        else:
+            out.append(t)
+    return out[0]
+
+
+def _make_differ(trail: list[Ref]) -> Callable[[Any, Any], bool]:
+    def differ(a: Any, b: Any) -> bool:
+        mark = len(trail)
+        try:
+            return not unify(a, b, trail)
+        finally:
+            undo(trail, mark)
+
+    return differ
+
+
+_HELPERS: dict[str, Any] = {
+    "Ref": Ref,
+    "_unify": unify,
+    "_undo": undo,
+    "_same": same,
+    "_ik": index_key,
+    "_ground": is_ground,
+    "_num": _num,
+    "_unbound": _unbound,
+    "_nofun": _nofun,
+    "_inst": _inst,
+    "_vals": vals,
+    "_was": was,
+    "_at": assigned,
+    "_py": to_python,
+    "_res": resolve,
+    "_AE": (_arith.ArithError, ArithmeticError, ValueError),
+}

@@ -10,7 +10,10 @@ From the seed ("Axiomatizing a Controller"):
 
 Two different values assigned to one fluent at the same time both hold, in
 the order they were assigned: ``val`` and ``was`` then have two solutions.
-The same value assigned twice at one time is stored once.
+The same value assigned twice at one time is stored once. The latest
+assignments, and the ones before them, are kept apart as well, so that
+``val`` and ``was`` at the current tick take constant time however long the
+history is.
 """
 
 from __future__ import annotations
@@ -18,19 +21,49 @@ from __future__ import annotations
 from bisect import bisect_left, bisect_right
 from typing import Any
 
-from situated.rules._runtime import from_python, identical, to_python
+from situated.rules._runtime import from_python, same, to_python
 
 __all__ = ["FluentStore"]
 
 
 class _History:
-    """One fluent's assignments: times never decrease; values are ground runtime terms."""
+    """One fluent's assignments: times never decrease; values are ground runtime terms.
 
-    __slots__ = ("times", "values")
+    ``lt`` and ``lv`` are the latest time and the values assigned then;
+    ``pt`` and ``pv`` the time before that and its values (``pv`` is ``None``
+    when there is no earlier time).
+    """
+
+    __slots__ = ("lt", "lv", "pt", "pv", "times", "values")
 
     def __init__(self) -> None:
         self.times: list[int] = []
         self.values: list[Any] = []
+        self.lt = -1
+        self.lv: list[Any] = []
+        self.pt = -1
+        self.pv: list[Any] | None = None
+
+    def append(self, time: int, value: Any) -> None:
+        if self.times and time == self.lt:
+            self.lv.append(value)
+        else:
+            if self.times:
+                self.pt, self.pv = self.lt, self.lv
+            self.lt, self.lv = time, [value]
+        self.times.append(time)
+        self.values.append(value)
+
+    def pop(self) -> None:
+        self.times.pop()
+        self.values.pop()
+        if len(self.lv) > 1:
+            self.lv.pop()
+            return
+        group = _group_ending(self.times, len(self.times))
+        self.lt, self.lv = (group[0], self.values[group[1] : group[2]]) if group else (-1, [])
+        before = _group_ending(self.times, group[1]) if group else None
+        self.pt, self.pv = (before[0], self.values[before[1] : before[2]]) if before else (-1, None)
 
 
 def _group_ending(times: list[int], end: int) -> tuple[int, int, int] | None:
@@ -38,10 +71,38 @@ def _group_ending(times: list[int], end: int) -> tuple[int, int, int] | None:
     if end == 0:
         return None
     t = times[end - 1]
-    start = end - 1
-    while start > 0 and times[start - 1] == t:
-        start -= 1
+    start = bisect_left(times, t, 0, end)
     return t, start, end
+
+
+def vals(h: _History, time: int) -> list[Any]:
+    """``val``: the values assigned at the latest time ``<= time``."""
+    if h.lt <= time:
+        return h.lv
+    group = _group_ending(h.times, bisect_right(h.times, time))
+    return [] if group is None else h.values[group[1] : group[2]]
+
+
+def was(h: _History, time: int) -> tuple[int, list[Any]]:
+    """``was``: the latest time ``< time`` and the values assigned then (``(-1, [])`` if none)."""
+    if h.lt < time:
+        return h.lt, h.lv
+    if h.lt == time:
+        return (h.pt, h.pv) if h.pv is not None else (-1, [])
+    group = _group_ending(h.times, bisect_left(h.times, time))
+    return (-1, []) if group is None else (group[0], h.values[group[1] : group[2]])
+
+
+def assigned(h: _History, time: int) -> list[Any]:
+    """``assign``: the values assigned at ``time`` itself."""
+    if h.lt == time:
+        return h.lv
+    end = bisect_right(h.times, time)
+    if end == 0 or h.times[end - 1] != time:
+        return []
+    group = _group_ending(h.times, end)
+    assert group is not None  # noqa: S101 - end > 0
+    return h.values[group[1] : group[2]]
 
 
 class FluentStore:
@@ -57,7 +118,7 @@ class FluentStore:
         """An empty store: no fluent has been assigned."""
         self._histories: dict[Any, _History] = {}
 
-    # -- the solver's interface, on runtime terms ----------------------------
+    # -- the engine's interface, on runtime terms ----------------------------
 
     def add(self, key: Any, value: Any, time: int) -> bool:
         """Assign ground ``value`` to fluent ``key`` at ``time``; ``False`` if already so assigned.
@@ -67,90 +128,55 @@ class FluentStore:
         h = self._histories.get(key)
         if h is None:
             h = self._histories[key] = _History()
-        times = h.times
-        if times:
-            last = times[-1]
-            if last > time:
-                raise ValueError(f"fluent {to_python(key)!r}: time {time} is before {last}")
-            if last == time:
-                i = len(times)
-                while i > 0 and times[i - 1] == time:
-                    i -= 1
-                    if identical(h.values[i], value):
-                        return False
-        times.append(time)
-        h.values.append(value)
+        elif h.lt > time:
+            raise ValueError(f"fluent {to_python(key)!r}: time {time} is before {h.lt}")
+        elif h.lt == time:
+            for v in h.lv:
+                if same(v, value):
+                    return False
+        h.append(time, value)
         return True
 
     def pop(self, key: Any) -> None:
         """Remove the fluent's latest assignment (to undo a tick's derived assignments)."""
         h = self._histories[key]
-        h.times.pop()
-        h.values.pop()
+        h.pop()
         if not h.times:
             del self._histories[key]
 
     def table(self) -> dict[Any, _History]:
-        """The histories by runtime key; the engine reads it directly in its hot path."""
+        """The histories by runtime key; the generated code reads it directly."""
         return self._histories
-
-    def history(self, key: Any) -> _History | None:
-        """The fluent's history, or ``None`` if it was never assigned."""
-        return self._histories.get(key)
-
-    def keys(self) -> list[Any]:
-        """Every fluent ever assigned, in the order first assigned."""
-        return list(self._histories)
-
-    @staticmethod
-    def at_or_before(h: _History, time: int) -> tuple[int, int, int] | None:
-        """``val``: the assignments at the latest time ``<= time``, as (time, start, end)."""
-        times = h.times
-        if times[-1] <= time:
-            return _group_ending(times, len(times))
-        return _group_ending(times, bisect_right(times, time))
-
-    @staticmethod
-    def before(h: _History, time: int) -> tuple[int, int, int] | None:
-        """``was``: the assignments at the latest time ``< time``, as (time, start, end)."""
-        times = h.times
-        if times[-1] < time:
-            return _group_ending(times, len(times))
-        return _group_ending(times, bisect_left(times, time))
-
-    @staticmethod
-    def exactly(h: _History, time: int) -> tuple[int, int, int] | None:
-        """``assign``: the assignments at ``time`` itself, as (time, start, end)."""
-        times = h.times
-        end = bisect_right(times, time)
-        if end == 0 or times[end - 1] != time:
-            return None
-        return _group_ending(times, end)
 
     # -- the public interface, on Python values ------------------------------
 
     def latest(self, fluent: object) -> object | None:
         """The value last assigned to ``fluent``, or ``None`` if it never was."""
         h = self._histories.get(from_python(fluent))
-        return None if h is None else to_python(h.values[-1])
+        return None if h is None else to_python(h.lv[-1])
 
     def latest_time(self, fluent: object) -> int | None:
         """When ``fluent`` was last assigned, or ``None`` if it never was."""
         h = self._histories.get(from_python(fluent))
-        return None if h is None else h.times[-1]
+        return None if h is None else h.lt
 
     def val(self, fluent: object, time: int) -> list[object]:
         """The values ``V`` for which ``val(fluent, V, time)`` holds, in assignment order."""
-        return self._values(fluent, time, self.at_or_before)[1]
+        h = self._histories.get(from_python(fluent))
+        return [] if h is None else [to_python(v) for v in vals(h, time)]
 
     def was(self, fluent: object, time: int) -> tuple[int, list[object]] | None:
         """``(T1, values)`` for which ``was(fluent, V, T1, time)`` holds, or ``None``."""
-        t, values = self._values(fluent, time, self.before)
-        return None if t is None else (t, values)
+        h = self._histories.get(from_python(fluent))
+        if h is None:
+            return None
+        t, values = was(h, time)
+        return None if not values else (t, [to_python(v) for v in values])
 
     def assigned(self, fluent: object, time: int) -> list[object]:
         """The values assigned to ``fluent`` at exactly ``time``."""
-        return self._values(fluent, time, self.exactly)[1]
+        h = self._histories.get(from_python(fluent))
+        return [] if h is None else [to_python(v) for v in assigned(h, time)]
 
     def assignments(self, fluent: object) -> list[tuple[int, object]]:
         """The fluent's whole history as ``(time, value)`` pairs."""
@@ -170,14 +196,6 @@ class FluentStore:
     def __repr__(self) -> str:
         """Each fluent with its latest value."""
         items = ", ".join(
-            f"{to_python(k)}={to_python(h.values[-1])!r}@{h.times[-1]}" for k, h in self._histories.items()
+            f"{to_python(k)}={to_python(h.lv[-1])!r}@{h.lt}" for k, h in self._histories.items()
         )
         return f"FluentStore({items})"
-
-    def _values(self, fluent: object, time: int, find: Any) -> tuple[int | None, list[object]]:
-        h = self._histories.get(from_python(fluent))
-        group = None if h is None else find(h, time)
-        if group is None:
-            return None, []
-        t, start, end = group
-        return t, [to_python(v) for v in h.values[start:end]]  # type: ignore[union-attr]

@@ -6,8 +6,8 @@ Every run of the layer is one tick T of its program, numbered in base ticks
 1. up pass (:meth:`RuleLayer.perceive`): the percept from below enters as
    facts for T, and the outputs sent up are queried;
 2. down pass (:meth:`RuleLayer.step`): the command from above enters as
-   facts for T, the assignments for T are derived and stored, and the command
-   sent down is queried.
+   facts for T, the command sent down is queried, and the assignments for T
+   that nobody asked for are derived: the tick becomes history.
 
 What goes in and comes out is translated by a :class:`RuleIO`, which knows
 the Python percept and command types on either side.
@@ -23,7 +23,7 @@ from typing import Any, Generic, TypeVar
 from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.layer import Layer
-from situated.rules.engine import Engine, External
+from situated.rules.engine import CompiledProgram, Engine, External
 from situated.rules.errors import RuleError
 from situated.rules.terms import Program
 from situated.trace import FIRST_TICK
@@ -93,15 +93,23 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
     def __init__(
         self,
         below: VirtualBody[PB, CB],
-        program: Program,
+        program: Program | CompiledProgram,
         *,
         externals: Mapping[str, External] | None = None,
         period: int = 1,
         name: str | None = None,
     ) -> None:
-        """Run ``program`` as a layer on ``below``; ``externals`` supply Python predicates."""
-        self.program = program
-        self.externals = dict(externals or {})
+        """Run ``program`` as a layer on ``below``; ``externals`` supply Python predicates.
+
+        The program is checked and compiled once, here; every reset builds a fresh engine from it.
+        """
+        try:
+            self.compiled = (
+                program if isinstance(program, CompiledProgram) else CompiledProgram(program, externals)
+            )
+        except RuleError as err:
+            raise SituatedError(str(err)) from None
+        self.program = self.compiled.program
         super().__init__(below, period=period, name=name)
 
     @abstractmethod
@@ -111,63 +119,50 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
     def initial_state(self) -> RuleBelief:
         """A fresh engine: the program's time-0 assignments, nothing else."""
         try:
-            engine = Engine(self.program, self.externals)
+            engine = Engine(self.compiled)
+            return RuleBelief(engine, self.make_io(engine))
         except RuleError as err:
             raise SituatedError(str(err)) from None
-        return RuleBelief(engine, self.make_io(engine))
 
     def _tick_of(self, belief: RuleBelief) -> int:
         return FIRST_TICK if belief.tick == 0 else belief.tick + self.period
 
-    def _enter_percept(self, belief: RuleBelief, percept: PB) -> int:
-        t = self._tick_of(belief)
+    def _enter(self, belief: RuleBelief, percept: PB) -> int:
+        """Start this run's tick with the percept from below, once; the tick."""
+        t = FIRST_TICK if belief.tick == 0 else belief.tick + self.period
         if belief.engine.tick < t:
             belief.engine.begin_tick(t)
             belief.io.percept_in(percept, t)
         return t
 
-    def _enter_command(self, belief: RuleBelief, percept: PB, command: CA) -> int:
-        t = self._enter_percept(belief, percept)
-        if belief.commanded < t:
-            belief.io.command_in(command, t)
-            belief.commanded = t
-        return t
-
     def perceive(self, state: RuleBelief, percept: PB) -> PA:
         """Enter the percept for this tick and query what is sent up."""
-        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
         try:
-            if state.engine._m.tick < t:  # noqa: SLF001 - _enter_percept, inlined
-                state.engine.begin_tick(t)
-                state.io.percept_in(percept, t)
+            t = self._enter(state, percept)
             out: PA = state.io.percept_out(percept, t)
         except RuleError as err:
             raise SituatedError(str(err)) from None
         return out
 
     def command(self, state: RuleBelief, percept: PB, command: CA) -> CB:
-        """Enter the command from above, derive this tick's assignments, query the command down."""
-        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
+        """Enter the command from above, then query the command sent down."""
         try:
-            engine = state.engine
-            m = engine._m  # noqa: SLF001 - _enter_command and Engine.derive, inlined
-            if m.tick < t:
-                engine.begin_tick(t)
-                state.io.percept_in(percept, t)
+            t = self._enter(state, percept)
             if state.commanded < t:
                 state.io.command_in(command, t)
                 state.commanded = t
-            if m.derived != m.version:
-                engine._derive_store()  # noqa: SLF001
             out: CB = state.io.command_out(t)
         except RuleError as err:
             raise SituatedError(str(err)) from None
         return out
 
     def transition(self, state: RuleBelief, percept: PB, command: CA) -> RuleBelief:
-        """Store this tick's assignments as history; the belief is the same, grown store."""
+        """Derive what nobody asked for at this tick; the belief is the same, grown store."""
         try:
-            t = self._enter_command(state, percept, command)
+            t = self._enter(state, percept)
+            if state.commanded < t:
+                state.io.command_in(command, t)
+                state.commanded = t
             state.engine.derive()
         except RuleError as err:
             raise SituatedError(str(err)) from None
@@ -175,8 +170,15 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         return state
 
     def step(self, state: RuleBelief, percept: PB, command: CA) -> tuple[CB, RuleBelief]:
-        """Both at once: the command down (:meth:`command`), then the tick becomes history."""
-        t = self._tick_of(state)
-        down = self.command(state, percept, command)
+        """Both at once: the command down, then the tick becomes history (the runner's hot path)."""
+        try:
+            t = self._enter(state, percept)
+            if state.commanded < t:
+                state.io.command_in(command, t)
+                state.commanded = t
+            out: CB = state.io.command_out(t)
+            state.engine.derive()
+        except RuleError as err:
+            raise SituatedError(str(err)) from None
         state.tick = t
-        return down, state
+        return out, state

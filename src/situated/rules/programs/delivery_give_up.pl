@@ -6,6 +6,7 @@
 % settings (no answer means never give up).
 % ---------------------------------------------------------------------------
 
+:- input goal_pos.
 :- external give_up_after/1.
 :- output gave_up/1.
 

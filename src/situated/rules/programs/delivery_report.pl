@@ -3,9 +3,11 @@
 % What the top layer reports to the runner -- which location was just reached
 % or given up on, and whether the plan is done -- and moving on to the next
 % location when the middle layer gives up, as situated's Python top layer does.
+% It goes with delivery_top.pl, whose rules it extends, but needs nothing from it.
 % ---------------------------------------------------------------------------
 
-:- input gave_up/1.
+:- input arrived/1, gave_up/1.
+:- external at/2.
 :- output reached/2, given_up/2, done/1.
 
 next_leg(T) <- arrived(T).

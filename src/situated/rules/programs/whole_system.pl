@@ -1,14 +1,17 @@
 % A whole robotic system as rules: the delivery robot's controller (the
 % seed's top and middle layers, and the predicates the seed leaves out)
-% together with its environment (the body and the default world).
+% together with its environment (the body and the default world), written
+% as the seed writes axioms. On the default world it runs exactly as
+% `situated run` does: the same position at every tick, the same arrivals.
 %
-%   situated rules simulate whole_system.pl --from 0 --to 400 --show 'val(robot_pos, (X, Y), T)'
+%   situated rules simulate whole_system.pl --from 1 --to 281 --show 'val(robot_pos, (X, Y), T)'
 %
-% Time runs in ticks. The body's pose (the fluents robot_pos and compass) at
-% T is integrated from the steering chosen at T - 1: turn 18 degrees (or not),
-% then move one unit along the new heading. The whisker points 30 degrees
-% right of the heading, is 6 units long, and is on when it crosses a wall.
-% Crashes are not modelled.
+% Time runs in ticks from 1, as in `situated run`. The body's pose is two
+% fluents, robot_pos and compass: at each tick the body turns as it was
+% steered at the tick before (18 degrees, or not at all), then moves one unit
+% along its new heading. The whisker points 30 degrees right of the heading,
+% is 6 units long, and is on when it crosses a wall. Crashes and giving up
+% are not modelled.
 
 % -- the world: the default world's walls and named locations ----------------
 
@@ -20,40 +23,37 @@ at(o103, (50, 10)).
 at(o109, (100, 10)).
 at(storage, (101, 51)).
 
+% The world's controller numbers: the seed's 11 degrees and 3.0.
+straight_within(11).
+arrive_within(3.0).
+
 % -- the body ------------------------------------------------------------------
 
-assign(robot_pos, (0.0, 0.0), 0).
-assign(compass, 90.0, 0).
+% It starts at the world's start pose at the first tick,
+assign(robot_pos, (0.0, 0.0), 1).
+assign(compass, 90.0, 1).
+
+% and after that turns as it was steered, then moves along its new heading.
+assign(compass, C, T) <-
+    T0 is T - 1 ∧ steer(D, T0) ∧ turn(D, A) ∧
+    val(compass, C0, T0) ∧ C is (C0 + A) mod 360.
+assign(robot_pos, (X, Y), T) <-
+    T0 is T - 1 ∧ val(robot_pos, (X0, Y0), T0) ∧ val(compass, C, T) ∧
+    X is X0 + cos(C * (pi / 180)) ∧
+    Y is Y0 + sin(C * (pi / 180)).
 
 turn(left, 18).
 turn(straight, 0).
 turn(right, -18).
 
-% moved(P, C, T): after the move commanded at T - 1 the robot is at P, heading C.
-moved((X, Y), C, T) <-
-    T0 is T - 1 ∧
-    steer(D, T0) ∧ turn(D, A) ∧
-    val(compass, C0, T0) ∧ C is (C0 + A) mod 360 ∧
-    val(robot_pos, (X0, Y0), T0) ∧
-    X is X0 + cos(C * (pi / 180)) ∧
-    Y is Y0 + sin(C * (pi / 180)).
+% The body's percepts: where it is, and its whisker.
+robot_pos(P, T) <- val(robot_pos, P, T).
 
-assign(robot_pos, P, T) <- T > 0 ∧ moved(P, _, T).
-assign(compass, C, T) <- T > 0 ∧ moved(_, C, T).
-
-% The pose at T: the fluent once T's assignments are stored; while they are
-% being derived, the pose after the move commanded at T - 1.
-robot_pos(P, T) <- assign(robot_pos, P, T).
-robot_pos(P, T) <- ~ assign(robot_pos, _, T) ∧ moved(P, _, T).
-heading(C, T) <- assign(compass, C, T).
-heading(C, T) <- ~ assign(compass, _, T) ∧ moved(_, C, T).
-
-% The whisker sensor, from the walls.
 whisker_sensor(on, T) <- whisker_hits(T).
 whisker_sensor(off, T) <- ~ whisker_hits(T).
 
 whisker_hits(T) <-
-    robot_pos((X, Y), T) ∧ heading(C, T) ∧
+    val(robot_pos, (X, Y), T) ∧ val(compass, C, T) ∧
     A is (C - 30) * (pi / 180) ∧
     EX is X + 6 * cos(A) ∧ EY is Y + 6 * sin(A) ∧
     wall(P, Q) ∧ crosses((X, Y), (EX, EY), P, Q).
@@ -67,20 +67,20 @@ crosses(P, Q, R, S) <-
 orientation((AX, AY), (BX, BY), (CX, CY), O) <-
     O is (BX - AX) * (CY - AY) - (BY - AY) * (CX - AX).
 
-% -- the middle layer (the seed's code) -------------------------------------------
+% -- the middle layer (the seed's code, and what it leaves out) -----------------
 
 steer(left, T) <- whisker_sensor(on, T).
 steer(D, T) <- whisker_sensor(off, T) ∧ goal_is(D, T).
 
 goal_is(left, T) <-
-    goal_direction(G, T) ∧ val(compass, C, T) ∧
-    (G - C + 540) mod 360 - 180 > 11.
+    goal_direction(G, T) ∧ val(compass, C, T) ∧ straight_within(W) ∧
+    (G - C + 540) mod 360 - 180 > W.
 goal_is(straight, T) <-
-    goal_direction(G, T) ∧ val(compass, C, T) ∧
-    D is (G - C + 540) mod 360 - 180 ∧ D =< 11 ∧ D >= -11.
+    goal_direction(G, T) ∧ val(compass, C, T) ∧ straight_within(W) ∧
+    D is (G - C + 540) mod 360 - 180 ∧ D =< W ∧ D >= -W.
 goal_is(right, T) <-
-    goal_direction(G, T) ∧ val(compass, C, T) ∧
-    (G - C + 540) mod 360 - 180 < -11.
+    goal_direction(G, T) ∧ val(compass, C, T) ∧ straight_within(W) ∧
+    (G - C + 540) mod 360 - 180 < -W.
 goal_is(straight, T) <- ~ val(goal_pos, _, T).
 
 goal_direction(G, T) <-
@@ -93,7 +93,7 @@ arrived(T) <-
     close_enough(Goal_Coords, Robot_Coords).
 
 close_enough((X0, Y0), (X1, Y1)) <-
-    sqrt((X1 - X0)^2 + (Y1 - Y0)^2) < 3.0.
+    arrive_within(D) ∧ sqrt((X1 - X0)^2 + (Y1 - Y0)^2) < D.
 
 % -- the top layer (the seed's code and start-up) --------------------------------
 
