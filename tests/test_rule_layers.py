@@ -14,6 +14,7 @@ from situated.cli import main
 from situated.delivery import (
     BodyPercept,
     DeliveryBody,
+    MiddleConfig,
     MiddleLayer,
     Progress,
     TopLayer,
@@ -82,11 +83,7 @@ def test_rule_layers_equal_python_layers_on_generated_worlds(walls, locations, d
     plan = data.draw(st.lists(st.sampled_from(sorted(locations)), min_size=1, max_size=3))
     runs = []
     for build in (delivery_robot, rule_robot):
-        world = World(
-            [Segment(Point(a, b), Point(c, d)) for a, b, c, d in walls],
-            {k: Point(*v) for k, v in locations.items()},
-            Pose(0, 0, 90),
-        )
+        world = _world(walls, locations)
         runner = Runner(build(world, plan))
         runner.run(400, plan_finished)
         runs.append(runner)
@@ -95,6 +92,86 @@ def test_rule_layers_equal_python_layers_on_generated_worlds(walls, locations, d
     assert python.boundary("middle").commands.data == rules.boundary("middle").commands.data
     for p, q in zip(python.boundary("body").percepts.data, rules.boundary("body").percepts.data, strict=True):
         assert abs(p.x - q.x) <= 1e-9 and abs(p.y - q.y) <= 1e-9
+
+
+def _world(
+    walls: list[tuple[float, float, float, float]], locations: dict[str, tuple[float, float]]
+) -> World:
+    return World(
+        [Segment(Point(a, b), Point(c, d)) for a, b, c, d in walls],
+        {k: Point(*v) for k, v in locations.items()},
+        Pose(0, 0, 90),
+    )
+
+
+def _mixed(world: World, plan: list[str], mix: str, config: MiddleConfig, middle: int, top: int) -> Runner:
+    """A run of the robot with each controller layer in Python (p) or rules (r): mix is middle, top."""
+    body = DeliveryBody(world)
+    below = (
+        MiddleLayer(body, config, period=middle)
+        if mix[0] == "p"
+        else MiddleRules(body, config=config, period=middle)
+    )
+    layer = (
+        TopLayer(below, plan, world.locations, period=middle * top)
+        if mix[1] == "p"
+        else TopRules(below, world, plan, period=middle * top)
+    )
+    runner = Runner(layer)
+    runner.run(1500, plan_finished)
+    return runner
+
+
+controller_numbers = st.builds(
+    MiddleConfig,
+    straight_within=st.floats(min_value=0, max_value=40, allow_nan=False),
+    arrive_within=st.floats(min_value=0.5, max_value=8, allow_nan=False),
+    give_up_after=st.none() | st.integers(min_value=1, max_value=400),
+)
+
+
+@settings(max_examples=15, deadline=None)
+@given(wall_lists, location_maps, controller_numbers, st.data())
+def test_rule_layers_follow_the_worlds_controller_numbers(walls, locations, config, data):
+    """Under drawn straight_within, arrive_within and give_up_after, rules equal Python tick for tick."""
+    plan = data.draw(st.lists(st.sampled_from(sorted(locations)), min_size=1, max_size=3))
+    world = _world(walls, locations)
+    python, rules = (_mixed(world, plan, mix, config, 1, 1) for mix in ("pp", "rr"))
+    assert python.tick == rules.tick
+    assert traces(python) == traces(rules)
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    wall_lists,
+    location_maps,
+    st.integers(min_value=1, max_value=25),
+    st.integers(min_value=1, max_value=25),
+    st.data(),
+)
+def test_every_mix_of_rule_and_python_layers_runs_alike_at_any_periods(walls, locations, middle, top, data):
+    """Middle and top layers at drawn periods, each in rules or Python: the same run tick for tick."""
+    plan = data.draw(st.lists(st.sampled_from(sorted(locations)), min_size=1, max_size=3))
+    world = _world(walls, locations)
+    runs = [_mixed(world, plan, mix, MiddleConfig(), middle, top) for mix in ("pp", "rr", "rp", "pr")]
+    for run in runs[1:]:
+        assert run.tick == runs[0].tick
+        assert traces(run) == traces(runs[0])
+
+
+@pytest.mark.parametrize("top_period", [7, 8, 9, 11, 12, 13, 14, 15, 17, 19, 23])
+def test_a_slow_top_layer_sees_every_arrival_of_rule_layers(top_period):
+    """At top periods where rule layers once lost arrivals, they finish when the Python layers do."""
+    python, rules = run_both("default", top_period=top_period)
+    assert python.tick == rules.tick
+    assert traces(python) == traces(rules)
+
+
+def test_cli_top_period_7_finishes_at_tick_288(capsys):
+    """`situated run --top-period 7` finishes at tick 288 with either controller."""
+    for controller in ("python", "rules"):
+        assert main(["run", "--json", "--no-plot", "--top-period", "7", "--controller", controller]) == 0
+        assert json.loads(capsys.readouterr().out)["ticks"] == 288
 
 
 def test_shipped_rule_layers_pass_the_checkers():
