@@ -90,7 +90,7 @@ def _kind(error: RuleError) -> str:
         ("time must be an integer", "time"),
         ("not ground", "ground"),
         ("depends on itself", "cycle"),
-        ("recursion|more than", "limit"),
+        ("recursion|more than|cyclic term", "limit"),
     ):
         if re.search(pattern, message):
             return kind
@@ -109,6 +109,8 @@ def _reference(reference: Reference, goal: str) -> object:
         return [{k: _text(v) for k, v in a.items()} for a in reference.query(parse_query(goal))]
     except Failed as e:
         return ("error", e.kind)
+    except RecursionError:  # a cyclic term, which the reference cannot follow
+        return ("error", "limit")
 
 
 # Random programs can search exponentially; small limits end most such searches quickly.

@@ -70,6 +70,7 @@ __all__ = [
     "calls_of",
     "fluent_key",
     "goal_variables",
+    "term_variables",
 ]
 
 BUILTINS = frozenset(
@@ -217,7 +218,7 @@ class ProgramInfo:
                 return goal
             names: list[str] = []
             for call in calls_of(goal):
-                for v in _term_vars(call.term):
+                for v in term_variables(call.term):
                     if v != "_" and v not in names:
                         names.append(v)
             self._lifted += 1
@@ -260,7 +261,8 @@ def _has_disj(goal: Goal) -> bool:
     return False
 
 
-def _term_vars(term: Term) -> Iterator[str]:
+def term_variables(term: Term) -> Iterator[str]:
+    """The names of the variables in ``term``, left to right (``_`` each time), without recursion."""
     stack = [term]
     while stack:
         t = stack.pop()
@@ -287,7 +289,7 @@ def _fact_row(c: Clause) -> tuple[Any, ...] | None:
         return None
     args = _args(c.head)
     for a in args:
-        if any(True for _ in _term_vars(a)):
+        if any(True for _ in term_variables(a)):
             return None
     return tuple(from_surface(a) for a in args)
 
@@ -310,8 +312,14 @@ class Where:
     source: str
     line: int
     column: int
-    context: str
+    clause: Clause | None
     indicator: str
+
+    @property
+    def context(self) -> str:
+        """The rule the goal is in, as error messages name it (worked out only for an error)."""
+        c = self.clause
+        return f"in rule {format_term(c.head)} at line {c.line}" if c is not None else "in the query"
 
 
 class _Fn:
@@ -379,8 +387,9 @@ class Code:
         line = goal.line if goal is not None and goal.line else clause.line if clause else 1
         column = goal.column if goal is not None and goal.line else clause.column if clause else 1
         source = clause.source if clause else "<query>"
-        context = f"in rule {format_term(clause.head)} at line {clause.line}" if clause else "in the query"
-        self.where.append(Where(source, line, column, context, indicator))
+        self.where.append(
+            Where(source, line, column, clause if clause and clause.source != "<query>" else None, indicator)
+        )
         return len(self.where) - 1
 
     def pred_id(self, p: Pred) -> int:
@@ -468,8 +477,9 @@ class Code:
             head.append("mk = len(TR)")
         fn.lines[1:] = ["    " + line for line in [*head, "try:"]]
         fn.lines += body
-        for line in ("except RecursionError as e:", "    raise _rec(e) from None"):
+        for line in ("except RecursionError as e:", "    raise _rec(e) from None", "except _CYC:"):
             fn.add(0, line)
+        fn.add(1, "raise _cyc() from None")
         if binds:
             fn.add(0, "finally:")
             fn.add(1, "if len(TR) > mk: _undo(TR, mk)")
@@ -955,7 +965,7 @@ class Code:
             return local, "a"
         if tag == "t":
             term, inst = v[1], v[2]
-            names = sorted(set(_term_vars(term)) - {"_"})
+            names = sorted(set(term_variables(term)) - {"_"})
             refs = [self._value_pre(("f", (inst[0], n)), env, pre)[0] for n in names]
             template = self.const(_template(term, names))
             return f"_inst({template}, ({''.join(r + ', ' for r in refs)}))", "a"
@@ -1057,7 +1067,7 @@ def goal_variables(goal: Goal) -> list[str]:
     """The named variables of ``goal``, in order of first occurrence."""
     names: list[str] = []
     for call in calls_of(goal):
-        for v in _term_vars(call.term):
+        for v in term_variables(call.term):
             if v != "_" and v not in names:
                 names.append(v)
     return names
@@ -1111,7 +1121,7 @@ def _fresh(v: Val, env: Env) -> list[Any]:
             stack.extend(x[2])
         elif x[0] == "t":
             inst = x[2]
-            stack.extend(("f", (inst[0], n)) for n in set(_term_vars(x[1])) - {"_"})
+            stack.extend(("f", (inst[0], n)) for n in set(term_variables(x[1])) - {"_"})
     return out
 
 

@@ -21,6 +21,7 @@ from situated.rules.terms import NIL, TUPLE, Atom, Compound, Term, Var
 __all__ = [
     "CONS",
     "EMPTY",
+    "CyclicTermError",
     "Ref",
     "deref",
     "from_python",
@@ -65,20 +66,24 @@ def deref(t: Any) -> Any:
     return t
 
 
-def unify(a: Any, b: Any, trail: Trail) -> bool:  # noqa: C901 - one case per pair of kinds of term
+def unify(a: Any, b: Any, trail: Trail) -> bool:  # noqa: C901, PLR0912 - one case per pair of kinds of term
     """Unify two terms, recording new bindings on ``trail``; no occurs check, like Prolog.
 
     Numbers unify only with numbers of the same type: ``1 = 1.0`` fails. On
-    failure some bindings may have been made: the caller undoes them.
+    failure some bindings may have been made: the caller undoes them. Cyclic
+    terms (``X = f(X)`` makes one) unify too: a pair of compound terms reached
+    through variables is compared once.
     """
     stack = [(a, b)]
     pop, push = stack.pop, stack.append
+    seen: set[tuple[int, int]] | None = None
     while stack:
         a, b = pop()
+        through = False  # whether a variable was followed, so that the pair may recur
         while type(a) is Ref and a.ref is not None:
-            a = a.ref
+            a, through = a.ref, True
         while type(b) is Ref and b.ref is not None:
-            b = b.ref
+            b, through = b.ref, True
         if a is b:
             continue
         ta, tb = type(a), type(b)
@@ -94,6 +99,12 @@ def unify(a: Any, b: Any, trail: Trail) -> bool:  # noqa: C901 - one case per pa
         elif tb is not tuple or len(a) != len(b) or a[0] != b[0]:
             return False
         else:
+            if through:
+                seen = seen if seen is not None else set()
+                pair = (id(a), id(b))
+                if pair in seen:
+                    continue
+                seen.add(pair)
             for i in range(len(a) - 1, 0, -1):  # the first argument first, as Prolog does
                 push((a[i], b[i]))
     return True
@@ -105,14 +116,21 @@ def undo(trail: Trail, mark: int) -> None:
         trail.pop().ref = None
 
 
-def _rebuild(t: Any, leaf: Any) -> Any:
-    """``t`` with every variable replaced by ``leaf(variable)``; unchanged parts are shared."""
-    # Post-order over an explicit stack: (term, done) entries; results on `out`.
+class CyclicTermError(ValueError):
+    """A term contains itself (through a variable bound to a term containing it): it has no finite form."""
+
+
+def _rebuild(t: Any) -> Any:
+    """``t`` with every bound variable replaced by its value; unchanged parts are shared."""
+    # Post-order over an explicit stack of (term, state): 0 visit it, 1 build it from `out`,
+    # 2 leave the variables followed to it. `active` holds the variables being expanded:
+    # meeting one again inside its own value is a cycle.
     out: list[Any] = []
-    stack: list[tuple[Any, bool]] = [(t, False)]
+    active: set[int] = set()
+    stack: list[tuple[Any, int]] = [(t, 0)]
     while stack:
-        t, done = stack.pop()
-        if done:
+        t, state = stack.pop()
+        if state == 1:
             n = len(t) - 1
             args = out[len(out) - n :]
             del out[len(out) - n :]
@@ -123,32 +141,48 @@ def _rebuild(t: Any, leaf: Any) -> Any:
                     break
             out.append((t[0], *args) if changed else t)
             continue
+        if state == 2:
+            active.difference_update(t)
+            continue
+        followed = []
         while type(t) is Ref and t.ref is not None:
+            if id(t) in active:
+                raise CyclicTermError("a cyclic term (a variable bound to a term that contains it)")
+            followed.append(id(t))
             t = t.ref
         if type(t) is tuple:
-            stack.append((t, True))
-            stack.extend((a, False) for a in reversed(t[1:]))
-        elif type(t) is Ref:
-            out.append(leaf(t))
+            if followed:
+                active.update(followed)
+                stack.append((followed, 2))
+            stack.append((t, 1))
+            stack.extend((a, 0) for a in reversed(t[1:]))
         else:
             out.append(t)
     return out[0]
 
 
 def resolve(t: Any) -> Any:
-    """``t`` with every bound variable replaced by its value (unbound ones stay)."""
+    """``t`` with every bound variable replaced by its value (unbound ones stay).
+
+    Raises :class:`CyclicTermError` for a cyclic term.
+    """
     t = deref(t)
     if type(t) is not tuple:
         return t
-    return _rebuild(t, lambda r: r)
+    return _rebuild(t)
 
 
 def is_ground(t: Any) -> bool:
     """Whether ``t`` contains no unbound variable."""
     stack = [t]
+    seen: set[int] = set()  # variables followed: a cyclic term is walked once
     while stack:
         t = stack.pop()
         while type(t) is Ref:
+            if id(t) in seen:
+                t = None
+                break
+            seen.add(id(t))
             t = t.ref
             if t is None:
                 return False
@@ -318,6 +352,7 @@ def to_python(t: Any) -> object:
         return t
     if tt is str:
         return [] if t == EMPTY else t
+    t = resolve(t)  # no bound variables left, and a cyclic term is refused
     out: list[Any] = []
     stack: list[tuple[Any, Any]] = [(t, None)]
     while stack:

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Literal
 
 from situated.rules._arith import function_names
-from situated.rules._compile import BUILTINS
+from situated.rules._compile import BUILTINS, term_variables
 from situated.rules.terms import (
     Atom,
     Call,
@@ -25,7 +25,6 @@ from situated.rules.terms import (
     Program,
     Term,
     Var,
-    variables,
 )
 
 __all__ = ["Diagnostic", "check_program", "companions"]
@@ -223,7 +222,7 @@ def _suggestion(term: Atom | Compound, by_name: dict[str, set[int]]) -> str:
 def _singletons(clause: Clause) -> Iterator[Diagnostic]:
     counts: Counter[str] = Counter()
     for term in (clause.head, *_goal_terms(clause.body)):
-        counts.update(v.name for v in variables(term))
+        counts.update(term_variables(term))
     for name, n in counts.items():
         if n == 1 and not name.startswith("_"):
             yield _at(
@@ -235,7 +234,7 @@ def _singletons(clause: Clause) -> Iterator[Diagnostic]:
 
 
 def _has_vars(term: Term) -> bool:
-    return any(True for _ in variables(term))
+    return any(True for _ in term_variables(term))
 
 
 # -- fluents that depend on themselves at one tick ---------------------------------

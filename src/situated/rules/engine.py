@@ -49,6 +49,7 @@ from situated.rules._compile import (
     goal_variables,
 )
 from situated.rules._runtime import (
+    CyclicTermError,
     Ref,
     deref,
     from_python,
@@ -195,6 +196,8 @@ class Engine:
             "_err": self._error,
             "_differ": _make_differ(self._trail),
             "_rec": self._recursion_error,
+            "_CYC": CyclicTermError,
+            "_cyc": _cyclic,
             "S0": max_steps,
         }
         for t, (indicator, rows, filled) in enumerate(info.tables):
@@ -427,6 +430,8 @@ class Engine:
                     self._ensure(key)
         except RecursionError as e:
             raise self._recursion_error(e) from None
+        except CyclicTermError:
+            raise _cyclic() from None
 
     def derive_assignments(self) -> list[tuple[object, object]]:
         """Derive the current tick (as :meth:`derive`); every assignment derived at it, as Python values.
@@ -503,6 +508,8 @@ class Engine:
             return [tuple(resolve(v) for v in answer) if n else () for answer in fn(*args, 0)]
         except RecursionError as e:
             raise self._recursion_error(e) from None
+        except CyclicTermError:
+            raise _cyclic() from None
         finally:
             undo(trail, mark)
 
@@ -780,6 +787,12 @@ def _value_text(value: object) -> str:
 
 
 # -- what the generated code calls ----------------------------------------------
+
+
+def _cyclic() -> RuleRuntimeError:
+    return RuleRuntimeError(
+        "<query>", 1, 1, "an answer is a cyclic term (a variable bound to a term containing it)"
+    )
 
 
 def _num(v: Any, name: str) -> Any:
