@@ -129,3 +129,51 @@ def test_simulate_prints_one_line_a_tick():
     assert lines[0] == "0: no"
     assert lines[1] == "1: X=0.0, Y=0.0"
     assert lines[2].startswith("2: X=")
+
+
+def test_shipped_programs_are_read_back_from_the_cache(tmp_path, monkeypatch):
+    """The parsed shipped programs are kept in the cache directory and read back equal."""
+    from situated.rules.programs import load_shipped
+
+    monkeypatch.setenv("SITUATED_CACHE_DIR", str(tmp_path))
+    names = ("delivery_middle.pl", "delivery_missing.pl")
+    first = load_shipped(names)
+    assert first == load_program([program_path(n) for n in names])
+    (cached,) = tmp_path.iterdir()
+    assert load_shipped(names) == first
+    cached.write_bytes(b"not a pickle")  # a damaged cache is read again from the files
+    assert load_shipped(names) == first
+
+
+def test_a_cache_that_cannot_be_written_is_not_used(tmp_path, monkeypatch):
+    """With a cache directory that cannot be made, the programs are still read."""
+    from situated.rules.programs import load_shipped
+
+    blocked = tmp_path / "file"
+    blocked.write_text("")
+    monkeypatch.setenv("SITUATED_CACHE_DIR", str(blocked / "cache"))
+    assert load_shipped(("whole_system.pl",)) == load_program([program_path("whole_system.pl")])
+
+
+def test_the_shipped_layers_start_without_building_a_parser(tmp_path):
+    """Once cached, running the shipped rule layers imports no parsing library: start-up stays short."""
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import sys\n"
+        "from situated import Runner\n"
+        "from situated.delivery import plan_finished\n"
+        "from situated.delivery.rules import rule_robot\n"
+        "from situated.scenario import load_scenario\n"
+        "sc = load_scenario('default')\n"
+        "Runner(rule_robot(sc.world, sc.plan)).run(50, plan_finished)\n"
+        "print('lark' in sys.modules)\n"
+    )
+    env = {**os.environ, "SITUATED_CACHE_DIR": str(tmp_path)}
+    runs = [
+        subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)  # noqa: S603 - our own script
+        for _ in "12"
+    ]
+    assert [r.stdout.strip() for r in runs] == ["True", "False"]

@@ -16,10 +16,23 @@ from pathlib import Path
 from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.geometry import Point
-from situated.rules import Engine, Program, RuleError, load_program, program_path
+from situated.rules import Engine, Program, RuleError
 from situated.rules.engine import External
 from situated.rules.layer import RuleIO, RuleLayer
-from situated.rules.terms import NIL, Atom, Clause, Compound, DeclKind, list_items, make_list
+from situated.rules.programs import load_shipped
+from situated.rules.terms import (
+    NIL,
+    Atom,
+    Call,
+    Clause,
+    Compound,
+    DeclKind,
+    Term,
+    Var,
+    list_items,
+    make_list,
+    make_tuple,
+)
 from situated.world import World
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
@@ -44,13 +57,30 @@ MIDDLE_PROGRAMS = ("delivery_middle.pl", "delivery_missing.pl", "delivery_give_u
 TOP_PROGRAMS = ("delivery_top.pl", "delivery_report.pl")
 
 _STEER = {s.value: s for s in Steer}
+_D, _L, _T = Var("D"), Var("L"), Var("T")
+
+
+def _goal(name: str, *args: Term) -> Call:
+    """The goal ``name(args...)``, built rather than parsed: a layer starts without a parser."""
+    return Call(Compound(name, args))
+
+
 _PROGRESS = {
     (a, g, c): Progress(a, g, c) for a in (False, True) for g in (False, True) for c in (False, True)
 }
 
 
+def _shipped(names: Sequence[str]) -> Program:
+    try:
+        return load_shipped(names)
+    except RuleError as err:
+        raise SituatedError(str(err)) from None
+
+
 def load_rules(files: Iterable[str | Path]) -> Program:
     """Read rule files, turning a rule error into a one-line :class:`SituatedError`."""
+    from situated.rules.parser import load_program
+
     try:
         return load_program(list(files))
     except RuleError as err:
@@ -97,10 +127,12 @@ def startup_plan(program: Program) -> tuple[str, ...] | None:
 class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
     def __init__(self, engine: Engine) -> None:
         super().__init__(engine)
-        self.steer = engine.compile_query("steer(D, T)").first_fn("T")
-        self.arrived = engine.compile_query("arrived(T)").holds_fn("T")
+        self.steer = engine.compile_query(_goal("steer", _D, _T)).first_fn("T")
+        self.arrived = engine.compile_query(_goal("arrived", _T)).holds_fn("T")
         self.gave_up = (
-            engine.compile_query("gave_up(T)").holds_fn("T") if _defines(engine, "gave_up/1") else None
+            engine.compile_query(_goal("gave_up", _T)).holds_fn("T")
+            if _defines(engine, "gave_up/1")
+            else None
         )
         self.whisker = engine.fact_adder("whisker_sensor", 2)
         self.position = engine.fact_adder("robot_pos", 2)
@@ -142,10 +174,13 @@ class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
 class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
     def __init__(self, engine: Engine) -> None:
         super().__init__(engine)
-        self.goal = engine.compile_query("val(goal_pos, (X, Y), T)").first_fn("T")
-        self.reached = _first(engine, "reached(L, T)", "reached/2")
-        self.given_up = _first(engine, "given_up(L, T)", "given_up/2")
-        self.done = engine.compile_query("done(T)").holds_fn("T") if _defines(engine, "done/1") else None
+        xy = make_tuple((Var("X"), Var("Y")))
+        self.goal = engine.compile_query(_goal("val", Atom("goal_pos"), xy, _T)).first_fn("T")
+        self.reached = _first(engine, _goal("reached", _L, _T), "reached/2")
+        self.given_up = _first(engine, _goal("given_up", _L, _T), "given_up/2")
+        self.done = (
+            engine.compile_query(_goal("done", _T)).holds_fn("T") if _defines(engine, "done/1") else None
+        )
         self.takes_gave_up = "gave_up/1" in _inputs(engine)
         self._last: tuple[object, object] | None = None
         self._point: Point | None = None
@@ -190,7 +225,7 @@ class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
 _QUIET = PlanReport()
 
 
-def _first(engine: Engine, goal: str, indicator: str) -> Callable[[int], tuple[object, ...] | None] | None:
+def _first(engine: Engine, goal: Call, indicator: str) -> Callable[[int], tuple[object, ...] | None] | None:
     return engine.compile_query(goal).first_fn("T") if _defines(engine, indicator) else None
 
 
@@ -221,7 +256,7 @@ class MiddleRules(RuleLayer[BodyPercept, Steer, Progress, "Point | None"]):
         ``arrive_within/1`` and ``give_up_after/1``; they hold the numbers of
         ``config`` (no ``give_up_after`` fact when it never gives up).
         """
-        program = program if program is not None else load_rules(program_path(f) for f in MIDDLE_PROGRAMS)
+        program = program if program is not None else _shipped(MIDDLE_PROGRAMS)
         self.config = cfg = config if config is not None else MiddleConfig()
         limit = cfg.give_up_after
         numbers: dict[str, External] = {
@@ -259,8 +294,7 @@ class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
     ) -> None:
         """Run ``program`` (the shipped files with ``plan`` as start-up by default) on ``below``."""
         if program is None:
-            shipped = load_rules(program_path(f) for f in TOP_PROGRAMS)
-            program = shipped + plan_program(world.check_plan(plan or ()))
+            program = _shipped(TOP_PROGRAMS) + plan_program(world.check_plan(plan or ()))
         elif plan is not None:
             program = program + plan_program(world.check_plan(plan))
         locations = world.locations

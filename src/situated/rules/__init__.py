@@ -20,6 +20,8 @@ The tick order is described in :mod:`situated.rules.engine`, arithmetic in
 ``docs/rules.md``.
 """
 
+from typing import TYPE_CHECKING, Any
+
 from situated.rules.check import Diagnostic as Diagnostic
 from situated.rules.check import check_program as check_program
 from situated.rules.check import companions as companions
@@ -34,10 +36,6 @@ from situated.rules.errors import RuleRuntimeError as RuleRuntimeError
 from situated.rules.errors import RuleSyntaxError as RuleSyntaxError
 from situated.rules.errors import UndefinedPredicateError as UndefinedPredicateError
 from situated.rules.fluents import FluentStore as FluentStore
-from situated.rules.parser import load_program as load_program
-from situated.rules.parser import parse_program as parse_program
-from situated.rules.parser import parse_query as parse_query
-from situated.rules.parser import parse_term as parse_term
 from situated.rules.programs import program_path as program_path
 from situated.rules.terms import Atom as Atom
 from situated.rules.terms import Clause as Clause
@@ -47,6 +45,24 @@ from situated.rules.terms import Term as Term
 from situated.rules.terms import Var as Var
 from situated.rules.terms import from_term as from_term
 from situated.rules.terms import to_term as to_term
+
+if TYPE_CHECKING:
+    from situated.rules.parser import load_program as load_program
+    from situated.rules.parser import parse_program as parse_program
+    from situated.rules.parser import parse_query as parse_query
+    from situated.rules.parser import parse_term as parse_term
+
+_PARSING = frozenset({"load_program", "parse_program", "parse_query", "parse_term"})
+
+
+def __getattr__(name: str) -> Any:
+    """The parser's functions, imported when first asked for: a run of shipped programs needs no parser."""
+    if name in _PARSING:
+        from situated.rules import parser
+
+        return getattr(parser, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "Atom",

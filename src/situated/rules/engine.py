@@ -65,7 +65,6 @@ from situated.rules._runtime import (
 from situated.rules.check import Diagnostic, check_program
 from situated.rules.errors import RuleLoadError, RuleRuntimeError, UndefinedPredicateError
 from situated.rules.fluents import FluentStore, assigned, vals, was
-from situated.rules.parser import parse_query
 from situated.rules.terms import DeclKind, Goal, Program, Var, format_term
 
 __all__ = ["CompiledProgram", "Engine", "External", "Query", "SimulationStep"]
@@ -114,6 +113,8 @@ class CompiledProgram:
         """The goal parsed from ``text``, once."""
         goal = self._goals.get(text)
         if goal is None:
+            from situated.rules.parser import parse_query  # the parser is built on first use
+
             goal = self._goals[text] = parse_query(text, "<query>")
         return goal
 
