@@ -57,8 +57,9 @@ def test_assignments_with_a_fixed_time_and_guarded_assignments():
 
 def test_depth_and_step_limits_name_the_predicate():
     """Recursion past max_depth, and more than max_steps calls, stop naming the predicate."""
-    program = parse_program("p(X) <- q(X).\nq(1).\nn(0).\nn(X) <- n(Y) ∧ X is Y + 1.")
-    assert Engine(program).query("p(X)") == [{"X": 1}]
+    facts = "".join(f"q({i}).\n" for i in range(1, 7))  # more than the compiler writes out
+    program = parse_program(f"p(X) <- q(X).\n{facts}n(0).\nn(X) <- n(Y) ∧ X is Y + 1.")
+    assert Engine(program).query("p(X)") == [{"X": i} for i in range(1, 7)]
     with pytest.raises(RuleRuntimeError, match="recursion deeper than 3 calls in n/1"):
         Engine(program, max_depth=3).query("n(5)")
     with pytest.raises(RuleRuntimeError, match="more than 1 calls in one query, the last to q/1"):
@@ -168,3 +169,32 @@ def test_an_external_is_read_again_every_tick() -> None:
         e.begin_tick(t)
         seen.append(e.compile_query("p(X)").first())
     assert seen == [{"X": 1}, {"X": 1}, {"X": 2}, {"X": 2}, {"X": 2.5}]
+
+
+SHARED = """
+p(a). p(b). p(c). p(d). p(e).
+q(X, one) <- p(X) ∧ X \\= c.
+q(X, two) <- p(X) ∧ X \\= a.
+n(1). n(2). n(0). n(4). n(5).
+r(X, one) <- n(X) ∧ Y is 10 / X ∧ Y > 3.
+r(X, two) <- n(X) ∧ Y is 10 / X ∧ Y > 1.
+"""
+
+
+def test_clauses_beginning_alike_solve_their_first_goals_once_with_the_same_answers():
+    """Clauses sharing their first goals give the answers in Prolog's order, and errors where Prolog meets them."""
+    e = Engine(parse_program(SHARED))
+    assert [(a["X"], a["Y"]) for a in e.query("q(X, Y)")] == [
+        ("a", "one"),
+        ("b", "one"),
+        ("d", "one"),
+        ("e", "one"),
+        ("b", "two"),
+        ("c", "two"),
+        ("d", "two"),
+        ("e", "two"),
+    ]
+    assert e.compile_query("r(X, W)").first() == {"X": 1, "W": "one"}  # before 10 / 0 is reached
+    with pytest.raises(RuleRuntimeError, match="arithmetic error: division by zero"):
+        e.query("r(X, W)")
+    assert e.compile_query("r(X, two)").first() == {"X": 1}

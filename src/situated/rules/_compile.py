@@ -98,6 +98,8 @@ _MAX_INDENT = 16  # deeper code goes on in a new function: Python allows 20 nest
 _MAX_LINES = 600  # a function this long inlines no more predicates
 _MAX_INLINE = 6  # predicates inlined inside one another, at most
 _SMALL = 48  # a non-ground term with more nodes is built at run time from a template
+_CALLS = re.compile(r"[A-Za-z0-9_\]]\(|\bK\[")  # an expression that calls a function (or reads K)
+_USES_D = re.compile(r"\bd\b")
 _BINDS = re.compile(r"_unify\(|Ref\(\)|_fg\(|_inst\(|\b[pc]\d+\(")  # code that may bind variables
 _UNROLL = 4  # a predicate of at most this many facts of the program is matched at compile time
 
@@ -471,7 +473,9 @@ class Code:
             if k in "is"
         ]
         head = [f"if {' or '.join(tests)}: return {name}_any({', '.join(given)})"] if tests else []
-        head += ["M.s = S0 - 1", f"if M.s < 0: raise _long({self.pred_id(p)})", "d = 0"]
+        head += ["M.s = S0 - 1", f"if M.s < 0: raise _long({self.pred_id(p)})"]
+        if any(_USES_D.search(line) for line in body):
+            head.append("d = 0")
         binds = any(_BINDS.search(line) for line in body)
         if binds:
             head.append("mk = len(TR)")
@@ -658,13 +662,20 @@ class Code:
             del env2
             fn2.add(ind2, "return True")
 
+        start = len(fn.lines)
         self._seq(fn, [(goal.goal, inst)], 0, dict(env), ind + 1, found)
         fn.add(ind + 1, "return False")
         fn.generator = generator
+        if not any(_BINDS.search(line) for line in fn.lines[start:]):
+            fn.add(ind, f"if not {name}():")
+            k(fn, env, ind + 1)
+            return
+        # What the goal bound on its way to a solution is undone; failing, it undid it all itself.
         fn.add(ind, f"{mark} = len(TR)")
-        fn.add(ind, f"if not {name}():")
+        fn.add(ind, f"if {name}():")
+        fn.add(ind + 1, f"_undo(TR, {mark})")
+        fn.add(ind, "else:")
         k(fn, env, ind + 1)
-        fn.add(ind, f"_undo(TR, {mark})")
 
     def _call(self, fn: _Fn, goal: Call, inst: Any, env: Env, ind: int, k: Kont) -> None:
         term = goal.term
@@ -688,18 +699,149 @@ class Code:
         fn.inline -= 1
 
     def _clauses(self, fn: _Fn, p: Pred, args: list[Val], env: Env, ind: int, k: Kont) -> None:
-        """Every solution of ``p`` on ``args``, written out here: its clauses, then its rows."""
+        """Every solution of ``p`` on ``args``, written out here: its clauses, then its rows.
+
+        Clauses whose heads need no code here and whose bodies begin with the
+        same goals on the same values (``goal_is(left, T) <- goal_direction(G, T) ∧ ...``
+        and ``goal_is(straight, T) <- goal_direction(G, T) ∧ ...``) solve those
+        goals once: the first clause records each of their solutions on its
+        way, and the next ones take them from the record. Solutions, their
+        order and errors are those of solving them again.
+        """
+        heads = []
         for c in p.clauses:
             inst = (self.local("i"), c)
-            heads = [self._val(h, inst) for h in _args(c.head)]
-            body = [(g, inst) for g in _goals(c.body)]
+            pairs = list(zip(args, [self._val(h, inst) for h in _args(c.head)], strict=True))
+            heads.append((inst, pairs, self._head_env(pairs, env)))
+        i = 0
+        while i < len(heads):
+            inst, pairs, _ = heads[i]
+            group, length = self._shared(heads, i)
+            if group > 1:
+                self._shared_clauses(fn, heads[i : i + group], length, ind, k)
+                i += group
+                continue
+            body = [(g, inst) for g in _goals(inst[1].body)]
 
             def after_head(fn2: _Fn, env2: Env, ind2: int, body: list[tuple[Goal, Any]] = body) -> None:
                 self._seq(fn2, body, 0, env2, ind2, k)
 
-            self._unify_all(fn, list(zip(args, heads, strict=True)), dict(env), ind, after_head)
+            self._unify_all(fn, pairs, dict(env), ind, after_head)
+            i += 1
         if p.table is not None:
             self._rows(fn, p, args, dict(env), ind, k)
+
+    def _head_env(self, pairs: list[tuple[Val, Val]], env: Env) -> Env | None:
+        """The bindings after unifying a clause's head, if that needs no code at run time."""
+        scratch = _Fn("", [])
+        got: list[Env] = []
+        self._unify_all(scratch, pairs, dict(env), 0, lambda _fn, env2, _ind: got.append(env2))
+        return got[0] if got and len(scratch.lines) == 1 else None
+
+    def _shared(self, heads: list[tuple[Any, Any, Env | None]], i: int) -> tuple[int, int]:
+        """How many clauses from ``i`` on begin with the same goals, and how many goals they share."""
+        first = heads[i]
+        if first[2] is None:
+            return 1, 0
+        mine = self._signature(first[0], first[2])
+        group, length = 1, len(mine)
+        for inst, _, head_env in heads[i + 1 :]:
+            if head_env is None:
+                break
+            theirs = self._signature(inst, head_env)
+            common = 0
+            while common < min(length, len(theirs)) and theirs[common] == mine[common]:
+                common += 1
+            if common == 0:
+                break
+            group, length = group + 1, common
+        return (group, length) if length else (1, 0)
+
+    def _signature(self, inst: Any, env: Env) -> list[Any]:
+        """The clause's leading calls, as what they call on what values; unbound variables by order met."""
+        fresh: dict[Any, int] = {}
+        out = []
+        for goal in _goals(inst[1].body):
+            if not isinstance(goal, Call) or isinstance(goal.term, Var):
+                break
+            sig: list[Any] = [goal.indicator]
+            stack: list[Term] = list(reversed(_args(goal.term)))
+            ok = True
+            while stack and ok:
+                t = stack.pop()
+                if isinstance(t, Compound):
+                    sig.append((t.functor, len(t.args)))
+                    stack.extend(reversed(t.args))
+                elif isinstance(t, Var):
+                    v = self._resolve(("f", (inst[0], self.local("_") if t.name == "_" else t.name)), env)
+                    if v[0] == "f":
+                        sig.append(("fresh", fresh.setdefault(v[1], len(fresh))))
+                    elif v[0] == "x" or (v[0] == "c" and type(v[1]) in {str, int, float}):
+                        sig.append((v[0], type(v[1]), v[1]))
+                    else:
+                        ok = False
+                else:
+                    sig.append(("term", type(t), t))
+            if not ok:
+                break
+            out.append(tuple(sig))
+        return out
+
+    def _shared_clauses(
+        self, fn: _Fn, heads: list[tuple[Any, Any, Env | None]], length: int, ind: int, k: Kont
+    ) -> None:
+        """Clauses sharing their first ``length`` goals: the first records their solutions for the rest."""
+        memo = self.local("s")
+        fn.add(ind, f"{memo} = []")
+        recorded: list[list[str]] = []  # per place recording, the kinds of the values recorded
+        constants: list[list[Any]] = []  # and those that are constants there (None if not)
+        first_inst, _, first_env = heads[0]
+        assert first_env is not None  # noqa: S101 - only clauses whose heads need no code share goals
+        goals = [(g, first_inst) for g in _goals(first_inst[1].body)]
+        names = self._prefix_fresh(first_inst, first_env, length)
+
+        def record(fn2: _Fn, env2: Env, ind2: int) -> None:
+            values = [self._resolve(("f", key), env2) for key in names]
+            if fn2 is fn and all(v[0] in {"c", "x"} and (v[0] == "c" or v[2] in _GROUND) for v in values):
+                exprs = [self._value(fn2, v, env2, ind2) for v in values]
+                fn2.add(ind2, f"{memo}.append(({''.join(e + ', ' for e, _ in exprs)}))")
+                recorded.append([kind for _, kind in exprs])
+                constants.append([v[1] if v[0] == "c" else None for v in values])
+            self._seq(fn2, goals, length, env2, ind2, k)
+
+        self._seq(fn, goals[:length], 0, dict(first_env), ind, record)
+        for inst, _, head_env in heads[1:]:
+            assert head_env is not None  # noqa: S101
+            body = [(g, inst) for g in _goals(inst[1].body)]
+            theirs = self._prefix_fresh(inst, head_env, length)
+            kinds = [_join(list(ks)) for ks in zip(*recorded, strict=True)] if recorded else None
+            if kinds is None or len(theirs) != len(names):
+                self._seq(fn, body, 0, dict(head_env), ind, k)  # nothing usable was recorded
+                continue
+            env2 = dict(head_env)
+            targets = []
+            for key, kind, values in zip(theirs, kinds, zip(*constants, strict=True), strict=True):
+                if all(v is not None and same(v, values[0]) for v in values):
+                    env2[key] = ("c", values[0])  # the same constant wherever it was recorded
+                    targets.append("_")
+                else:
+                    targets.append(self._name(key))
+                    env2[key] = ("x", targets[-1], kind)
+            fn.add(ind, f"for ({''.join(t + ', ' for t in targets)}) in {memo}:")
+            self._seq(fn, body, length, env2, ind + 1, k)
+
+    def _prefix_fresh(self, inst: Any, env: Env, length: int) -> list[Any]:
+        """The unbound variables (resolved keys) of a clause's first ``length`` goals, in order met."""
+        out: list[Any] = []
+        for goal in _goals(inst[1].body)[:length]:
+            assert isinstance(goal, Call)  # noqa: S101 - signatures are made of calls
+            for name in term_variables(goal.term):
+                if name == "_":
+                    continue
+                v = self._resolve(("f", (inst[0], name)), env)
+                if v[0] == "f" and v[1] not in out:
+                    out.append(v[1])
+        return out
 
     def _call_proc(self, fn: _Fn, p: Pred, args: list[Val], env: Env, ind: int, k: Kont) -> None:
         """Call the predicate's generated function for the mode of ``args``."""
@@ -734,15 +876,16 @@ class Code:
         t = p.table
         assert t is not None  # noqa: S101 - only tables have rows
         _, static, filled = self.info.tables[t]
-        if not p.clauses:
-            self._step(fn, ind, p)
         if filled == "program" and len(static) <= _UNROLL:
-            # Facts of the program itself: matched here and now, a branch of code per row.
+            # A few facts of the program itself: matched here and now, a branch of code per row
+            # (and no step charged: a search over them cannot run away).
             for fact in static:
                 self._unify_all(
                     fn, [(a, ("c", v)) for a, v in zip(args, fact, strict=True)], dict(env), ind, k
                 )
             return
+        if not p.clauses:
+            self._step(fn, ind, p)
         if filled == "external":
             fn.add(ind, f"if XT[{t}] != M.tick: XR({t})")
         row = self.local("r")
@@ -812,14 +955,19 @@ class Code:
         self, fn: _Fn, goal: Call, terms: list[Term], inst: Any, env: Env, ind: int, op: str = ""
     ) -> str:
         """Evaluate ``terms`` (one, or two compared by ``op``) into a new local; its name."""
-        w = self.at(inst[1], goal, goal.indicator)
         pre: list[str] = []
         exprs = [self._expr(t, inst, env, pre) for t in terms]
         out = self.local("x")
+        value = f"{exprs[0]} {op} {exprs[1]}" if op else exprs[0]
+        if not pre and not _CALLS.search(value):
+            # Only + - * and % by a number other than 0, on numbers: nothing can go wrong.
+            fn.add(ind, f"{out} = {value}")
+            return out
+        w = self.at(inst[1], goal, goal.indicator)
         fn.add(ind, "try:")
         for line in pre:
             fn.add(ind + 1, line)
-        fn.add(ind + 1, f"{out} = {exprs[0]} {op} {exprs[1]}" if op else f"{out} = {exprs[0]}")
+        fn.add(ind + 1, f"{out} = {value}")
         fn.add(ind, "except _AE as e:")
         fn.add(ind + 1, f"raise _aerr({w}, e) from None")
         return out

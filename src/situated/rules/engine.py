@@ -220,6 +220,7 @@ class Engine:
         self._ns = ns
         self._units = 0
         self._ensurers: dict[Any, Any] = {}
+        self._derivers: list[tuple[Any, Any]] | None = None  # every fluent's, in program order
         self._n_assigned = len(info.assigns)
         self._last_rows: dict[int, list[Any]] = {}
         self.derive()
@@ -233,10 +234,10 @@ class Engine:
 
     def begin_tick(self, tick: int) -> None:
         """Start tick ``tick`` (later than the current one): the last tick is completed, its inputs go."""
-        m = self._m
+        m, done = self._m, self._done
         if type(tick) is not int or tick <= m.tick:
             raise ValueError(f"tick {tick!r} must be an integer after the current tick {m.tick}")
-        if len(self._done) < self._n_assigned:
+        if len(done) < self._n_assigned:
             self.derive()
         for rows, index in self._plain:
             if rows:  # in place: the generated code holds the list and the index
@@ -247,7 +248,7 @@ class Engine:
                 table[0][:] = static
                 _index(table)
         m.tick = tick
-        self._done.clear()
+        done.clear()
         if self._derived:
             self._derived = {}
 
@@ -314,8 +315,14 @@ class Engine:
 
         def add2(a0: Any, a1: Any) -> None:  # the usual input, such as robot_pos(P, T): add, written out
             t0 = type(a0)
-            if t0 is not str and t0 is not int and t0 is not float:
+            if t0 is tuple and len(a0) == 2 and type(a0[0]) is float and type(a0[1]) is float:
+                a0 = (",", a0[0], a0[1])  # a position
+                key: Any = (",", 3)
+            elif t0 is str or t0 is int:
+                key = a0
+            else:
                 a0 = term(a0)
+                key = index_key(a0)
             t1 = type(a1)
             if t1 is not str and t1 is not int and t1 is not float:
                 a1 = term(a1)
@@ -323,7 +330,6 @@ class Engine:
                 self._input_changed()
             row = (a0, a1)
             rows.append(row)
-            key = a0 if t0 is str or t0 is int else index_key(a0)
             got = index.get(key)
             if got is None:
                 index[key] = [row]
@@ -357,12 +363,16 @@ class Engine:
             if done:
                 self._input_changed()
             h = table.get(key)
-            if h is not None and h.lt < m.tick:  # FluentStore.add, the usual case written out
-                h.pt, h.pv, h.lt, h.lv = h.lt, h.lv, m.tick, [v]
-                h.times.append(m.tick)
+            t = m.tick
+            if h is not None and h.lt < t:  # FluentStore.add, the usual case written out
+                h.pt = h.lt
+                h.pv = h.lv
+                h.lt = t
+                h.lv = [v]
+                h.times.append(t)
                 h.values.append(v)
             else:
-                store.add(key, v, m.tick)
+                store.add(key, v, t)
 
         return assign
 
@@ -425,10 +435,14 @@ class Engine:
         if len(done) >= self._n_assigned:
             return
         self._m.s = self._max_steps
+        derivers = self._derivers
+        if derivers is None:
+            code = self._code
+            derivers = self._derivers = [(k, self._function(code.ensurer(k))) for k in self._info.assigns]
         try:
-            for key in self._info.assigns:
+            for key, derive in derivers:
                 if not done.get(key):
-                    self._ensure(key)
+                    derive()
         except RecursionError as e:
             raise self._recursion_error(e) from None
         except CyclicTermError:

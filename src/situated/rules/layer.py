@@ -137,8 +137,12 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
 
     def perceive(self, state: RuleBelief, percept: PB) -> PA:
         """Enter the percept for this tick and query what is sent up."""
+        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
         try:
-            t = self._enter(state, percept)
+            engine = state.engine
+            if engine.tick < t:  # _enter, written out: the runner's hot path
+                engine.begin_tick(t)
+                state.io.percept_in(percept, t)
             out: PA = state.io.percept_out(percept, t)
         except RuleError as err:
             raise SituatedError(str(err)) from None
@@ -171,13 +175,17 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
 
     def step(self, state: RuleBelief, percept: PB, command: CA) -> tuple[CB, RuleBelief]:
         """Both at once: the command down, then the tick becomes history (the runner's hot path)."""
+        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
         try:
-            t = self._enter(state, percept)
+            engine, io = state.engine, state.io
+            if engine.tick < t:  # _enter, written out: the runner's hot path
+                engine.begin_tick(t)
+                io.percept_in(percept, t)
             if state.commanded < t:
-                state.io.command_in(command, t)
+                io.command_in(command, t)
                 state.commanded = t
-            out: CB = state.io.command_out(t)
-            state.engine.derive()
+            out: CB = io.command_out(t)
+            engine.derive()
         except RuleError as err:
             raise SituatedError(str(err)) from None
         state.tick = t
