@@ -182,7 +182,7 @@ r(X, two) <- n(X) ∧ Y is 10 / X ∧ Y > 1.
 
 
 def test_clauses_beginning_alike_solve_their_first_goals_once_with_the_same_answers():
-    """Clauses sharing their first goals give the answers in Prolog's order, and errors where Prolog meets them."""
+    """Clauses sharing their first goals answer in Prolog's order, with errors where Prolog meets them."""
     e = Engine(parse_program(SHARED))
     assert [(a["X"], a["Y"]) for a in e.query("q(X, Y)")] == [
         ("a", "one"),
