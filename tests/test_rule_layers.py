@@ -267,3 +267,22 @@ def test_rules_simulate_prints_one_line_per_tick(capsys):
     assert len(lines) == 21
     assert lines[0].startswith("0:") and lines[-1].startswith("20:")
     assert "X=" in lines[-1] and "Y=" in lines[-1]
+
+
+def test_rules_check_takes_the_files_a_header_names(capsys):
+    """A shipped file checked alone is checked with the files its header names, and says so."""
+    middle = str(program_path("delivery_middle.pl"))
+    assert main(["rules", "check", middle]) == 0
+    err = capsys.readouterr().err
+    assert "goes with" in err and "delivery_missing.pl" in err
+    assert "0 error(s), 0 warning(s)" in err
+
+
+def test_rules_simulate_windows_print_the_whole_runs_lines(capsys):
+    """`rules simulate --from A --to B` prints exactly the whole run's lines for ticks A to B."""
+    program = str(program_path("whole_system.pl"))
+    show = ["--show", "val(robot_pos, (X, Y), T)", "--show", "val(goal_pos, G, T)"]
+    assert main(["rules", "simulate", program, "--to", "170", *show]) == 0
+    whole = capsys.readouterr().out.splitlines()
+    assert main(["rules", "simulate", program, "--from", "120", "--to", "160", *show]) == 0
+    assert capsys.readouterr().out.splitlines() == whole[120:161]
