@@ -1,4 +1,4 @@
-"""Arithmetic, as in Prolog, compiled to closures once when a program loads.
+"""Arithmetic, as in Prolog: the operators and functions, and their values.
 
 Operators ``+ - * / mod ^ **`` and unary ``-``; functions ``sqrt abs sin cos
 tan asin acos atan atan2 min max integer float truncate round floor ceiling``
@@ -19,15 +19,14 @@ choices where Prologs differ:
 
 from __future__ import annotations
 
-import ast
 import math
 from collections.abc import Callable
 from typing import Any
 
 from situated.rules._runtime import Ref
-from situated.rules.terms import Atom, Compound, Term, Var, variables
+from situated.rules.terms import Atom, Compound, Term
 
-__all__ = ["ArithError", "compile_comparison", "compile_expr", "evaluate", "function_names"]
+__all__ = ["ArithError", "evaluate", "function_names", "is_expression_functor"]
 
 Env = list[Any]
 Expr = Callable[[Env], Any]
@@ -168,43 +167,7 @@ def evaluate(t: Any) -> Any:
     raise ArithError(f"expected a number, got {t!r}")
 
 
-# -- compiling expressions ---------------------------------------------------
-#
-# An expression, or a comparison of two, becomes one Python function built
-# with the ast module: ``(G - C + 540) mod 360 - 180 > 11`` runs as
-# ``(g - c + 540) % 360 - 180 > 11`` after reading G and C from their slots,
-# instead of a call per operator. No program text becomes code: variable
-# names and numbers enter the tree as constants only.
-
-
-def _read(v: Any, name: str) -> Any:
-    """A variable's value as a number: follows bindings, evaluates bound expressions."""
-    if type(v) is int:
-        return v
-    while type(v) is Ref:
-        v = v.ref
-        if v is None:
-            raise ArithError(f"{name} is unbound")
-    if type(v) is float or type(v) is int:
-        return v
-    if v is None:
-        raise ArithError(f"{name} is unbound")
-    return evaluate(v)
-
-
-def _unbound(name: str) -> Any:
-    raise ArithError(f"{name} is unbound")
-
-
-_BIN_OPS: dict[str, ast.operator] = {"+": ast.Add(), "-": ast.Sub(), "*": ast.Mult()}
-_CMP_OPS: dict[str, ast.cmpop] = {
-    "<": ast.Lt(),
-    ">": ast.Gt(),
-    "=<": ast.LtE(),
-    ">=": ast.GtE(),
-    "=:=": ast.Eq(),
-    "=\\=": ast.NotEq(),
-}
+# -- for the compiler (situated.rules._compile), which writes expressions out as Python
 
 
 def _fold(term: Term) -> Any:  # noqa: PLR0911 - one return per kind of term
@@ -226,158 +189,6 @@ def _fold(term: Term) -> Any:  # noqa: PLR0911 - one return per kind of term
         except ArithError:
             return None
     return None
-
-
-class _Builder:
-    """Builds the statements and the result expression of one arithmetic function."""
-
-    def __init__(self, slot_of: Callable[[Var], int | None]) -> None:
-        self.slot_of = slot_of
-        self.stmts: list[ast.stmt] = []
-        self.names: dict[str, Any] = {"_read": _read, "_unbound": _unbound}
-        self.locals: dict[int, str] = {}
-        self.temps = 0
-
-    def global_name(self, value: Any) -> ast.Name:
-        name = f"_g{len(self.names)}"
-        self.names[name] = value
-        return ast.Name(name, ast.Load())
-
-    def temp(self, value: ast.expr) -> ast.Name:
-        self.temps += 1
-        name = f"_t{self.temps}"
-        self.stmts.append(ast.Assign([ast.Name(name, ast.Store())], value))
-        return ast.Name(name, ast.Load())
-
-    def var(self, v: Var) -> ast.expr:
-        slot = self.slot_of(v)
-        if slot is None:
-            return ast.Call(ast.Name("_unbound", ast.Load()), [ast.Constant(v.name)], [])
-        local = self.locals.get(slot)
-        if local is None:
-            local = self.locals[slot] = f"_v{slot}"
-            read = ast.Subscript(ast.Name("env", ast.Load()), ast.Constant(slot), ast.Load())
-            self.stmts.append(ast.Assign([ast.Name(local, ast.Store())], read))
-            # Floats skip the call: they are what the seed's rules compute with.
-            is_float = ast.Compare(
-                ast.Call(ast.Name("type", ast.Load()), [ast.Name(local, ast.Load())], []),
-                [ast.Is()],
-                [ast.Name("float", ast.Load())],
-            )
-            convert = ast.Assign(
-                [ast.Name(local, ast.Store())],
-                ast.Call(
-                    ast.Name("_read", ast.Load()), [ast.Name(local, ast.Load()), ast.Constant(v.name)], []
-                ),
-            )
-            self.stmts.append(ast.If(ast.UnaryOp(ast.Not(), is_float), [convert], []))
-        return ast.Name(local, ast.Load())
-
-    def expr(self, term: Term) -> ast.expr:  # noqa: C901, PLR0911 - one return per kind of node
-        value = _fold(term)
-        if value is not None:
-            return ast.Constant(value) if value >= 0 else ast.UnaryOp(ast.USub(), ast.Constant(-value))
-        if isinstance(term, Var):
-            return self.var(term)
-        if isinstance(term, bool) or not isinstance(term, Compound):
-            raise ArithError(f"{term} is not a number or an arithmetic constant")
-        name, args = term.functor, term.args
-        table: dict[str, Any] = _UNARY if len(args) == 1 else _BINARY
-        if len(args) > 2 or name not in table:
-            raise ArithError(f"unknown arithmetic function {name}/{len(args)}")
-        if len(args) == 1:
-            operand = self.expr(args[0])
-            if name == "-":
-                return ast.UnaryOp(ast.USub(), operand)
-            if name == "+":
-                return operand
-            return ast.Call(self.global_name(table[name]), [operand], [])
-        left, right = self.expr(args[0]), self.expr(args[1])
-        divisor = _fold(args[1])
-        if name in _BIN_OPS:
-            return ast.BinOp(left, _BIN_OPS[name], right)
-        if name in {"^", "**"} and type(divisor) is int and divisor == 2:
-            # The seed squares differences: x * x is exactly rounded, as Python's own code.
-            t = self.temp(left)
-            return ast.BinOp(t, ast.Mult(), ast.Name(t.id, ast.Load()))
-        if name == "mod" and divisor is not None and divisor != 0:
-            return ast.BinOp(left, ast.Mod(), right)
-        return ast.Call(self.global_name(table[name]), [left, right], [])
-
-    def function(self, result: ast.expr) -> Callable[[Env], Any]:
-        body = [*self.stmts, ast.Return(result)]
-        args = ast.arguments([], [ast.arg("env")], None, [], [], None, [])
-        fn = ast.FunctionDef("arithmetic", args, body, [], None, None)
-        module = ast.fix_missing_locations(ast.Module([fn], []))
-        namespace: dict[str, Any] = dict(self.names)
-        exec(compile(module, "<arithmetic>", "exec"), namespace)  # noqa: S102 - a tree built above, no text
-        return namespace["arithmetic"]  # type: ignore[no-any-return]
-
-
-# The functions are pure (they read only the environment they are given), so
-# one is shared by every engine compiling the same expression with the same
-# slots: a rule layer builds a fresh engine on every reset.
-_CACHE_SIZE = 1024
-_FUNCTIONS: dict[tuple[Any, ...], Callable[[Env], Any]] = {}
-
-
-def _cached(key: tuple[Any, ...], make: Callable[[], Callable[[Env], Any]]) -> Callable[[Env], Any]:
-    fn = _FUNCTIONS.get(key)
-    if fn is None:
-        fn = make()
-        if len(_FUNCTIONS) >= _CACHE_SIZE:
-            _FUNCTIONS.clear()
-        _FUNCTIONS[key] = fn
-    return fn
-
-
-def _typed(term: Term) -> Any:
-    """A key for ``term`` that tells ``1`` from ``1.0`` (they are equal, and hash alike)."""
-    if isinstance(term, Compound):
-        return (term.functor, *(_typed(a) for a in term.args))
-    if isinstance(term, Atom | Var):
-        return (type(term), term.name)
-    return (type(term), term)
-
-
-def _slots(
-    terms: tuple[Term, ...], slot_of: Callable[[Var], int | None]
-) -> tuple[tuple[str, int | None], ...]:
-    seen: dict[str, int | None] = {}
-    for t in terms:
-        for v in variables(t):
-            if v.name not in seen:
-                seen[v.name] = slot_of(v)
-    return tuple(seen.items())
-
-
-def compile_expr(term: Term, slot_of: Callable[[Var], int | None]) -> Expr:
-    """A function evaluating ``term`` in a clause's environment.
-
-    ``slot_of`` gives a variable's slot, or ``None`` if it can only be unbound.
-    Unknown functions raise :class:`ArithError` here, at load time; at run
-    time the function raises ArithError, ArithmeticError or ValueError.
-    """
-
-    def make() -> Expr:
-        b = _Builder(slot_of)
-        return b.function(b.expr(term))
-
-    return _cached(("is", _typed(term), _slots((term,), slot_of)), make)
-
-
-def compile_comparison(
-    op: str, left: Term, right: Term, slot_of: Callable[[Var], int | None]
-) -> Callable[[Env], bool]:
-    """A function comparing the values of ``left`` and ``right`` with ``op`` (``<``, ``=:=``, ...)."""
-
-    def make() -> Callable[[Env], bool]:
-        b = _Builder(slot_of)
-        a = b.expr(left)
-        c = b.expr(right)
-        return b.function(ast.Compare(a, [_CMP_OPS[op]], [c]))
-
-    return _cached((op, _typed(left), _typed(right), _slots((left, right), slot_of)), make)
 
 
 def is_expression_functor(term: Compound) -> bool:
