@@ -283,3 +283,13 @@ def test_query_bindings_and_first():
     assert q.first(X=3) is None
     with pytest.raises(ValueError, match="not variables"):
         q.first(Y=1)
+
+
+def test_a_clause_of_thousands_of_goals_compiles_and_runs():
+    """A long clause is written as several functions: no limit of Python's on nesting or recursion is met."""
+    n = 2000
+    body = ", ".join(["X0 = 0", *(f"X{i} is X{i - 1} + 1" for i in range(1, n + 1)), f"X = X{n}"])
+    e = Engine(parse_program(f"p(X) <- {body}.\nnot_big <- \\+ ({body}, X > {n})."))
+    assert e.query("p(X)") == [{"X": n}]
+    assert e.compile_query("p(X)").first() == {"X": n}
+    assert e.compile_query("not_big").holds()

@@ -95,6 +95,7 @@ BUILTINS = frozenset(
 _COMPARE = {"<": "<", ">": ">", "=<": "<=", ">=": ">=", "=:=": "==", "=\\=": "!="}
 _GROUND = frozenset("isgn")  # the kinds of a ground value: int, atom, any ground, number
 _MAX_INDENT = 16  # deeper code goes on in a new function: Python allows 20 nested loops
+_MAX_NESTING = 40  # goals written one inside another (a long clause): beyond, a new function
 _MAX_LINES = 600  # a function this long inlines no more predicates
 _MAX_INLINE = 6  # predicates inlined inside one another, at most
 _SMALL = 48  # a non-ground term with more nodes is built at run time from a template
@@ -367,6 +368,10 @@ class Code:
         self.sources: list[str] = []  # the source of each unit, for reading
         self._pending: list[_Fn] = []
         self._counter = 0
+        self._jobs: list[Callable[[], None]] = []  # functions to write out (see _split)
+        self._nesting = 0  # goals being written, one inside another
+        # Per list of goals split (see _live): the list, where each variable is met last, its clauses.
+        self._last_seen: dict[int, tuple[Any, dict[Any, int], set[Any]]] = {}
         self._queries: dict[Any, tuple[str, tuple[str, ...]]] = {}
 
     # -- names and tables ----------------------------------------------------------
@@ -465,6 +470,7 @@ class Code:
 
         self._clauses(fn, p, args, {}, 1, finish)
         fn.add(1, "return None" if first else "return False")
+        self._drain()
         body = fn.lines[1:]
         # Values of other kinds than these go to the general function, {name}_any.
         tests = [
@@ -563,6 +569,7 @@ class Code:
         fn.add(0, "if len(TR) > mk: _undo(TR, mk)")
         fn.add(0, f"if V: _store({k}, V)")
         fn.add(0, f"DN[{k}] = True")
+        self._drain()
         return name
 
     # -- functions ------------------------------------------------------------------
@@ -592,6 +599,7 @@ class Code:
         self._clauses(fn, p, args, {}, 0, self._finish(args, kinds))
         fn.add(0, "return")
         fn.add(0, "yield")  # a generator even when no clause can succeed
+        self._drain()
         # What every clause yields is what callers generated from now on may assume.
         for i, ks in enumerate(kinds):
             proc.outs[i] = _join(ks)
@@ -620,7 +628,7 @@ class Code:
         if i == len(goals):
             k(fn, env, ind)
             return
-        if ind >= _MAX_INDENT:
+        if ind >= _MAX_INDENT or self._nesting >= _MAX_NESTING:
             self._split(fn, goals, i, env, ind, k)
             return
         goal, inst = goals[i]
@@ -628,29 +636,85 @@ class Code:
         def rest(fn2: _Fn, env2: Env, ind2: int) -> None:
             self._seq(fn2, goals, i + 1, env2, ind2, k)
 
-        if isinstance(goal, Conj):
-            self._seq(fn, [(g, inst) for g in goal.goals], 0, env, ind, rest)
-        elif isinstance(goal, Not):
-            self._negation(fn, goal, inst, env, ind, rest)
-        elif isinstance(goal, Call):
-            self._call(fn, goal, inst, env, ind, rest)
-        else:  # a disjunction the compiler made itself: each branch, then the rest
-            for g in goal.goals:
-                self._seq(fn, [(g, inst)], 0, dict(env), ind, rest)
+        self._nesting += 1
+        try:
+            if isinstance(goal, Conj):
+                self._seq(fn, [(g, inst) for g in goal.goals], 0, env, ind, rest)
+            elif isinstance(goal, Not):
+                self._negation(fn, goal, inst, env, ind, rest)
+            elif isinstance(goal, Call):
+                self._call(fn, goal, inst, env, ind, rest)
+            else:  # a disjunction the compiler made itself: each branch, then the rest
+                for g in goal.goals:
+                    self._seq(fn, [(g, inst)], 0, dict(env), ind, rest)
+        finally:
+            self._nesting -= 1
 
     def _split(self, fn: _Fn, goals: list[tuple[Goal, Any]], i: int, env: Env, ind: int, k: Kont) -> None:
         """Go on in a new function of what is bound: Python limits nesting in one function."""
         name = self.local("c")
-        params = sorted(set(fn.params) | {n for v in env.values() for n in _names(v)})
+        params = sorted(set(fn.params) | self._live(goals, i, env))
         inner = _Fn(f"def {name}({', '.join(params)}):", params, generator=fn.generator)
         inner.inline = fn.inline
         self._pending.append(inner)
         call = f"{name}({', '.join(params)})"
-        fn.add(ind, f"yield from {call}" if fn.generator else f"if {call}: return True")
-        self._seq(inner, goals, i, dict(env), 0, k)
-        inner.add(0, "return" if fn.generator else "return False")
         if fn.generator:
-            inner.add(0, "yield")
+            fn.add(ind, f"yield from {call}")
+        else:  # what it returns at a solution (True, or the answer), else None
+            found = self.local("r")
+            fn.add(ind, f"{found} = {call}")
+            fn.add(ind, f"if {found} is not None: return {found}")
+        env = dict(env)
+
+        def job() -> None:
+            self._seq(inner, goals, i, env, 0, k)
+            inner.add(0, "return" if inner.generator else "return None")
+            if inner.generator:
+                inner.add(0, "yield")
+
+        # Written later, from _drain, so that long clauses cost no deep recursion here.
+        self._jobs.append(job)
+
+    def _live(self, goals: list[tuple[Goal, Any]], i: int, env: Env) -> set[str]:
+        """The locals that what follows goal ``i`` may read.
+
+        They are those of the variables still to be met, of the heads of these
+        clauses, and of every variable of the clauses around them.
+        """
+        last = self._last_seen.get(id(goals))
+        if last is None or last[0] is not goals:
+            # Where each variable of the goals is met last, worked out once per list of goals.
+            seen: dict[Any, int] = {}
+            for j, (goal, inst) in enumerate(goals):
+                for call in calls_of(goal):
+                    seen.update(((inst[0], n), j) for n in term_variables(call.term))
+            for _, inst in goals:
+                seen.update(((inst[0], n), len(goals)) for n in term_variables(inst[1].head))
+            last = self._last_seen[id(goals)] = (goals, seen, {inst[0] for _, inst in goals})
+        _, seen, instances = last
+        keys = [key for key in env if key[0] not in instances or seen.get(key, -1) >= i]
+        names: set[str] = set()
+        stack = [env[key] for key in keys if key in env]
+        while stack:
+            v = stack.pop()
+            if v[0] == "x" and v[1].isidentifier():
+                names.add(v[1])
+            elif v[0] == "s":
+                stack.extend(v[2])
+            elif v[0] == "f" and v[1] in env:
+                stack.append(env[v[1]])
+            elif v[0] == "t":
+                stack.extend(env[(v[2][0], n)] for n in term_variables(v[1]) if (v[2][0], n) in env)
+        return names
+
+    def _drain(self) -> None:
+        """Write the functions that clauses were split into, until none is left."""
+        while self._jobs:
+            nesting, self._nesting = self._nesting, 0
+            try:
+                self._jobs.pop()()
+            finally:
+                self._nesting = nesting
 
     def _negation(self, fn: _Fn, goal: Not, inst: Any, env: Env, ind: int, k: Kont) -> None:
         r"""``\+ G``: a local function returns whether G has a solution; what it binds is undone."""
@@ -685,14 +749,14 @@ class Code:
         args = [self._val(a, inst) for a in _args(term)]
         indicator = goal.indicator
         if indicator in BUILTINS:
-            self._builtin(fn, goal, indicator, args, inst, dict(env), ind, k)
+            self._builtin(fn, goal, indicator, args, inst, env, ind, k)  # bindings only flow on: no copy
             return
         p = self.info.preds.get(indicator)
         if p is None:  # the checker refuses it too
             fn.add(ind, f"raise _err({self.at(inst[1], goal, indicator)}, 'undefined predicate {indicator}')")
             return
         if p.clauses and (p.recursive or fn.inline >= _MAX_INLINE or len(fn.lines) > _MAX_LINES):
-            self._call_proc(fn, p, args, dict(env), ind, k)
+            self._call_proc(fn, p, args, env, ind, k)
             return
         fn.inline += 1
         self._clauses(fn, p, args, env, ind, k)
