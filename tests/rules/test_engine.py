@@ -293,3 +293,13 @@ def test_a_clause_of_thousands_of_goals_compiles_and_runs():
     assert e.query("p(X)") == [{"X": n}]
     assert e.compile_query("p(X)").first() == {"X": n}
     assert e.compile_query("not_big").holds()
+
+
+def test_an_expression_nested_deep_is_evaluated():
+    """An arithmetic expression nested deeper than the compiler writes out is evaluated when run."""
+    deep = " + ".join(["Y"] * 200)
+    e = Engine(parse_program(f"q(X, Y) <- X is {deep}.\nr <- {deep.replace('Y', '1')} > 199."))
+    assert e.query("q(X, 2)") == [{"X": 400}]
+    assert e.query("r") == [{}]
+    with pytest.raises(RuleRuntimeError, match="arithmetic error"):
+        e.query("q(X, _)")

@@ -102,6 +102,7 @@ _SMALL = 48  # a non-ground term with more nodes is built at run time from a tem
 _CALLS = re.compile(r"[A-Za-z0-9_\]]\(|\bK\[")  # an expression that calls a function (or reads K)
 _USES_D = re.compile(r"\bd\b")
 _BINDS = re.compile(r"_unify\(|Ref\(\)|_fg\(|_inst\(|\b[pc]\d+\(")  # code that may bind variables
+_DEEP = 60  # an arithmetic expression nested deeper is evaluated at run time, not written out
 _UNROLL = 4  # a predicate of at most this many facts of the program is matched at compile time
 
 Val: TypeAlias = tuple[Any, ...]
@@ -1020,7 +1021,10 @@ class Code:
     ) -> str:
         """Evaluate ``terms`` (one, or two compared by ``op``) into a new local; its name."""
         pre: list[str] = []
-        exprs = [self._expr(t, inst, env, pre) for t in terms]
+        exprs = [
+            self._expr(t, inst, env, pre) if _depth(t) <= _DEEP else self._evaluated(t, inst, env, pre)
+            for t in terms
+        ]
         out = self.local("x")
         value = f"{exprs[0]} {op} {exprs[1]}" if op else exprs[0]
         if not pre and not _CALLS.search(value):
@@ -1035,6 +1039,14 @@ class Code:
         fn.add(ind, "except _AE as e:")
         fn.add(ind + 1, f"raise _aerr({w}, e) from None")
         return out
+
+    def _evaluated(self, term: Term, inst: Any, env: Env, pre: list[str]) -> str:
+        """An expression nested too deep to write out: built as a term, then evaluated at run time."""
+        local = self.local("z")
+        v = self._val(term, inst)
+        expr, _ = self._value_pre(v, env, pre)
+        pre.append(f"{local} = _eval({expr})")
+        return local
 
     def _expr(self, term: Term, inst: Any, env: Env, pre: list[str]) -> str:  # noqa: C901, PLR0911 - one case per kind of node
         """A Python expression for the value of ``term``; statements it needs first go in ``pre``."""
@@ -1283,6 +1295,18 @@ def goal_variables(goal: Goal) -> list[str]:
             if v != "_" and v not in names:
                 names.append(v)
     return names
+
+
+def _depth(term: Term) -> int:
+    """How deep ``term`` is nested (an atom, a number or a variable is 0), worked out without recursion."""
+    deepest = 0
+    stack = [(term, 0)]
+    while stack:
+        t, d = stack.pop()
+        deepest = max(deepest, d)
+        if isinstance(t, Compound):
+            stack.extend((a, d + 1) for a in t.args)
+    return deepest
 
 
 def _names(v: Val) -> Iterator[str]:

@@ -92,20 +92,16 @@ _ARITH_PREDICATES = frozenset({"is/2", "</2", ">/2", "=</2", ">=/2", "=:=/2", "=
 
 def _bad_expression(term: Term, functions: frozenset[str]) -> str | None:
     """Why ``term`` cannot be evaluated, or ``None`` if it may be (variables may be bound)."""
-    if isinstance(term, Var) or (isinstance(term, int | float) and not isinstance(term, bool)):
-        return None
-    if isinstance(term, Atom):
-        if f"{term.name}/0" in functions:
-            return None
-        return f"{term} is not a number or an arithmetic constant"
-    if isinstance(term, Compound):
-        ind = f"{term.functor}/{len(term.args)}"
-        if ind not in functions:
-            return f"unknown arithmetic function {ind}"
-        for a in term.args:
-            why = _bad_expression(a, functions)
-            if why is not None:
-                return why
+    stack = [term]
+    while stack:  # left to right, without recursion: an expression may be nested deep
+        t = stack.pop()
+        if isinstance(t, Atom) and f"{t.name}/0" not in functions:
+            return f"{t} is not a number or an arithmetic constant"
+        if isinstance(t, Compound):
+            ind = f"{t.functor}/{len(t.args)}"
+            if ind not in functions:
+                return f"unknown arithmetic function {ind}"
+            stack.extend(reversed(t.args))
     return None
 
 

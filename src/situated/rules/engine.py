@@ -870,6 +870,7 @@ _HELPERS: dict[str, Any] = {
     "_ik": index_key,
     "_ground": is_ground,
     "_num": _num,
+    "_eval": lambda t: _num(t, "the expression"),
     "_unbound": _unbound,
     "_nofun": _nofun,
     "_inst": _inst,
