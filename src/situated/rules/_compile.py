@@ -22,9 +22,9 @@ on a trail, undone on backtracking. A predicate that is not recursive is
 written out at its call (inlined), so most queries are one function.
 
 The fluent predicates (``val``, ``was`` and ``assign``, see
-:mod:`situated.rules.engine`) read the fluent store; ``val`` and ``assign``
-at the current tick first ask the engine to derive that fluent's
-assignments (``_ensure``).
+:mod:`situated.rules.engine`) read the fluent store (:meth:`Code._fluent`);
+``val`` and ``assign`` at the current tick first call the function deriving
+that fluent's assignments at the tick, once (:meth:`Code.ensurer`).
 
 No program text becomes code: atoms and numbers enter the source as Python
 literals (``repr``), other constants through the table ``K``, and every name

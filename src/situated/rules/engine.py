@@ -1,8 +1,9 @@
 """The engine: a rule program run tick by tick, with the seed's fluents.
 
-The seed ("Axiomatizing a Controller") defines three predicates on fluents,
-and this module is where they are evaluated (:meth:`Engine._ensure` and the
-fluent goals of :mod:`situated.rules._compile`):
+The seed ("Axiomatizing a Controller") defines three predicates on fluents.
+The compiler writes them out (:meth:`situated.rules._compile.Code.ensurer`
+derives a fluent at the current tick, :meth:`~situated.rules._compile.Code._fluent`
+reads the store, :mod:`situated.rules.fluents` holds it) as:
 
 - ``assign(F, V, T)`` holds when a clause for it proves it at ``T``, or
   when ``V`` was entered as an input for ``F`` at ``T``;
