@@ -286,3 +286,14 @@ def test_rules_simulate_windows_print_the_whole_runs_lines(capsys):
     whole = capsys.readouterr().out.splitlines()
     assert main(["rules", "simulate", program, "--from", "120", "--to", "160", *show]) == 0
     assert capsys.readouterr().out.splitlines() == whole[120:161]
+
+
+@pytest.mark.parametrize("times", [100, 1000])
+def test_long_plans_run_under_the_rule_layers(capsys, times):
+    """`situated run --controller rules` takes the default plan repeated 100 and 1,000 times."""
+    plan = ",".join(["o109", "storage", "o109", "o103"] * times)
+    args = ["run", "--json", "--no-plot", "--plan", plan, "--steps", "600"]
+    assert main([*args, "--controller", "rules"]) == 0
+    rules = json.loads(capsys.readouterr().out)
+    assert main([*args, "--controller", "python"]) == 0
+    assert rules == json.loads(capsys.readouterr().out)
