@@ -531,16 +531,6 @@ class Code:
         k = self.const(key)
         fn = _Fn(f"def {name}():", ["a1", "d", "V"], generator=False)
         self._pending.append(fn)
-        fn.add(0, f"s = DN.get({k})")
-        fn.add(0, "if s is not None:")
-        fn.add(1, "if s: return")
-        fn.add(1, f"raise _cycle({k})")
-        fn.add(0, f"DN[{k}] = False")
-        fn.add(0, "a1 = M.tick")
-        fn.add(0, "d = 0")
-        fn.add(0, "V = []")
-        fn.add(0, "mk = len(TR)")
-        fn.add(0, "try:")
         start = len(fn.lines)
         for c in self.info.assigns.get(key, []):
             inst = (self.local("i"), c)
@@ -563,14 +553,24 @@ class Code:
             self._unify_all(fn, [(("x", "a1", "i"), time)], {}, 1, after_head)
         if len(fn.lines) == start:
             fn.add(1, "pass")
+        self._drain()
+        written = fn.lines[start:]
+        binds = any(_BINDS.search(line) for line in written)
+        head = [f"s = DN.get({k})", "if s is not None:", "    if s: return", f"    raise _cycle({k})"]
+        head += [f"DN[{k}] = False", "a1 = M.tick", "V = []"]
+        head += ["d = 0"] if any(_USES_D.search(line) for line in written) else []
+        head += ["mk = len(TR)"] if binds else []
+        fn.lines[start:] = ["    " + line for line in [*head, "try:"]]
+        fn.lines += written
         fn.add(0, "except BaseException:")
         fn.add(1, f"del DN[{k}]")
-        fn.add(1, "_undo(TR, mk)")
+        if binds:
+            fn.add(1, "_undo(TR, mk)")
         fn.add(1, "raise")
-        fn.add(0, "if len(TR) > mk: _undo(TR, mk)")
+        if binds:
+            fn.add(0, "if len(TR) > mk: _undo(TR, mk)")
         fn.add(0, f"if V: _store({k}, V)")
         fn.add(0, f"DN[{k}] = True")
-        self._drain()
         return name
 
     # -- functions ------------------------------------------------------------------
