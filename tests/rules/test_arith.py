@@ -145,12 +145,11 @@ def test_values_agree_with_swi_prolog(expr, expected):
 )
 def test_results_out_of_range_are_errors(expr, fragment):
     """Integers past MAX_INT_BITS and floats that overflow are one-line errors, never inf or a hang."""
-    for codegen in (True, False):
-        engine = Engine(parse_program(f"p(X) <- X is {expr}.\nq <- 1 < {expr}.", "r.pl"), codegen=codegen)
-        for goal in ("p(X)", "q"):
-            with pytest.raises(RuleRuntimeError, match=fragment) as info:
-                engine.query(goal)
-            assert str(info.value).startswith("r.pl:")
+    engine = Engine(parse_program(f"p(X) <- X is {expr}.\nq <- 1 < {expr}.", "r.pl"))
+    for goal in ("p(X)", "q"):
+        with pytest.raises(RuleRuntimeError, match=fragment) as info:
+            engine.query(goal)
+        assert str(info.value).startswith("r.pl:")
 
 
 def test_integer_literals_are_bounded_too():

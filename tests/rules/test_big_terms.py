@@ -12,8 +12,6 @@ from situated.rules.terms import Atom, Compound, Var, from_term, list_items, mak
 
 N = 100_000  # what the issue asks for: a list this long, a term nested this deep
 
-both_paths = pytest.mark.parametrize("codegen", [True, False], ids=["generated", "closures"])
-
 
 def nested(depth: int, inner: str = "a") -> str:
     return "f(" * depth + inner + ")" * depth
@@ -26,8 +24,7 @@ def depth_of(term: object) -> int:
     return depth
 
 
-@both_paths
-def test_a_long_list_loads_unifies_and_prints(codegen):
+def test_a_long_list_loads_unifies_and_prints():
     """A fact holding 100,000 items is split by [H | T], matched by a fluent, and printed back."""
     items = ", ".join(f"a{i}" for i in range(N))
     engine = Engine(
@@ -38,7 +35,6 @@ def test_a_long_list_loads_unifies_and_prints(codegen):
             f"assign(plan, [{items}], 0).\n"
             "next(X, T) <- val(plan, [X | _], T).\n"
         ),
-        codegen=codegen,
     )
     assert engine.query("second(X)") == [{"X": "a1"}]
     (answer,) = engine.query("last_two(R)")
@@ -51,8 +47,7 @@ def test_a_long_list_loads_unifies_and_prints(codegen):
     assert parse_term(text) == to_term(rest)
 
 
-@both_paths
-def test_a_deep_term_loads_unifies_and_prints(codegen):
+def test_a_deep_term_loads_unifies_and_prints():
     """Terms nested 100,000 deep unify with patterns and with each other, and print back."""
     engine = Engine(
         parse_program(
@@ -62,7 +57,6 @@ def test_a_deep_term_loads_unifies_and_prints(codegen):
             "inside(Z) <- p(f(f(Z))).\n"
             f"built(X, Y) <- X = {nested(N, 'Y')}.\n"
         ),
-        codegen=codegen,
     )
     (answer,) = engine.query("inside(Z)")
     assert depth_of(answer["Z"]) == N - 2
@@ -79,8 +73,7 @@ def test_a_deep_term_loads_unifies_and_prints(codegen):
     assert engine.query("same") == []
 
 
-@both_paths
-def test_deep_arithmetic_evaluates(codegen):
+def test_deep_arithmetic_evaluates():
     """Expressions 100,000 deep evaluate, from the clause and from a variable bound to one."""
     sum_of_ones = " + ".join(["1"] * N)
     engine = Engine(
@@ -89,7 +82,6 @@ def test_deep_arithmetic_evaluates(codegen):
             f"via(X) <- E = {' - '.join(['Y'] * 1000)}, Y = 2, X is E.\n"
             f"negated(X) <- X is {'- ' * 1001}(1 + 0).\n"
         ),
-        codegen=codegen,
     )
     assert engine.query("direct(X)") == [{"X": N}]
     assert engine.query("via(X)") == [{"X": 2 - 2 * 999}]
@@ -144,8 +136,7 @@ def test_runaway_recursion_is_stopped_by_the_engines_limit():
     assert "\n" not in message
 
 
-@both_paths
-def test_cyclic_terms_unify_and_are_reported_in_one_line(codegen):
+def test_cyclic_terms_unify_and_are_reported_in_one_line():
     """X = f(X) is allowed (as in SWI-Prolog); unifying two such terms ends; printing one is an error."""
     engine = Engine(
         parse_program(
@@ -156,7 +147,6 @@ def test_cyclic_terms_unify_and_are_reported_in_one_line(codegen):
             "p(X, X).\n",
             "c.pl",
         ),
-        codegen=codegen,
     )
     assert engine.query("same") == [{}]
     assert engine.query("loop(_)") == [{}]

@@ -15,6 +15,15 @@ choices where Prologs differ:
   float. With a float, both are floating-point powers.
 - ``integer`` and ``round`` round half away from zero; ``truncate`` rounds
   toward zero.
+- ``^`` and ``**`` of an integer and a negative integer are floats
+  (``2 ^ -1 =:= 0.5``), except for the bases 1 and -1, as in SWI-Prolog.
+- ``min`` and ``max`` of an integer and a float that are equal give the float.
+- A float that overflows (or is not a number) is an error, where Python
+  would give ``inf`` or ``nan``; so is an integer product or power of more
+  than :data:`MAX_INT_BITS` bits (sums grow a bit a step, and integer
+  literals are bounded too). Each result of ``is`` and each computed side
+  of a comparison is checked; expressions too large to be written out as
+  Python run on :func:`evaluate`, which checks every step.
 """
 
 from __future__ import annotations
@@ -26,14 +35,31 @@ from typing import Any
 from situated.rules._runtime import Ref
 from situated.rules.terms import Atom, Compound, Term
 
-__all__ = ["ArithError", "evaluate", "function_names", "is_expression_functor"]
-
-Env = list[Any]
-Expr = Callable[[Env], Any]
+__all__ = [
+    "MAX_INT_BITS",
+    "ArithError",
+    "bad_result",
+    "checked",
+    "error_message",
+    "evaluate",
+    "function_names",
+    "is_expression_functor",
+]
 
 
 class ArithError(Exception):
     """An expression cannot be evaluated; the caller adds where it was."""
+
+
+def error_message(e: Exception) -> str:
+    """What went wrong, for an :class:`ArithError` or an error Python's arithmetic raised."""
+    if isinstance(e, ZeroDivisionError):
+        return "division by zero"
+    if isinstance(e, OverflowError) and "range" in str(e):
+        return "float overflow"
+    if isinstance(e, ValueError) and "domain" in str(e):
+        return "undefined: an argument outside the function's domain"
+    return str(e)
 
 
 def _divide(a: Any, b: Any) -> Any:
@@ -50,13 +76,37 @@ def _mod(a: Any, b: Any) -> Any:
     return a % b
 
 
-_MAX_BITS = 1 << 20  # an integer power bigger than this would take seconds to compute
+MAX_INT_BITS = 8192
+"""The largest integer is below ``2 ** MAX_INT_BITS`` in size (2,467 digits).
+
+Bigger ones are an evaluation error (SWI-Prolog raises a resource error only
+when memory runs out): ``X is 2 ^ 1000000`` would take seconds and megabytes.
+"""
+
+
+def _too_big(n: int) -> ArithError:
+    return ArithError(f"integer overflow: the result has {n.bit_length()} bits (at most {MAX_INT_BITS})")
 
 
 def _int_power(a: int, b: int) -> int:
-    if a.bit_length() * b > _MAX_BITS:
-        raise ArithError(f"{a} ^ {b} is too large")
-    return int(a**b)
+    if a in {0, 1}:
+        return a
+    if a == -1:
+        return 1 if b % 2 == 0 else -1
+    if (a.bit_length() - 1) * b > MAX_INT_BITS:
+        raise ArithError(f"integer overflow: {a} ^ {b} has more than {MAX_INT_BITS} bits")
+    r: int = a**b
+    if r.bit_length() > MAX_INT_BITS:
+        raise _too_big(r)
+    return r
+
+
+def _negative_power(a: int, b: int) -> Any:
+    if a in {1, -1}:
+        return 1 if a == 1 or b % 2 == 0 else -1  # stays an integer, as in SWI-Prolog
+    if a == 0:
+        raise ArithError("division by zero in ^")
+    return _float_power(float(a), b)
 
 
 def _float_power(a: Any, b: Any) -> float:
@@ -67,18 +117,41 @@ def _float_power(a: Any, b: Any) -> float:
 
 def _caret(a: Any, b: Any) -> Any:
     if type(a) is int and type(b) is int:
-        if b < 0:
-            if a in {1, -1}:
-                return a**b
-            raise ArithError(f"{a} ^ {b}: a negative exponent needs a float (use **)")
-        return _int_power(a, b)
+        return _int_power(a, b) if b >= 0 else _negative_power(a, b)
     return _float_power(a, b)
 
 
-def _star_star(a: Any, b: Any) -> Any:
-    if type(a) is int and type(b) is int and b >= 0:
-        return _int_power(a, b)
-    return _float_power(a, b)
+_star_star = _caret  # the same in SWI-Prolog without rationals
+
+
+def _min(a: Any, b: Any) -> Any:
+    if a < b:
+        return a
+    if b < a:
+        return b
+    return b if type(b) is float else a  # equal: the float, as in SWI-Prolog
+
+
+def _max(a: Any, b: Any) -> Any:
+    if a > b:
+        return a
+    if b > a:
+        return b
+    return b if type(b) is float else a
+
+
+def _bad_float(x: float) -> ArithError:
+    return ArithError("float overflow" if x == x else "undefined: not a number")  # noqa: PLR0124 - nan is not equal to itself
+
+
+def checked(x: Any) -> Any:
+    """``x``, an arithmetic result, if it is a finite float or an integer within :data:`MAX_INT_BITS`."""
+    if type(x) is float:
+        if x - x != 0.0:
+            raise _bad_float(x)
+    elif type(x) is int and x.bit_length() > MAX_INT_BITS:
+        raise _too_big(x)
+    return x
 
 
 def _round_half_away(x: Any) -> int:
@@ -87,6 +160,15 @@ def _round_half_away(x: Any) -> int:
     f = math.floor(abs(x))
     r = f + 1 if abs(x) - f >= 0.5 else f
     return int(math.copysign(r, x)) if r else 0
+
+
+def bad_result(x: Any) -> ArithError:
+    """The error for a result :func:`checked` refuses."""
+    try:
+        checked(x)
+    except ArithError as e:
+        return e
+    return ArithError(f"bad result {x!r}")
 
 
 def _check_float(x: Any) -> float:
@@ -103,8 +185,8 @@ _BINARY: dict[str, Callable[[Any, Any], Any]] = {
     "**": _star_star,
     "atan2": math.atan2,
     "atan": math.atan2,
-    "min": min,
-    "max": max,
+    "min": _min,
+    "max": _max,
 }
 _UNARY: dict[str, Callable[[Any], Any]] = {
     "-": lambda a: -a,
@@ -142,29 +224,75 @@ def _apply(name: str, fn: Callable[..., Any], args: list[Any]) -> Any:
     except ZeroDivisionError:
         raise ArithError(f"division by zero in {name}") from None
     except (ArithmeticError, ValueError) as e:
-        raise ArithError(f"{name}/{len(args)}: {e}") from None
+        raise ArithError(f"{name}/{len(args)}: {error_message(e)}") from None
 
 
-def evaluate(t: Any) -> Any:
-    """The value of a runtime term read as an expression (a variable bound to ``X + 1``, say)."""
-    while type(t) is Ref:
-        if t.ref is None:
-            raise ArithError("a variable is unbound")
-        t = t.ref
-    tt = type(t)
-    if tt is int or tt is float:
-        return t
-    if tt is str:
-        if t in _CONSTANTS:
-            return _CONSTANTS[t]
-        raise ArithError(f"expected a number, got {t}")
-    if tt is tuple:
-        name, args = t[0], [evaluate(a) for a in t[1:]]
-        table: dict[str, Callable[..., Any]] = _UNARY if len(args) == 1 else _BINARY
-        if len(args) <= 2 and name in table:
-            return _apply(name, table[name], args)
-        raise ArithError(f"unknown arithmetic function {name}/{len(args)}")
-    raise ArithError(f"expected a number, got {t!r}")
+def evaluate(t: Any) -> Any:  # noqa: C901, PLR0912 - one branch per kind of term
+    """The value of a runtime term read as an expression (a variable bound to ``X + 1``, say).
+
+    Post-order with an explicit stack, so expressions of any depth evaluate;
+    a variable bound to a term containing itself (``X = X + 1``) is an error.
+    """
+    values: list[Any] = []
+    inside: set[int] = set()  # the variables whose values are being evaluated
+    stack: list[Any] = [t]
+    while stack:
+        t = stack.pop()
+        tt = type(t)
+        if tt is _Apply:
+            args = values[-t.arity :]
+            del values[-t.arity :]
+            values.append(checked(_apply(t.name, t.fn, args)))
+            continue
+        if tt is _Leave:
+            inside.discard(t.ref)
+            continue
+        if tt is Ref:
+            r = t.ref
+            if r is None:
+                raise ArithError("a variable is unbound")
+            if type(r) is tuple or type(r) is Ref:
+                if id(t) in inside:
+                    raise ArithError("a cyclic term is not an expression")
+                inside.add(id(t))
+                stack.append(_Leave(id(t)))
+            stack.append(r)
+        elif tt is int or tt is float:
+            values.append(t)
+        elif tt is str:
+            if t not in _CONSTANTS:
+                raise ArithError(f"expected a number, got {t}")
+            values.append(_CONSTANTS[t])
+        elif tt is tuple:
+            name, n = t[0], len(t) - 1
+            table: dict[str, Callable[..., Any]] = _UNARY if n == 1 else _BINARY
+            if n > 2 or name not in table:
+                raise ArithError(f"unknown arithmetic function {name}/{n}")
+            stack.append(_Apply(name, table[name], n))
+            stack.extend(reversed(t[1:]))
+        else:
+            raise ArithError(f"expected a number, got {t!r}")
+    return values[0]
+
+
+class _Apply:
+    """A step of :func:`evaluate`: apply a function to the last values."""
+
+    __slots__ = ("arity", "fn", "name")
+
+    def __init__(self, name: str, fn: Callable[..., Any], arity: int) -> None:
+        self.name = name
+        self.fn = fn
+        self.arity = arity
+
+
+class _Leave:
+    """A step of :func:`evaluate`: a variable's value is evaluated."""
+
+    __slots__ = ("ref",)
+
+    def __init__(self, ref: int) -> None:
+        self.ref = ref
 
 
 # -- for the compiler (situated.rules._compile), which writes expressions out as Python
@@ -185,7 +313,7 @@ def _fold(term: Term) -> Any:  # noqa: PLR0911 - one return per kind of term
         if fn is None or any(v is None for v in values):
             return None
         try:
-            return _apply(term.functor, fn, values)
+            return checked(_apply(term.functor, fn, values))
         except ArithError:
             return None
     return None

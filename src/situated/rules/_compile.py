@@ -103,6 +103,11 @@ _CALLS = re.compile(r"[A-Za-z0-9_\]]\(|\bK\[")  # an expression that calls a fun
 _USES_D = re.compile(r"\bd\b")
 _BINDS = re.compile(r"_unify\(|Ref\(\)|_fg\(|_inst\(|\b[pc]\d+\(")  # code that may bind variables
 _DEEP = 60  # an arithmetic expression nested deeper is evaluated at run time, not written out
+# Written out, an expression's integers are checked only at the end: with at
+# most this many products of integers within MAX_INT_BITS, the largest
+# intermediate one has at most 2 ** 6 times as many bits.
+_INLINE_PRODUCTS = 6
+_PRODUCTS = frozenset({"*", "^", "**"})
 _UNROLL = 4  # a predicate of at most this many facts of the program is matched at compile time
 
 Val: TypeAlias = tuple[Any, ...]
@@ -1019,16 +1024,34 @@ class Code:
     def _arith(
         self, fn: _Fn, goal: Call, terms: list[Term], inst: Any, env: Env, ind: int, op: str = ""
     ) -> str:
-        """Evaluate ``terms`` (one, or two compared by ``op``) into a new local; its name."""
+        """Evaluate ``terms`` (one, or two compared by ``op``) into a new local; its name.
+
+        Each computed value is checked as SWI-Prolog checks it: a float that
+        overflowed or is not a number, or an integer product too large, is an
+        error. An expression too deep, or with too many products to bound its
+        integers, is evaluated at run time instead, checking every step.
+        """
         pre: list[str] = []
-        exprs = [
-            self._expr(t, inst, env, pre) if _depth(t) <= _DEEP else self._evaluated(t, inst, env, pre)
-            for t in terms
-        ]
+        sides: list[str] = []
+        checks: list[str] = []
+        for t in terms:
+            if _depth(t) > _DEEP or _products(t) > _INLINE_PRODUCTS:
+                sides.append(self._evaluated(t, inst, env, pre))
+                continue
+            e = self._expr(t, inst, env, pre)
+            if isinstance(t, Compound):
+                side = self.local("s")
+                pre.append(f"{side} = {e}")
+                bits = _products(t) > 0 or bool(_CALLS.search(e))
+                big = f" or type({side}) is int and {side}.bit_length() > {_arith.MAX_INT_BITS}"
+                size = big if bits else ""
+                checks.append(f"if {side} - {side}{size}: raise _ABAD({side})")
+                e = side
+            sides.append(e)
         out = self.local("x")
-        value = f"{exprs[0]} {op} {exprs[1]}" if op else exprs[0]
+        value = f"{sides[0]} {op} {sides[1]}" if op else sides[0]
+        pre.extend(checks)
         if not pre and not _CALLS.search(value):
-            # Only + - * and % by a number other than 0, on numbers: nothing can go wrong.
             fn.add(ind, f"{out} = {value}")
             return out
         w = self.at(inst[1], goal, goal.indicator)
@@ -1052,7 +1075,7 @@ class Code:
         """A Python expression for the value of ``term``; statements it needs first go in ``pre``."""
         value = _arith._fold(term)  # noqa: SLF001 - arithmetic's own constant folding
         if value is not None:
-            return f"({value!r})" if math.isfinite(value) else self.const(value)
+            return f"({value!r})" if type(value) is int or math.isfinite(value) else self.const(value)
         if isinstance(term, Var):
             v = self._resolve(("f", (inst[0], term.name)), env) if term.name != "_" else ("f", None)
             if v[0] == "c" and type(v[1]) in {int, float}:
@@ -1295,6 +1318,17 @@ def goal_variables(goal: Goal) -> list[str]:
             if v != "_" and v not in names:
                 names.append(v)
     return names
+
+
+def _products(term: Term) -> int:
+    """How many multiplications and powers ``term`` has (they may grow integers past any bound)."""
+    count, stack = 0, [term]
+    while stack:
+        t = stack.pop()
+        if isinstance(t, Compound):
+            count += t.functor in _PRODUCTS and len(t.args) == 2
+            stack.extend(t.args)
+    return count
 
 
 def _depth(term: Term) -> int:

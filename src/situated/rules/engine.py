@@ -440,6 +440,7 @@ class Engine:
         if derivers is None:
             code = self._code
             derivers = self._derivers = [(k, self._function(code.ensurer(k))) for k in self._info.assigns]
+        key = None
         try:
             for key, derive in derivers:
                 if not done.get(key):
@@ -447,7 +448,11 @@ class Engine:
         except RecursionError as e:
             raise self._recursion_error(e) from None
         except CyclicTermError:
-            raise _cyclic() from None
+            clause = self._info.assigns[key][0]
+            fluent = format_term(to_surface(key))
+            message = f"assign({fluent}, _, {self._m.tick}): the value is a cyclic term"
+            message += " (a variable bound to a term containing it)"
+            raise RuleRuntimeError(clause.source, clause.line, clause.column, message) from None
 
     def derive_assignments(self) -> list[tuple[object, object]]:
         """Derive the current tick (as :meth:`derive`); every assignment derived at it, as Python values.
@@ -544,7 +549,7 @@ class Engine:
 
     def _arith_error(self, w: int, e: Exception) -> RuleRuntimeError:
         where = self._code.where[w]
-        message = "division by zero" if isinstance(e, ZeroDivisionError) else str(e)
+        message = _arith.error_message(e)
         return RuleRuntimeError(
             where.source,
             where.line,
@@ -881,4 +886,5 @@ _HELPERS: dict[str, Any] = {
     "_py": to_python,
     "_res": resolve,
     "_AE": (_arith.ArithError, ArithmeticError, ValueError),
+    "_ABAD": _arith.bad_result,
 }
