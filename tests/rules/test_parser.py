@@ -58,7 +58,13 @@ def test_comments_are_ignored():
         ("1 + 2 * 3", "+(1, *(2, 3))"),
         ("1 - 2 - 3", "-(-(1, 2), 3)"),
         ("2 ^ 3 ^ 2", "^(2, ^(3, 2))"),
-        ("-2 ^ 2", "-(^(2, 2))"),
+        ("-2 ^ 2", "^(-2, 2)"),
+        ("- 2 ^ 2", "-(^(2, 2))"),
+        ("- 1", "-(1)"),
+        ("-(1)", "-(1)"),
+        ("-(1, 2)", "-(1, 2)"),
+        ("a-(1)", "-(a, 1)"),
+        ("+(1, 2) * 3", "*(+(1, 2), 3)"),
         ("a * b mod c", "mod(*(a, b), c)"),
         ("(G - C + 540) mod 360 - 180 > 11", ">(-(mod(+(-(G, C), 540), 360), 180), 11)"),
         ("X is Y + 1", "is(X, +(Y, 1))"),
@@ -66,7 +72,11 @@ def test_comments_are_ignored():
     ],
 )
 def test_operator_precedence(text, expected):
-    """Operators bind as in Prolog: ^ tighter than * / mod, tighter than + -, then comparisons."""
+    """Operators bind as in Prolog: ^ tighter than * / mod, tighter than + -, then comparisons.
+
+    As in SWI-Prolog, "-" directly before a digit makes a negative number, and an
+    operator directly before "(" is a functor.
+    """
 
     def canonical(t):
         if isinstance(t, Compound):

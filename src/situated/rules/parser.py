@@ -76,9 +76,11 @@ _MAX_DIGITS = int(MAX_INT_BITS * 0.30103) + 1  # decimal digits of the largest i
 
 _WS = r"[ \t\r\n\f\v]*"
 _QUOTED = r"'(?:[^'\\\n]|\\[^\n])*'"
-# One match a token, the white space before it included. A name directly
-# followed by "(" (white space allowed, as before) is one token, a functor, and
-# so is "[]": the reader then never needs to look ahead.
+# One match a token, the white space before it included. A name followed by
+# "(" (white space allowed) is one token, a functor, and so is "[]": the reader
+# then never needs to look ahead. An operator directly followed by "(" is an
+# sfunctor: a functor where an operand is expected (-(1) is the compound, and
+# +(1, 2) is 1 + 2, as in SWI-Prolog), else the operator and a "(".
 _TOKEN = re.compile(
     rf"""{_WS}(?:
      (?P<comment>%[^\n]*)
@@ -88,6 +90,7 @@ _TOKEN = re.compile(
     |(?P<int>[0-9]+)
     |(?P<var>[A-Z_][A-Za-z0-9_]*)
     |(?P<functor>(?!(?:is|mod)\b)[a-z][A-Za-z0-9_]*){_WS}\(
+    |(?P<sfunctor>(?:\\\+|=:=|=\\=|\\=|=<|>=|\*\*|[-+*/^=<>~;]|is|mod)\()
     |(?P<name>[a-z][A-Za-z0-9_]*)
     |(?P<qfunctor>{_QUOTED}){_WS}\(
     |(?P<quoted>{_QUOTED})
@@ -487,6 +490,12 @@ class _Reader:
                     frame.name = text if kind == "functor" else _unquote(text)
                     frames.append(frame)
                     continue
+                if kind == "sfunctor":
+                    frame = _Frame(_ARGS, 999, token[2])
+                    name = token[1][:-1]
+                    frame.name = "\\+" if name == "~" else name
+                    frames.append(frame)
+                    continue
                 if kind == "name":
                     t: Any = Atom(token[1])
                 elif kind == "var":
@@ -505,6 +514,11 @@ class _Reader:
                     frame = _Frame(_PAREN, 1200, token[2])
                     frames.append(frame)
                     continue
+                elif kind == "-" and self.text[token[2] + 1 : token[2] + 2] in _DIGITS:
+                    # "-" directly before a number is part of it, as in Prolog: -1 is a
+                    # number, and - 1 the compound -(1). So -2 ^ 2 is (-2) ^ 2.
+                    number = self.next()
+                    t = -self._number(number)
                 else:
                     prefix = _PREFIX.get(kind)
                     limit = frame.operators[-1].right_max if frame.operators else frame.max_priority
@@ -533,6 +547,11 @@ class _Reader:
                 if frame.goals:
                     positions[id(made)] = start
                 continue
+            if kind == "sfunctor":  # an operator, then "("
+                symbol = token[1][:-1]
+                self._ahead = ("(", "(", token[2] + len(symbol))
+                token = (symbol, symbol, token[2])
+                kind = symbol
             infix = _INFIX.get(kind)
             if infix is not None and infix[1] <= frame.max_priority and not (kind == "," and fk >= _ARGS):
                 functor, priority, left_max, right_max = infix
@@ -598,12 +617,7 @@ class _Reader:
         while operators and operators[-1].right_max < priority:
             op = operators.pop()
             if op.left is _NONE:
-                value = frame.value()
-                if op.functor == "-" and type(value) in {int, float}:
-                    term: Any = -value  # type: ignore[operator]
-                else:
-                    term = Compound(op.functor, (value,))
-                frame.term, frame.chain = term, None
+                frame.term, frame.chain = Compound(op.functor, (frame.value(),)), None
             elif op.functor == TUPLE:
                 chain = frame.chain if frame.chain is not None else [frame.value()]
                 chain.append(_chain_value(op))
@@ -643,7 +657,10 @@ class _Reader:
         return int(text)
 
 
-_PLAIN = frozenset({"functor", "var", "int", "float", "quoted", "qfunctor", "nil"})  # tokens as they come
+_DIGITS = frozenset("0123456789")
+_PLAIN = frozenset(
+    {"functor", "sfunctor", "var", "int", "float", "quoted", "qfunctor", "nil"}
+)  # tokens as they come
 _HEAD_STOPS = frozenset({".", *_NECKS})
 _TERM_STOPS = frozenset({".", ""})
 _BODY_STOPS = frozenset({"."})

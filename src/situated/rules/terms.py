@@ -599,7 +599,8 @@ def _parts(term: Compound) -> list[str | tuple[Term, int]]:
         _, left, right = _INFIX[f]
         return [(args[0], left), f" {f} ", (args[1], right)]
     if len(args) == 1 and f in _PREFIX and _priority(term):
-        return ["-" if f == "-" else f"{f} ", (args[0], _PREFIX[f])]
+        # Always with a space: "-(" would read as a functor, "-1" as a number.
+        return [f"{f} ", (args[0], _PREFIX[f])]
     parts += [_atom_text(f), "("]
     for a in args:
         parts += [(a, 999), ", "]
