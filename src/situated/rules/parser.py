@@ -400,6 +400,9 @@ class _Reader:
 
     def goal(self, term: Term, start: int) -> Goal:
         r"""The goal a body term stands for: ``,`` is and, ``;`` or, ``\+`` not, the rest calls."""
+        plain = self._calls(term, start)
+        if plain is not None:
+            return plain
         # Post-order with an explicit stack: (term, depth, goals made so far or -1).
         done: list[Goal] = []
         stack: list[tuple[Term, int, int]] = [(term, 0, -1)]
@@ -433,6 +436,18 @@ class _Reader:
                     self.positions.get(id(t), start), f"syntax error at '{t}': a number is not a goal"
                 )
         return done[0]
+
+    def _calls(self, term: Term, start: int) -> Conj | None:
+        """The usual body, calls joined by ",", made at once; ``None`` for any other."""
+        if not (isinstance(term, Compound) and term.functor == TUPLE and len(term.args) >= 2):
+            return None
+        calls = []
+        for t in term.args:
+            if not (isinstance(t, Atom | Var) or (isinstance(t, Compound) and not _is_control(t))):
+                return None
+            line, column = self.where(self.positions.get(id(t), start))
+            calls.append(Call(t, line, column))
+        return Conj(tuple(calls))
 
     def _combine(self, term: Compound, goals: list[Goal]) -> Goal:
         if term.functor == TUPLE:
