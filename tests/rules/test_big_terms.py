@@ -202,3 +202,10 @@ def test_a_long_program_of_long_clauses_reads():
     body = program.clauses[-1].body
     assert len(body.goals) == 201  # type: ignore[union-attr]
     assert body.goals[-1].term.args[1] == make_list([1] * 200)  # type: ignore[union-attr]
+
+
+def test_a_long_body_of_calls_with_several_answers_runs():
+    """A body of 300 calls, each with two answers, runs (generated code nests no more than Python allows)."""
+    calls = ", ".join("p(X)" for _ in range(300))
+    engine = Engine(parse_program(f"q(X) <- X = 1, {calls}.\np(_).\np(1).\n"))
+    assert engine.compile_query("q(X)").first() == {"X": 1}
