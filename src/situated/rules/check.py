@@ -57,10 +57,16 @@ def companions(path: str | Path) -> list[Path]:
     only a part of a program (one that calls predicates another file defines)
     says so there, and ``situated rules check`` checks them together.
     """
+    from situated._files import read_input
+    from situated.errors import SituatedError
+    from situated.rules.parser import MAX_FILE_BYTES
+
     path = Path(path)
     try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError):
+        # Read as the parser reads it: a regular file only (a FIFO would block), bounded.
+        data = read_input(path, what="rule file", limit=MAX_FILE_BYTES, decode=False)
+        lines = data.decode("utf-8").splitlines()
+    except (SituatedError, UnicodeDecodeError):
         return []  # reading it is load_program's to report
     out = []
     for line in lines:
