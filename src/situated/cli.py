@@ -331,6 +331,7 @@ def run(
             middle=scenario.middle,
             middle_period=middle_period,
             top_period=top_period * middle_period,
+            script=scenario.script,
         )
     # A run keeps only what its outputs need: its events, the path for the plot, the trace written
     # as it goes. The animation draws the middle layer's goal too, so it keeps the traces.
@@ -470,6 +471,7 @@ def _rule_robot(
         middle=scenario.middle,
         middle_period=middle_period,
         top_period=top_period * middle_period,
+        script=scenario.script,
     )
     return top, own_plan if own_plan is not None else plan
 

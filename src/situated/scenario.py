@@ -25,12 +25,12 @@ expanded; coordinates and distances are at most
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Final
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from situated._files import read_input
 from situated._yaml import load_yaml
@@ -38,6 +38,23 @@ from situated.delivery import BodyConfig, MiddleConfig
 from situated.errors import SituatedError
 from situated.geometry import Point, Segment
 from situated.world import MAX_COORDINATE, MAX_DISTANCE, MAX_LOCATIONS, MAX_WALLS, Pose, World
+from situated.world_script import (
+    MAX_EVENTS,
+    MAX_TICK,
+    AddLocation,
+    AddObstacle,
+    AddWall,
+    FollowPath,
+    MoveLocation,
+    MoveWall,
+    RemoveLocation,
+    RemoveObstacle,
+    RemoveWall,
+    ScriptEvent,
+    WorldEdit,
+    WorldScript,
+    check_script,
+)
 
 __all__ = [
     "MAX_GIVE_UP_AFTER",
@@ -60,6 +77,8 @@ Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE, allow
 Distance = Annotated[float, Field(ge=0, le=MAX_DISTANCE, allow_inf_nan=False)]
 Degrees = Annotated[float, Field(ge=0, le=360, allow_inf_nan=False)]
 XY = tuple[Coordinate, Coordinate]
+Tick = Annotated[int, Field(ge=1, le=MAX_TICK, strict=True)]
+Name = Annotated[str, Field(min_length=1)]
 
 
 class _Strict(BaseModel):
@@ -90,6 +109,127 @@ class _Controller(_Strict):
     give_up_after: Annotated[int, Field(ge=1, le=MAX_GIVE_UP_AFTER, strict=True)] | None = 200
 
 
+class _NewWall(_Strict):
+    id: Name
+    wall: tuple[XY, XY]
+
+
+class _WallMove(_Strict):
+    id: Name
+    to: tuple[XY, XY]
+
+
+class _NewLocation(_Strict):
+    name: Name
+    position: XY
+
+
+class _LocationMove(_Strict):
+    name: Name
+    to: XY
+
+
+class _Id(_Strict):
+    id: Name
+
+
+class _Name(_Strict):
+    name: Name
+
+
+class _NamedObstacle(_Strict):
+    name: Name
+    corners: list[XY] = Field(min_length=2)
+
+
+class _Follow(_Strict):
+    name: Name
+    path: list[XY] = Field(min_length=1)
+    speed: Distance
+    back_and_forth: bool = False
+
+
+_EDIT_KEYS: Final = (
+    "add_wall",
+    "move_wall",
+    "remove_wall",
+    "add_obstacle",
+    "remove_obstacle",
+    "add_location",
+    "move_location",
+    "remove_location",
+    "follow",
+)
+
+
+class _Event(_Strict):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+    at: Tick | None = None
+    every: Tick | None = None
+    from_: Tick | None = Field(None, alias="from")
+    until: Tick | None = None
+    add_wall: _NewWall | None = None
+    move_wall: _WallMove | None = None
+    remove_wall: _Id | None = None
+    add_obstacle: _NamedObstacle | None = None
+    remove_obstacle: _Name | None = None
+    add_location: _NewLocation | None = None
+    move_location: _LocationMove | None = None
+    remove_location: _Name | None = None
+    follow: _Follow | None = None
+
+    @model_validator(mode="after")
+    def _one_edit(self) -> _Event:
+        given = [key for key in _EDIT_KEYS if getattr(self, key) is not None]
+        if len(given) != 1:
+            named = f" (got {', '.join(given)})" if given else ""
+            raise ValueError(f"expected exactly one of {', '.join(_EDIT_KEYS)}{named}")
+        repeats = given[0] in {"move_wall", "move_location", "follow"}
+        if self.at is not None and (
+            self.every is not None or self.from_ is not None or self.until is not None
+        ):
+            raise ValueError(
+                "expected either at: (once) or every: with from: and until: (repeating), not both"
+            )
+        if self.every is not None and not repeats:
+            raise ValueError(
+                f"expected at: for {given[0]}: only move_wall, move_location and follow may repeat"
+            )
+        if self.at is None and self.every is None and given[0] != "follow":
+            raise ValueError("expected at: (a tick) or every: (a number of ticks)")
+        if self.until is not None and self.until < (self.from_ or 1):
+            raise ValueError(f"expected until: at or after from: ({self.from_ or 1}), got {self.until}")
+        return self
+
+    def to_event(self) -> ScriptEvent:
+        edit = self._edit()
+        if self.at is not None:
+            return ScriptEvent(edit, self.at)
+        every = self.every if self.every is not None else 1  # a path is followed every tick by default
+        return ScriptEvent(edit, self.from_ or 1, every, self.until)
+
+    def _edit(self) -> WorldEdit:  # noqa: PLR0911 - one return per edit
+        if self.add_wall is not None:
+            return AddWall(self.add_wall.id, Point(*self.add_wall.wall[0]), Point(*self.add_wall.wall[1]))
+        if self.move_wall is not None:
+            return MoveWall(self.move_wall.id, Point(*self.move_wall.to[0]), Point(*self.move_wall.to[1]))
+        if self.remove_wall is not None:
+            return RemoveWall(self.remove_wall.id)
+        if self.add_obstacle is not None:
+            return AddObstacle(self.add_obstacle.name, tuple(Point(*c) for c in self.add_obstacle.corners))
+        if self.remove_obstacle is not None:
+            return RemoveObstacle(self.remove_obstacle.name)
+        if self.add_location is not None:
+            return AddLocation(self.add_location.name, Point(*self.add_location.position))
+        if self.move_location is not None:
+            return MoveLocation(self.move_location.name, Point(*self.move_location.to))
+        if self.remove_location is not None:
+            return RemoveLocation(self.remove_location.name)
+        f = self.follow
+        assert f is not None  # noqa: S101 - _one_edit made sure
+        return FollowPath(f.name, tuple(Point(*p) for p in f.path), f.speed, f.back_and_forth)
+
+
 class _WorldFile(_Strict):
     walls: list[tuple[XY, XY]] = []
     obstacles: list[_Obstacle] = []
@@ -98,6 +238,7 @@ class _WorldFile(_Strict):
     plan: list[str] = []
     robot: _Robot = _Robot()
     controller: _Controller = _Controller()
+    events: list[_Event] = Field([], max_length=MAX_EVENTS)
 
     @field_validator("plan")
     @classmethod
@@ -117,6 +258,8 @@ class Scenario:
     body: BodyConfig
     middle: MiddleConfig
     source: str
+    script: WorldScript = field(default_factory=WorldScript)
+    """The world's timed edits (``events:``); empty for a world that does not change by itself."""
 
 
 def _describe(err: ValidationError, source: str) -> str:
@@ -124,7 +267,8 @@ def _describe(err: ValidationError, source: str) -> str:
     where = ".".join(str(part) for part in first["loc"]) or "(top level)"
     got = first.get("input")
     shown = "" if isinstance(got, dict | list) else f", got {got!r}"
-    return f"{source}: {where}: {first['msg'].lower()}{shown}"
+    msg = first["msg"].lower().removeprefix("value error, ")
+    return f"{source}: {where}: {msg}{shown}"
 
 
 def _check_sizes(spec: _WorldFile, source: str) -> None:
@@ -175,7 +319,11 @@ def parse_scenario(data: Any, source: str) -> Scenario:
         middle = MiddleConfig(**spec.controller.model_dump())
     except SituatedError as err:  # the schema should have caught it; still name the file
         raise SituatedError(f"{source}: {err}") from None
-    return Scenario(world, tuple(spec.plan), body, middle, source)
+    script = WorldScript(tuple(e.to_event() for e in spec.events))
+    problem = check_script(world.walls, world.locations, script)
+    if problem is not None:
+        raise SituatedError(f"{source}: {problem}")
+    return Scenario(world, tuple(spec.plan), body, middle, source, script)
 
 
 def _read(path: Path) -> str:

@@ -5,9 +5,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from situated.world import World
+from situated.world_script import WorldScript
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
 from .middle import MiddleConfig, MiddleLayer, MiddleState, Progress
+from .scripted import ScriptedBody, body_in
 from .top import PlanReport, TopLayer, TopState, plan_finished
 
 __all__ = [
@@ -19,9 +21,11 @@ __all__ = [
     "MiddleState",
     "PlanReport",
     "Progress",
+    "ScriptedBody",
     "Steer",
     "TopLayer",
     "TopState",
+    "body_in",
     "delivery_robot",
     "plan_finished",
 ]
@@ -35,11 +39,15 @@ def delivery_robot(  # noqa: PLR0913 - each number of the robot is a keyword a u
     middle: MiddleConfig | None = None,
     middle_period: int = 1,
     top_period: int = 1,
+    script: WorldScript | None = None,
 ) -> TopLayer:
-    """The three-level delivery robot in ``world``, following ``plan``; returns the top layer."""
+    """The three-level delivery robot in ``world``, following ``plan``; returns the top layer.
+
+    With ``script``, the world changes by its events as the robot runs (see :mod:`situated.world_script`).
+    """
     checked = world.check_plan(plan)
     return TopLayer(
-        MiddleLayer(DeliveryBody(world, body), middle, period=middle_period),
+        MiddleLayer(body_in(world, body, script), middle, period=middle_period),
         checked,
         world.locations,
         period=top_period,

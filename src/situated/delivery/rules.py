@@ -17,9 +17,11 @@ from situated.rules import Engine, Program, RuleError, load_program, parse_progr
 from situated.rules.layer import RuleIO, RuleLayer
 from situated.rules.terms import NIL, Atom, Compound, list_items, to_term
 from situated.world import World
+from situated.world_script import WorldScript
 
-from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
+from .body import BodyConfig, BodyPercept, Steer
 from .middle import NOTHING, MiddleConfig, Progress
+from .scripted import body_in
 from .top import PlanReport
 
 __all__ = [
@@ -275,7 +277,8 @@ def rule_robot(  # noqa: PLR0913 - each part of the robot may be replaced
     middle: MiddleConfig | None = None,
     middle_period: int = 1,
     top_period: int = 1,
+    script: WorldScript | None = None,
 ) -> TopRules:
     """The delivery robot with both controller layers run from rules; returns the top layer."""
-    mid = MiddleRules(DeliveryBody(world, body), middle_program, middle, period=middle_period)
+    mid = MiddleRules(body_in(world, body, script), middle_program, middle, period=middle_period)
     return TopRules(mid, world, plan, top_program, period=top_period)
