@@ -14,7 +14,9 @@ import numpy.typing as npt
 
 from situated.delivery import BodyConfig, MiddleConfig, Steer
 from situated.errors import SituatedError
+from situated.geometry import Segment
 from situated.world import Pose, World
+from situated.world_script import Changes, ScriptPlayer, WorldScript
 
 from . import _kernel as k
 
@@ -32,6 +34,10 @@ _WINDOW_FROM = 1 << 18  # cells; a grid over all walls larger than this covers o
 _MARGIN_CELLS = 128  # cells of grid at least round the robots and their locations, when it does
 _SORT_FROM = 256  # robots; fewer share little, and the sort would cost more than it saves
 _CELL_PER_REACH = 0.5  # cells half the whisker's reach: fewer candidates a query, and more empty cells
+# Room for wall rows beyond those in use, that scripted edits write the cells they touch into; the grid
+# is built afresh once the rows left behind outnumber the live ones.
+_SPARE_SHARE = 4
+_SPARE_FROM = 4096
 
 
 class EventKind(IntFlag):
@@ -159,11 +165,16 @@ class _WorldIndex:
     world: World
     version: int = -1
     wall_table: object = None
-    cells: I64 = field(default_factory=lambda: np.zeros((2, 2), dtype=np.int64))
+    cells: I64 = field(default_factory=lambda: np.zeros((2, 3), dtype=np.int64))
     rows: F64 = field(default_factory=lambda: np.zeros((0, k.N_WALL)))
     grid: tuple[float, float, float, int, int] = (0.0, 0.0, 1.0, 0, 0)
     names: dict[str, int] = field(default_factory=dict)
     """Location name -> global index; append-only, so plans' indices stay valid."""
+    player: ScriptPlayer | None = None
+    segs: dict[str, Segment] = field(default_factory=dict)
+    """The walls the grid holds, by id (kept for a scripted world, to patch the grid)."""
+    move: float = 1.0
+    whisker: float = 1.0
 
 
 def _grid_shape(segs: F64, reach: float, around: F64) -> tuple[float, float, float, int, int]:
@@ -222,7 +233,7 @@ def wall_index(
     grid = _grid_shape(segs, reach, spots)
     ox, oy, cell, nx, ny = grid
     if not nx:
-        return grid, np.zeros((2, 2), dtype=np.int64), np.zeros((0, k.N_WALL))
+        return grid, np.zeros((2, 3), dtype=np.int64), np.zeros((0, k.N_WALL))
     cells, walls, _ = k.build_grid(segs, reach, near, cell, ox, oy, nx, ny)
     return grid, cells, walls
 
@@ -238,12 +249,30 @@ class Batch:
     :meth:`run` (or by :meth:`schedule`); robots see the edit at the next tick.
     """
 
-    def __init__(self, worlds: World | Sequence[World], robots: Sequence[RobotSpec]) -> None:
-        """Prepare ``robots`` in ``worlds``, all at tick 0."""
+    def __init__(
+        self,
+        worlds: World | Sequence[World],
+        robots: Sequence[RobotSpec],
+        scripts: WorldScript | Sequence[WorldScript | None] | None = None,
+    ) -> None:
+        """Prepare ``robots`` in ``worlds``, all at tick 0; ``scripts`` are the worlds' events, if any.
+
+        A script's events are played on its world as a :class:`situated.delivery.ScriptedBody`
+        would play them: those of tick ``t`` before the robots sense at ``t``.
+        """
         self.worlds = (worlds,) if isinstance(worlds, World) else tuple(worlds)
         if not self.worlds:
             raise SituatedError("a batch needs at least one world")
-        self._index = [_WorldIndex(w) for w in self.worlds]
+        if scripts is None or isinstance(scripts, WorldScript):
+            scripts = [scripts] + [None] * (len(self.worlds) - 1)
+        if len(scripts) != len(self.worlds):
+            raise SituatedError(f"{len(scripts)} scripts for {len(self.worlds)} worlds")
+        self._index = [
+            _WorldIndex(w, player=ScriptPlayer(w, sc) if sc else None)
+            for w, sc in zip(self.worlds, scripts, strict=True)
+        ]
+        self._used = 0
+        self._garbage = 0
         self._names: list[str] = []
         self._loc_xy = np.zeros((0, 2))
         self._loc_ok = np.zeros(0, dtype=np.bool_)
@@ -370,6 +399,9 @@ class Batch:
         move = float(fp[:, k.SPEED].max(initial=1.0))
         whisker = float(fp[:, k.WLEN].max(initial=1.0))
         idx.grid, idx.cells, idx.rows = wall_index(idx.world, move, whisker, self._fst[mine][:, [k.X, k.Y]])
+        idx.move, idx.whisker = move, whisker
+        if idx.player is not None:
+            idx.segs = dict(idx.world.walls)
 
     def _join_grids(self) -> None:
         nw = len(self._index)
@@ -387,9 +419,16 @@ class Batch:
             rows.append(idx.rows)
             cells += nx * ny + 1  # and the cell for points outside the grid
             row_off += idx.rows.shape[0]
-        cells_parts.append(np.asarray([[row_off, row_off]], dtype=np.int64))
+        cells_parts.append(np.asarray([[row_off, row_off, row_off]], dtype=np.int64))
         self._cells = np.ascontiguousarray(np.concatenate(cells_parts))
-        self._walls = np.ascontiguousarray(np.concatenate(rows)) if row_off else np.zeros((1, k.N_WALL))
+        spare = 0
+        if any(idx.player is not None for idx in self._index):
+            spare = max(_SPARE_FROM, row_off // _SPARE_SHARE)
+        self._walls = np.zeros((max(1, row_off + spare), k.N_WALL))
+        if row_off:
+            np.concatenate(rows, out=self._walls[:row_off])
+        self._used = row_off
+        self._garbage = 0
 
     def _check_plans(self) -> None:
         """Every location still ahead of a running robot must still exist, as the top layer requires."""
@@ -414,7 +453,7 @@ class Batch:
         heapq.heappush(self._schedule, (tick, self._seq, edit))
         self._seq += 1
 
-    def run(self, ticks: int, *, stop_on: EventKind = _NOTHING, record_commands: bool = False) -> Events:
+    def run(self, ticks: int, *, stop_on: EventKind = _NOTHING, record_commands: bool = False) -> Events:  # noqa: C901 - the loop over chunks, read top to bottom
         """Run up to ``ticks`` ticks; return their events.
 
         The call returns early after a tick with an event in ``stop_on`` (every
@@ -436,6 +475,11 @@ class Batch:
             limit = remaining
             if self._schedule:
                 limit = min(limit, self._schedule[0][0] - 1 - self.tick)
+            for idx in self._index:
+                if idx.player is not None:
+                    due = idx.player.script.next_after(self.tick + 1)
+                    if due is not None:
+                        limit = min(limit, due - 1 - self.tick)
             ran, events, log = self._run_chunk(limit, int(stop_on), record=record_commands)
             parts.append(events)
             if record_commands:
@@ -457,8 +501,90 @@ class Batch:
                 break
         return Events.concat(parts, tuple(self._names))
 
+    def _play_scripts(self) -> bool:
+        """Apply the next tick's scripted events, patching the kernel's copy of each world; whether any."""
+        played = False
+        for w, idx in enumerate(self._index):
+            player = idx.player
+            if player is None:
+                continue
+            stale = idx.version != idx.world.version
+            changes = player.advance(self.tick + 1)
+            if not (changes.walls or changes.locations):
+                continue
+            played = True
+            if not stale:
+                self._patch(w, idx, changes)
+        return played
+
+    def _patch(self, w: int, idx: _WorldIndex, changes: Changes) -> None:
+        """Bring world ``w``'s cells and locations up to date with ``changes``, touching only theirs."""
+        world = idx.world
+        if changes.walls:
+            now = world.walls
+            old = [idx.segs.pop(i) for i in changes.walls if i in idx.segs]
+            new = [now[i] for i in changes.walls if i in now]
+            idx.segs.update((i, now[i]) for i in changes.walls if i in now)
+            self._patch_walls(w, idx, old, new)
+        if changes.locations:
+            grow = [n for n in changes.locations if n not in idx.names and n in world.locations]
+            for name in grow:
+                self._location_index(w, name)
+            if grow:
+                size = max(1, len(self._names))
+                xy, ok = np.zeros((size, 2)), np.zeros(size, dtype=np.bool_)
+                xy[: len(self._loc_xy)], ok[: len(self._loc_ok)] = self._loc_xy, self._loc_ok
+                self._loc_xy, self._loc_ok = xy, ok
+            removed = False
+            for name in changes.locations:
+                g = idx.names.get(name)
+                if g is None:
+                    continue
+                p = world.locations.get(name)
+                if p is None:
+                    self._loc_ok[g] = False
+                    removed = True
+                else:
+                    self._loc_xy[g] = (p.x, p.y)
+                    self._loc_ok[g] = True
+            if removed:
+                self._check_plans()
+        idx.version = world.version
+
+    def _patch_walls(self, w: int, idx: _WorldIndex, old: list[Segment], new: list[Segment]) -> None:
+        def rows(segs: list[Segment]) -> F64:
+            return np.asarray(
+                [(s.start.x, s.start.y, s.end.x, s.end.y) for s in segs], dtype=np.float64
+            ).reshape(len(segs), 4)
+
+        ox, oy, cell, nx, ny = idx.grid
+        if not nx:  # a world with no walls had no grid: build one
+            self._build_grid(w, idx)
+            self._join_grids()
+            return
+        near = idx.move * 1.01 + 1e-6
+        reach = max(idx.move, idx.whisker) * 1.01 + 1e-6
+        goff = int(self._gi[w, k.G_OFF])
+        args = (rows(old), rows(new), reach, near, cell, ox, oy, nx, ny, goff)
+        used, garbage = k.patch_grid(self._cells, self._walls, self._used, *args)
+        if used < 0:  # out of room: make more, keeping the rows in use where they are
+            more = np.zeros((2 * self._walls.shape[0] + _SPARE_FROM, k.N_WALL))
+            more[: self._used] = self._walls[: self._used]
+            self._walls = more
+            used, garbage = k.patch_grid(self._cells, self._walls, self._used, *args)
+        self._used = used
+        self._garbage += garbage
+        if self._garbage > self._used - self._garbage:
+            # Mostly rows left behind: build every scripted world's grid afresh.
+            for v, other in enumerate(self._index):
+                if other.player is not None:
+                    self._build_grid(v, other)
+            self._join_grids()
+
     def _apply_edits(self) -> Events | None:
         ticks: list[int] = []
+        if self._play_scripts():
+            ticks.append(self.tick + 1)
         while self._schedule and self._schedule[0][0] == self.tick + 1:
             _, _, edit = heapq.heappop(self._schedule)
             edit(self)

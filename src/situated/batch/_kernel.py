@@ -195,7 +195,7 @@ def cell_range(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situ
     c = gi[w, G_OFF] + nx * ny
     if fi >= 0 and fj >= 0 and fi < nx and fj < ny:
         c = gi[w, G_OFF] + int(fi) * ny + int(fj)
-    return cells[c, 0], cells[c, 1], cells[c + 1, 0]
+    return cells[c, 0], cells[c, 1], cells[c, 2]
 
 
 @_jit
@@ -379,7 +379,7 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
             c = goff + int(fi) * gny + int(fj)
         lo = cells[c, 0]
         near = cells[c, 1]
-        hi = cells[c + 1, 0]
+        hi = cells[c, 2]
         whisker = False
         if hi > lo:
             whisker, weak = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
@@ -763,16 +763,19 @@ def build_grid(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     (with a margin for rounding). One more cell, ``nx * ny``, is for points
     outside the grid: it lists every wall that may reach beyond the grid, all
     as near. Returns ``cells``, ``nx * ny + 2`` rows of (first wall row, end
-    of the near walls), the wall rows, one per (cell, wall) pair, each with its
-    bounding box and length, and the number of cells examined.
+    of the near walls, end of its walls; the last row marks the end), the wall
+    rows, one per (cell, wall) pair, each with its bounding box and length, and
+    the number of cells examined.
     """
     n = nx * ny + 1
     counts = np.zeros((n, 2), dtype=np.int64)
     examined = _grid_pass(segs, reach, near, cell, ox, oy, ny, nx, counts, np.empty((0, N_WALL)))
-    cells = np.zeros((n + 1, 2), dtype=np.int64)
+    cells = np.zeros((n + 1, 3), dtype=np.int64)
     cells[1:, 0] = np.cumsum(counts.sum(axis=1))
     cells[:-1, 1] = cells[:-1, 0] + counts[:, 0]
+    cells[:-1, 2] = cells[1:, 0]
     cells[-1, 1] = cells[-1, 0]
+    cells[-1, 2] = cells[-1, 0]
     rows = np.empty((int(cells[-1, 0]), N_WALL), dtype=np.float64)
     if rows.shape[0]:
         fill = cells[:-1].copy()
@@ -859,7 +862,7 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
     if fi >= 0 and fj >= 0 and fi < gnx and fj < gny:
         c = goff + int(fi) * gny + int(fj)
     lo = cells[c, 0]
-    hi = cells[c + 1, 0]
+    hi = cells[c, 2]
     on = False
     if hi > lo:
         on, _ = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
@@ -1041,3 +1044,91 @@ def step_envs_parallel(  # noqa: PLR0913, PLR0917 - plain arrays in, plain array
             terminated,
             truncated,
         )
+
+
+@_jit
+def _same_wall(rows: np.ndarray, r: int, segs: np.ndarray, k: int) -> bool:
+    same: bool = (
+        rows[r, 0] == segs[k, 0]
+        and rows[r, 1] == segs[k, 1]
+        and rows[r, 2] == segs[k, 2]
+        and rows[r, 3] == segs[k, 3]
+    )
+    return same
+
+
+@_jit
+def patch_grid(  # noqa: C901, PLR0913, PLR0917 - plain arrays in, plain arrays out
+    cells: np.ndarray,
+    rows: np.ndarray,
+    used: int,
+    old: np.ndarray,
+    new: np.ndarray,
+    reach: float,
+    near: float,
+    cell: float,
+    ox: float,
+    oy: float,
+    nx: int,
+    ny: int,
+    goff: int,
+) -> tuple[int, int]:
+    """Take walls ``old`` out of a world's cells and put ``new`` in, rewriting only the cells they touch.
+
+    ``cells[goff:goff + nx * ny + 1]`` are the world's (see :func:`build_grid`);
+    each touched cell's rows are written afresh after row ``used`` of ``rows``,
+    and its old rows are left as garbage. Returns the new end of the used rows
+    and how many rows became garbage, or (-1, 0), changing nothing, when
+    ``rows`` has too little room.
+    """
+    n = nx * ny + 1
+    none = np.empty((0, N_WALL))
+    touched = np.zeros((n, 2), dtype=np.int64)
+    _grid_pass(old, reach, near, cell, ox, oy, ny, nx, touched, none)
+    added = np.zeros((n, 2), dtype=np.int64)
+    _grid_pass(new, reach, near, cell, ox, oy, ny, nx, added, none)
+    cs = np.nonzero(touched[:, 0] + touched[:, 1] + added[:, 0] + added[:, 1])[0]
+    starts = np.zeros(len(cs) + 1, dtype=np.int64)
+    for m in range(len(cs)):
+        c = goff + cs[m]
+        starts[m + 1] = starts[m] + cells[c, 2] - cells[c, 0]
+    # Which of each touched cell's rows stay: all but one row per old wall listed there.
+    keep = np.ones(starts[-1], dtype=np.bool_)
+    total = 0
+    for m in range(len(cs)):
+        c = goff + cs[m]
+        lo, hi = cells[c, 0], cells[c, 2]
+        for k in range(old.shape[0]):
+            for r in range(lo, hi):
+                if keep[starts[m] + r - lo] and _same_wall(rows, r, old, k):
+                    keep[starts[m] + r - lo] = False
+                    break
+        total += int(keep[starts[m] : starts[m + 1]].sum()) + added[cs[m], 0] + added[cs[m], 1]
+    if used + total > rows.shape[0]:
+        return -1, 0
+    fill = np.zeros((n, 2), dtype=np.int64)
+    garbage = 0
+    for m in range(len(cs)):
+        c = goff + cs[m]
+        lo, nr, hi = cells[c, 0], cells[c, 1], cells[c, 2]
+        garbage += hi - lo
+        start = used
+        for r in range(lo, nr):
+            if keep[starts[m] + r - lo]:
+                rows[used] = rows[r]
+                used += 1
+        fill[cs[m], 0] = used
+        used += added[cs[m], 0]
+        split = used
+        for r in range(nr, hi):
+            if keep[starts[m] + r - lo]:
+                rows[used] = rows[r]
+                used += 1
+        fill[cs[m], 1] = used
+        used += added[cs[m], 1]
+        cells[c, 0] = start
+        cells[c, 1] = split
+        cells[c, 2] = used
+    if new.shape[0]:
+        _grid_pass(new, reach, near, cell, ox, oy, ny, nx, fill, rows)
+    return used, garbage
