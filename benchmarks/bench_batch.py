@@ -16,6 +16,11 @@ Run: ``python benchmarks/bench_batch.py [--repeats 5]``.
   instead of crashing within a few dozen. Its runs alternate with the
   two-wall runs, and the ratio is the median of the pairs' ratios, so a
   change in the machine's load hits both sides alike.
+* With events: the same batches in a scripted world one of whose walls moves
+  every 100 ticks (one event every 200 ticks shifts it a unit east, another
+  moves it back), against the same world without events, run alternately; the
+  ratio is the median of the pairs' ratios. In the office floor the wall is
+  one of a room's in the middle of the floor.
 """
 
 from __future__ import annotations
@@ -30,8 +35,10 @@ import numpy as np
 
 from situated.batch import Batch, RobotSpec
 from situated.batch.worlds import office_floor
+from situated.geometry import Point
 from situated.scenario import load_scenario
 from situated.world import Pose, World
+from situated.world_script import MoveWall, ScriptEvent, WorldScript
 
 TICKS = 1400
 ROOMS = 50
@@ -57,17 +64,35 @@ def median_rate(make: Callable[[], Batch], repeats: int) -> tuple[float, float]:
     return medians([rate(make()) for _ in range(repeats)])
 
 
-def default_batch(n: int) -> Batch:
-    """``n`` robots doing the default plan five times over, from starts scattered round the world's start."""
+def shifting(world: World, wall_id: str) -> WorldScript:
+    """Events moving ``wall_id`` a unit east at ticks 100, 300, ... and back at 200, 400, ...."""
+    seg = world.walls[wall_id]
+    east = MoveWall(wall_id, Point(seg.start.x + 1, seg.start.y), Point(seg.end.x + 1, seg.end.y))
+    back = MoveWall(wall_id, seg.start, seg.end)
+    return WorldScript((ScriptEvent(east, 100, 200), ScriptEvent(back, 200, 200)))
+
+
+def default_batch(n: int, *, events: bool = False) -> Batch:
+    """``n`` robots doing the default plan five times over, from starts scattered round the world's start.
+
+    With ``events``, the wall ``wall-1`` moves every 100 ticks.
+    """
     sc = load_scenario("default")
     rng = np.random.default_rng(n)
     # Whole-degree headings, as in world files.
     starts = np.column_stack([rng.uniform(-5, 5, n), rng.uniform(-5, 5, n), rng.integers(0, 360, n)])
-    return Batch.replicate(sc.world, sc.plan * 5, n, starts=starts)
+    if not events:
+        return Batch.replicate(sc.world, sc.plan * 5, n, starts=starts)
+    poses = [Pose(float(x), float(y), float(h)) for x, y, h in starts.tolist()]
+    specs = [RobotSpec(sc.plan * 5, start=p) for p in poses]
+    return Batch(sc.world, specs, shifting(sc.world, "wall-1"))
 
 
-def office_batch(world: World, n: int, legs: int = 60) -> Batch:
-    """``n`` robots, each touring ``legs`` neighbouring rooms of the office floor from a random room."""
+def office_batch(world: World, n: int, legs: int = 60, *, events: bool = False) -> Batch:
+    """``n`` robots, each touring ``legs`` neighbouring rooms of the office floor from a random room.
+
+    With ``events``, a copy of the floor is used, one of whose walls in the middle moves every 100 ticks.
+    """
     rng = np.random.default_rng(0)
     robots = []
     for _ in range(n):
@@ -79,7 +104,25 @@ def office_batch(world: World, n: int, legs: int = 60) -> Batch:
             i, j = min(ROOMS - 1, max(0, i + di)), min(ROOMS - 1, max(0, j + dj))
             plan.append(f"room-{i}-{j}")
         robots.append(RobotSpec(tuple(plan), start=Pose(start.x, start.y, float(rng.integers(0, 360)))))
-    return Batch(world, robots)
+    if not events:
+        return Batch(world, robots)
+    copy = World(world.walls.values(), world.locations, world.start)
+    middle = next(i for i, seg in copy.walls.items() if seg.start == Point(ROOMS * 10.0, ROOMS * 10.0))
+    return Batch(copy, robots, shifting(copy, middle))
+
+
+def with_events(name: str, make: Callable[..., Batch], repeats: int) -> None:
+    """Print the rates with an event every 100 ticks and without, and their ratio (median of pairs)."""
+    plain: list[tuple[float, float]] = []
+    scripted: list[tuple[float, float]] = []
+    for _ in range(repeats):
+        plain.append(rate(make(events=False)))
+        scripted.append(rate(make(events=True)))
+    ratio = statistics.median(e[0] / p[0] for e, p in zip(scripted, plain, strict=True))
+    (rp, _), (re, _) = medians(plain), medians(scripted)
+    print(f"{name}, N = 4,096, no events: {rp:>13,.0f} robot-ticks/s")
+    print(f"{name}, N = 4,096, a wall moved every 100 ticks: {re:>13,.0f} robot-ticks/s")
+    print(f"{name}, with events / without: {ratio:.2f}")
 
 
 def main() -> None:
@@ -106,6 +149,8 @@ def main() -> None:
     label = f"{len(floor.walls):,} walls (office floor), N = 4,096:"
     print(f"{label} {rm:>11,.0f} robot-ticks/s ({cm:,.0f} per CPU-s)")
     print(f"10,000 walls / 2 walls: {ratio:.2f} (per CPU-s: {cpu_ratio:.2f})")
+    with_events("default world", lambda *, events: default_batch(4096, events=events), args.repeats)
+    with_events("office floor", lambda *, events: office_batch(floor, 4096, events=events), args.repeats)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 

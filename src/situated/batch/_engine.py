@@ -574,7 +574,7 @@ class Batch:
             used, garbage = k.patch_grid(self._cells, self._walls, self._used, *args)
         self._used = used
         self._garbage += garbage
-        if self._garbage > self._used - self._garbage:
+        if self._garbage > max(self._used - self._garbage, _SPARE_FROM):
             # Mostly rows left behind: build every scripted world's grid afresh.
             for v, other in enumerate(self._index):
                 if other.player is not None:
