@@ -10,9 +10,10 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from situated.delivery import BodyConfig, BodyPercept, DeliveryBody, MiddleConfig, MiddleLayer, Steer
+from situated.delivery import BodyConfig, BodyPercept, MiddleConfig, MiddleLayer, Steer, body_in
 from situated.geometry import Point, heading_difference
 from situated.world import World
+from situated.world_script import WorldScript
 
 from ._render import Bounds, Window, bounds_of, draw
 
@@ -58,11 +59,19 @@ def observe(p: BodyPercept, goal: Point) -> Obs:
 
 def resolve_world(world: World | str | None) -> World | None:
     """A world object from a shipped name, a file path, or itself; ``None`` stays ``None`` (generated)."""
+    return resolve_scenario(world, None)[0]
+
+
+def resolve_scenario(
+    world: World | str | None, script: WorldScript | None
+) -> tuple[World | None, WorldScript]:
+    """The world, as :func:`resolve_world`, and its events: ``script``, else a world file's own."""
     if world is None or isinstance(world, World):
-        return world
+        return world, script if script is not None else WorldScript()
     from situated.scenario import load_scenario
 
-    return load_scenario(world).world
+    sc = load_scenario(world)
+    return sc.world, script if script is not None else sc.script
 
 
 class DeliveryEnv(gym.Env[Obs, np.int64]):
@@ -92,7 +101,7 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}  # noqa: RUF012 - Gymnasium's shape
 
-    def __init__(
+    def __init__(  # noqa: PLR0913 - keyword-only options, as Gymnasium's envs take them
         self,
         world: World | str | None = None,
         *,
@@ -100,9 +109,14 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
         max_steps: int = 500,
         body: BodyConfig | None = None,
         arrive_within: float = 3.0,
+        script: WorldScript | None = None,
     ) -> None:
-        """``world`` is a World, a shipped name or file, or ``None`` for a generated world per episode."""
-        self._fixed = resolve_world(world)
+        """``world`` is a World, a shipped name or file, or ``None`` for a generated world per episode.
+
+        The world changes by ``script`` (by default a world file's ``events:``) as the steps go, each
+        event before the observation of its tick; a reset brings the world back to its start.
+        """
+        self._fixed, self.script = resolve_scenario(world, script)
         self.render_mode = render_mode
         self.max_steps = max_steps
         self.body_config = body if body is not None else BodyConfig()
@@ -114,18 +128,20 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
 
     def _new_world(self, world: World) -> None:
         self.world = world
-        self.body = DeliveryBody(world, self.body_config)
+        self.body = body_in(world, self.body_config, self.script if world is self._fixed else None)
         self.bounds: Bounds = bounds_of(world)
         names = sorted(world.locations)
+        self._goal_name = names[0] if names else ""
         self.goal = world.locations[names[0]] if names else Point(world.start.x, world.start.y)
 
     def _draw_episode(self) -> None:
         rng = self.np_random
         if self._fixed is None:
             self._new_world(_generated(int(rng.integers(2**31))))
-        names = sorted(self.world.locations)
-        self.goal = self.world.locations[names[int(rng.integers(len(names)))]]
         self.body.reset()
+        names = sorted(self.world.locations)
+        self._goal_name = names[int(rng.integers(len(names)))]
+        self.goal = self.world.locations[self._goal_name]
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -143,6 +159,7 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
     def step(self, action: np.int64) -> tuple[Obs, SupportsFloat, bool, bool, dict[str, Any]]:
         """Steer by ``action`` for one tick."""
         self.body.act(ACTIONS[int(action)])
+        self._follow_goal()
         self.steps += 1
         p = self.body.sense()
         obs = observe(p, self.goal)
@@ -158,6 +175,11 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
             self.render()
         info = {"arrived": arrived, "crashed": p.crashed}
         return obs, reward, arrived or p.crashed, self.steps >= self.max_steps, info
+
+    def _follow_goal(self) -> None:
+        """A scripted goal may have moved: the task's goal is the location, wherever it is now."""
+        if self.script:
+            self.goal = self.world.locations.get(self._goal_name, self.goal)
 
     def frame(self) -> npt.NDArray[np.uint8]:
         """The current scene as an RGB array."""
@@ -221,6 +243,7 @@ class DeliveryGoalEnv(DeliveryEnv):
         ticks_per_action: int = 10,
         body: BodyConfig | None = None,
         middle: MiddleConfig | None = None,
+        script: WorldScript | None = None,
     ) -> None:
         """As :class:`DeliveryEnv`; ``middle`` configures the middle layer the actions go to."""
         self.middle_config = middle if middle is not None else MiddleConfig(give_up_after=None)
@@ -231,6 +254,7 @@ class DeliveryGoalEnv(DeliveryEnv):
             max_steps=max_steps,
             body=body,
             arrive_within=self.middle_config.arrive_within,
+            script=script,
         )
         # Built once: a space made anew at each reset would lose the seed its user gave it
         # (``env.action_space.seed(0)``). Every generated world is the same arena, so its bounds hold
@@ -266,6 +290,7 @@ class DeliveryGoalEnv(DeliveryEnv):
             self.middle.perceive(state, p)
             command, self.middle.state = self.middle.step(state, p, target)
             self.body.act(command)
+            self._follow_goal()
             p = self.body.sense()
             dist = math.hypot(self.goal.x - p.x, self.goal.y - p.y)
             reward += TICK_REWARD + PROGRESS_REWARD * (self._dist - dist)

@@ -13,6 +13,7 @@ from pettingzoo import ParallelEnv
 from situated.delivery import BodyConfig, DeliveryBody
 from situated.geometry import Point
 from situated.world import World
+from situated.world_script import ScriptPlayer, WorldScript
 
 from ._env import (
     ACTIONS,
@@ -23,7 +24,7 @@ from ._env import (
     Obs,
     observation_space,
     observe,
-    resolve_world,
+    resolve_scenario,
 )
 from ._render import bounds_of, draw
 
@@ -65,10 +66,17 @@ class DeliveryParallelEnv(ParallelEnv[str, Obs, np.int64]):  # type: ignore[misc
         spacing: float = 4.0,
         body: BodyConfig | None = None,
         render_mode: str | None = None,
+        script: WorldScript | None = None,
     ) -> None:
-        """``robots`` robots in ``world`` (a World, a shipped name or a file)."""
-        resolved = resolve_world(world)
-        assert resolved is not None  # noqa: S101 - resolve_world keeps None only for None
+        """``robots`` robots in ``world`` (a World, a shipped name or a file), changing by ``script``.
+
+        ``script`` defaults to a world file's ``events:``; the events of a tick come after every robot
+        has acted at the tick before.
+        """
+        resolved, script = resolve_scenario(world, script)
+        assert resolved is not None  # noqa: S101 - resolve_scenario keeps None only for None
+        # One player for the shared world: its events come after every robot has acted.
+        self._player = ScriptPlayer(resolved, script) if script else None
         self.world = resolved
         self.possible_agents = [f"robot_{i}" for i in range(robots)]
         self.agents: list[str] = []
@@ -123,6 +131,8 @@ class DeliveryParallelEnv(ParallelEnv[str, Obs, np.int64]):  # type: ignore[misc
             self._rng = np.random.default_rng(seed)
         rng = self._rng
         self.agents = list(self.possible_agents)
+        if self._player is not None:
+            self._player.reset()
         names = sorted(self.world.locations)
         start = self.world.start
         for i, agent in enumerate(self.agents):
@@ -152,6 +162,8 @@ class DeliveryParallelEnv(ParallelEnv[str, Obs, np.int64]):  # type: ignore[misc
             if any(math.hypot(body.x - o.x, body.y - o.y) < 2 * self.radius for o in others):
                 body.x, body.y = before
                 body.crashed = True
+        if self._player is not None:
+            self._player.advance(self._player.tick + 1)
         obs, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
         for agent in self.agents:
             body = self._bodies[agent]

@@ -17,7 +17,14 @@ from situated.delivery import BodyConfig
 from situated.errors import SituatedError
 from situated.world import World
 
-from ._env import ARRIVE_REWARD, CRASH_REWARD, PROGRESS_REWARD, TICK_REWARD, observation_space, resolve_world
+from ._env import (
+    ARRIVE_REWARD,
+    CRASH_REWARD,
+    PROGRESS_REWARD,
+    TICK_REWARD,
+    observation_space,
+    resolve_scenario,
+)
 from ._render import bounds_of, draw
 
 __all__ = ["DeliveryVectorEnv"]
@@ -66,7 +73,14 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         render_mode: str | None = None,
     ) -> None:
         """``num_envs`` robots in ``world`` (a World, a shipped name or a file)."""
-        resolved = resolve_world(world)
+        resolved, script = resolve_scenario(world, None)
+        if script:
+            # Each sub-environment is at its own tick after its first reset, so each would need a
+            # world of its own; the native kernel steps them all in one.
+            raise SituatedError(
+                "DeliveryVectorEnv does not play a world's events: use gymnasium.vector.SyncVectorEnv"
+                " over situated/Delivery-v0 (each sub-environment gets its own world)"
+            )
         if resolved is None or not resolved.locations:
             raise SituatedError("DeliveryVectorEnv needs a world with at least one location")
         self.world = resolved
