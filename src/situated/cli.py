@@ -311,7 +311,7 @@ def run(
     middle_rules: tuple[Path, ...],
     top_rules: tuple[Path, ...],
 ) -> None:
-    """Simulate the delivery robot in WORLD: a YAML file, or a shipped world (default, trap).
+    """Simulate the delivery robot in WORLD: a YAML file, or a shipped world (default, trap, moving_target, closing_wall, trap_closing).
 
     The run ends when the plan is finished, the robot crashes, or --steps ticks pass.
     """

@@ -66,7 +66,7 @@ __all__ = [
 ]
 
 #: Names accepted in place of a file path.
-SHIPPED_WORLDS = ("default", "trap")
+SHIPPED_WORLDS = ("default", "trap", "moving_target", "closing_wall", "trap_closing")
 #: The largest world file read, in bytes (a 100,000-wall world takes about 3 MB).
 MAX_WORLD_FILE_BYTES: Final = 16 * 1024 * 1024
 #: The most ticks a leg may be given before giving up (more than any run takes).
@@ -335,7 +335,7 @@ def _read(path: Path) -> str:
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load a shipped world by name (``default``, ``trap``) or a YAML world file by path."""
+    """Load a shipped world by name (see :data:`SHIPPED_WORLDS`) or a YAML world file by path."""
     if isinstance(name_or_path, str) and name_or_path in SHIPPED_WORLDS:
         text = resources.files("situated.worlds").joinpath(f"{name_or_path}.yaml").read_text("utf-8")
         source = f"{name_or_path} (shipped)"

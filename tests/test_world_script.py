@@ -1,0 +1,301 @@
+"""Scripted worlds: events in world files, played on the same tick by every engine."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+from hypothesis import HealthCheck, given, settings
+
+from situated import Runner
+from situated.batch import COMMANDS, Batch, EventKind, RobotSpec
+from situated.cli import main
+from situated.delivery import delivery_robot, plan_finished
+from situated.delivery.rules import rule_robot
+from situated.errors import SituatedError
+from situated.gym import DeliveryEnv, DeliveryParallelEnv, DeliveryVectorEnv
+from situated.gym._env import ACTIONS
+from situated.scenario import Scenario, load_scenario, parse_scenario
+from situated.world_script import ScriptPlayer
+from strategies import scripted_world_files
+
+TICKS = 300
+
+
+def reference(sc: Scenario) -> tuple[Runner, list[tuple[float, float, float]], list[object]]:
+    """The single-robot Python run, as `situated run` makes it: poses sensed and commands, tick by tick."""
+    runner = Runner(delivery_robot(sc.world, sc.plan, body=sc.body, middle=sc.middle, script=sc.script))
+    runner.run(TICKS, plan_finished)
+    body = runner.boundary("body")
+    poses = [(p.x, p.y, p.compass) for p in body.percepts.data]
+    return runner, poses, list(body.commands.data)
+
+
+_slow = settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@_slow
+@given(data=scripted_world_files(moving_plan=False))
+def test_rule_controller_matches_python(data):
+    """The rule controller in a drawn scripted world senses the Python controller's poses, tick for tick.
+
+    The plan's locations stay put: the seed's top layer reads a goal's coordinates once, when it
+    starts the leg (docs/worlds.md), where the Python one reads them every tick.
+    """
+    _, poses, _ = reference(parse_scenario(data, "drawn"))
+    sc = parse_scenario(data, "drawn")
+    runner = Runner(rule_robot(sc.world, sc.plan, body=sc.body, middle=sc.middle, script=sc.script))
+    runner.run(TICKS, plan_finished)
+    assert [(p.x, p.y, p.compass) for p in runner.boundary("body").percepts.data] == poses
+
+
+@_slow
+@given(data=scripted_world_files())
+def test_runner_reset_replays_the_script(data):
+    """After a reset the world is back at its start and a second run repeats the first bit for bit."""
+    sc = parse_scenario(data, "drawn")
+    runner, poses, _ = reference(sc)
+    runner.reset()
+    runner.run(TICKS, plan_finished)
+    assert [(p.x, p.y, p.compass) for p in runner.boundary("body").percepts.data] == poses
+    fresh = parse_scenario(data, "drawn")
+    if sc.script:  # played to the end and reset: the world as the file has it, with tick 1's events
+        runner.body.player.reset()
+        ScriptPlayer(fresh.world, fresh.script).reset()
+    assert dict(sc.world.walls) == dict(fresh.world.walls)
+    assert dict(sc.world.locations) == dict(fresh.world.locations)
+
+
+@_slow
+@given(data=scripted_world_files())
+def test_gym_env_matches_python(data):
+    """The Gymnasium env, given the Python run's commands as actions, reaches its poses tick for tick."""
+    _, poses, commands = reference(parse_scenario(data, "drawn"))
+    sc = parse_scenario(data, "drawn")
+    env = DeliveryEnv(sc.world, body=sc.body, script=sc.script, max_steps=10**6)
+    env.reset(seed=0)
+    got = []
+    for c in commands:
+        p = env.body.sense()
+        got.append((p.x, p.y, p.compass))
+        env.step(np.int64(ACTIONS.index(c)))
+    assert got == poses
+
+
+@_slow
+@given(data=scripted_world_files())
+def test_parallel_env_with_one_robot_matches_python(data):
+    """PettingZoo's env with one robot, steered by the Python run's commands, reaches its poses."""
+    _, poses, commands = reference(parse_scenario(data, "drawn"))
+    sc = parse_scenario(data, "drawn")
+    env = DeliveryParallelEnv(1, sc.world, body=sc.body, script=sc.script, max_steps=10**6)
+    env.reset(seed=0)
+    body = env._bodies["robot_0"]
+    got = []
+    for c in commands:
+        got.append((body.x, body.y, body.heading))
+        if env.agents:
+            env.step({"robot_0": np.int64(ACTIONS.index(c))})
+        else:  # ended (arrived at a goal it drew, or crashed); the reference goes on in its own way
+            break
+    assert got == poses[: len(got)]
+
+
+@_slow
+@given(data=scripted_world_files())
+def test_batched_engine_matches_python(data):
+    """The batched engine takes the Python run's commands until its first tie, and ends at its pose."""
+    runner, _, commands = reference(parse_scenario(data, "drawn"))
+    sc = parse_scenario(data, "drawn")
+    batch = Batch(sc.world, [RobotSpec(sc.plan, body=sc.body, middle=sc.middle, max_ticks=TICKS)], sc.script)
+    batch.run(TICKS, record_commands=True)
+    mine = [COMMANDS[c] for c in batch.commands[0].tolist() if c >= 0]
+    tie = int(batch.tie_tick[0])
+    if tie:
+        assert mine[: tie - 1] == commands[: tie - 1]
+        return
+    assert mine == commands
+    body = runner.body
+    assert abs(batch.x[0] - body.x) <= 1e-9 and abs(batch.y[0] - body.y) <= 1e-9
+    assert batch.heading[0] == body.heading and bool(batch.crashed[0]) == body.crashed
+
+
+@_slow
+@given(data=scripted_world_files())
+def test_many_robots_in_one_scripted_batch_match_one_each(data):
+    """Robots from several starts in one scripted batch end where each does alone (the grid patches agree)."""
+    sc = parse_scenario(data, "drawn")
+    starts = [(x, y, h) for x, y, h in ((0, 0, 90), (40, 10, 0), (90, 30, 200), (10, 60, 300))]
+    from situated.world import Pose
+
+    specs = [RobotSpec(sc.plan, start=Pose(*s), max_ticks=TICKS) for s in starts]
+    together = Batch(sc.world, specs, sc.script)
+    together.run(TICKS)
+    for i, spec in enumerate(specs):
+        alone_sc = parse_scenario(data, "drawn")
+        alone = Batch(alone_sc.world, [spec], alone_sc.script)
+        alone.run(TICKS)
+        if together.tie_tick[i] or alone.tie_tick[0]:
+            continue
+        assert (together.x[i], together.y[i], together.heading[i]) == (
+            alone.x[0],
+            alone.y[0],
+            alone.heading[0],
+        )
+
+
+def test_batch_reports_scripted_edits_on_their_ticks():
+    """Each tick with scripted events is a WORLD_EDITED event of the batch, at that tick."""
+    data = {
+        "walls": [[[20, 0], [30, 20]]],
+        "locations": {"a": [50, 10]},
+        "plan": ["a"],
+        "events": [
+            {"at": 5, "add_wall": {"id": "door", "wall": [[40, -5], [40, 25]]}},
+            {"every": 10, "from": 20, "until": 40, "move_wall": {"id": "wall-0", "to": [[20, 0], [31, 20]]}},
+        ],
+    }
+    sc = parse_scenario(data, "w")
+    events = Batch(sc.world, [RobotSpec(sc.plan)], sc.script).run(100)
+    assert [e.tick for e in events.of(EventKind.WORLD_EDITED)] == [5, 20, 30, 40]
+
+
+def test_grid_patches_survive_rebuilds():
+    """A wall moved back and forth hundreds of times leaves the batch where a fresh batch gets to."""
+    data = {
+        "walls": [[[20, 0], [30, 20]], [[70, -5], [70, 25]]],
+        "locations": {"a": [100, 10], "b": [0, 50]},
+        "plan": ["a", "b", "a", "b"],
+        "events": [
+            {"every": 2, "move_wall": {"id": "wall-1", "to": [[71, -5], [71, 25]]}},
+            {"every": 2, "from": 2, "move_wall": {"id": "wall-1", "to": [[70, -5], [70, 25]]}},
+        ],
+    }
+    sc = parse_scenario(data, "w")
+    _, poses, _ = reference(parse_scenario(data, "w"))
+    batch = Batch(sc.world, [RobotSpec(sc.plan, max_ticks=TICKS)], sc.script)
+    got = []
+    for _ in poses:
+        got.append((float(batch.x[0]), float(batch.y[0])))
+        batch.run(1)
+    assert got[1:] == [(x, y) for x, y, _ in poses[1:]]
+
+
+def test_vector_env_refuses_events_in_one_line(tmp_path):
+    """The native vector env says in one line that it does not play events, and what to use instead."""
+    path = tmp_path / "w.yaml"
+    path.write_text(
+        yaml.safe_dump(
+            {"locations": {"a": [5, 5]}, "events": [{"at": 3, "move_location": {"name": "a", "to": [1, 1]}}]}
+        )
+    )
+    with pytest.raises(SituatedError, match="SyncVectorEnv") as err:
+        DeliveryVectorEnv(2, str(path))
+    assert "\n" not in str(err.value)
+
+
+def test_shipped_scenarios_run_as_documented():
+    """The three shipped scenarios end as their docs page says."""
+    moving = Runner(_robot("moving_target"))
+    assert moving.run(2000, plan_finished).report.done
+    closing = _robot("closing_wall")
+    runner = Runner(closing)
+    runner.run(2000, plan_finished)
+    assert runner.body.crashed is False and runner.report.done
+    trap = Runner(_robot("trap_closing"))
+    trap.run(2000, plan_finished)
+    assert trap.body.crashed
+
+
+def _robot(name: str):
+    sc = load_scenario(name)
+    return delivery_robot(sc.world, sc.plan, body=sc.body, middle=sc.middle, script=sc.script)
+
+
+BAD = [
+    ({"at": 3, "move_wall": {"id": "wall-0", "to": [[1, 2]]}}, "events.1.move_wall.to.1: field required"),
+    (
+        {"at": 3, "move_wall": {"id": "nope", "to": [[1, 2], [3, 4]]}},
+        "events.1.move_wall.id: unknown wall 'nope'",
+    ),
+    ({"every": 3, "remove_wall": {"id": "wall-0"}}, "events.1: expected at: for remove_wall"),
+    ({"at": 0, "remove_wall": {"id": "wall-0"}}, "events.1.at: input should be greater than or equal to 1"),
+    ({"at": 3}, "events.1: expected exactly one of add_wall"),
+    (
+        {"at": 3, "remove_wall": {"id": "wall-0"}, "remove_location": {"name": "a"}},
+        "events.1: expected exactly one",
+    ),
+    (
+        {"from": 3, "every": 2, "until": 1, "move_location": {"name": "a", "to": [1, 1]}},
+        "events.1: expected until:",
+    ),
+    (
+        {"at": 3, "add_wall": {"id": "wall-0", "wall": [[0, 0], [1, 0]]}},
+        "events.1.add_wall.id: there is already a wall",
+    ),
+    (
+        {"at": 3, "add_location": {"name": "a", "position": [1, 1]}},
+        "events.1.add_location.name: there is already",
+    ),
+    ({"at": 3, "remove_obstacle": {"name": "box"}}, "events.1.remove_obstacle.name: unknown obstacle 'box'"),
+    (
+        {"at": 3, "move_location": {"name": "a", "to": [1, 2e6]}},
+        "events.1.move_location.to.1: input should be less",
+    ),
+    (
+        {"at": 3, "follow": {"name": "a", "path": [], "speed": 1}},
+        "events.1.follow.path: list should have at least 1",
+    ),
+    (
+        {"at": 3, "follow": {"name": "a", "path": [[0, 0]], "speed": -1}},
+        "events.1.follow.speed: input should be greater",
+    ),
+    (
+        {"at": 3, "move_wall": {"id": "wall-0", "to": [[0, 0], [1, 1]], "extra": 1}},
+        "events.1.move_wall.extra: extra",
+    ),
+    ({"at": 1.5, "remove_location": {"name": "a"}}, "events.1.at: input should be a valid integer"),
+    (
+        {"at": 2, "remove_location": {"name": "a"}},
+        "events.0.move_location.name: events.0 moves 'a' after events.1",
+    ),
+]
+
+
+@pytest.mark.parametrize(("event", "expected"), BAD)
+def test_bad_event_is_one_line_naming_index_and_key(tmp_path, event, expected):
+    """A bad event is refused in one line naming the file, the event's index and key; exit status 2."""
+    path = tmp_path / "w.yaml"
+    first = (
+        {"every": 1, "move_location": {"name": "a", "to": [2, 2]}}
+        if "moves 'a'" in expected
+        else {"at": 1, "move_location": {"name": "a", "to": [2, 2]}}
+    )
+    data = {"walls": [[[10, 10], [11, 11]]], "locations": {"a": [1, 1]}, "events": [first, event]}
+    path.write_text(yaml.safe_dump(data))
+    result = CliRunner().invoke(main, ["run", str(path), "--no-plot"])
+    assert result.exit_code == 2
+    lines = result.output.strip().splitlines()
+    assert len(lines) == 1 and f"{path}: " in lines[0] and "Traceback" not in result.output
+    assert expected.split(": ", 1)[0] in lines[0]
+    assert expected.lower() in lines[0].lower() or expected.split(": ", 1)[1][:20].lower() in lines[0].lower()
+
+
+def test_a_repeated_event_never_grows_the_world():
+    """A move repeated for thousands of ticks leaves as many walls and locations as it found."""
+    data = {
+        "walls": [[[0, 0], [1, 1]]],
+        "locations": {"a": [5, 5]},
+        "events": [
+            {"every": 1, "move_wall": {"id": "wall-0", "to": [[2, 2], [3, 3]]}},
+            {"follow": {"name": "a", "path": [[0, 0], [10, 0]], "speed": 0.7, "back_and_forth": True}},
+        ],
+    }
+    sc = parse_scenario(data, "w")
+    player = ScriptPlayer(sc.world, sc.script)
+    player.reset()
+    for t in range(2, 5000):
+        player.advance(t)
+    assert len(sc.world.walls) == 1 and len(sc.world.locations) == 1
+    assert 0.0 <= sc.world.locations["a"].x <= 10.0
