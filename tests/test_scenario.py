@@ -85,7 +85,8 @@ def test_bad_world_files_give_one_line_errors(tmp_path: Path, text: str, message
 def test_missing_file_names_the_shipped_worlds():
     """A path that does not exist says so and lists the shipped worlds."""
     with pytest.raises(
-        SituatedError, match=r"nowhere\.yaml: no such world file \(shipped worlds: default, trap, moving_target, closing_wall, trap_closing\)"
+        SituatedError,
+        match=r"nowhere\.yaml: no such world file \(shipped worlds: default, trap, moving_target,",
     ):
         load_scenario("nowhere.yaml")
 

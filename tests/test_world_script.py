@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
-from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 
 from situated import Runner
@@ -258,28 +257,25 @@ BAD = [
     ({"at": 1.5, "remove_location": {"name": "a"}}, "events.1.at: input should be a valid integer"),
     (
         {"at": 2, "remove_location": {"name": "a"}},
-        "events.0.move_location.name: events.0 moves 'a' after events.1",
+        "events.1.remove_location.name: events.0 moves 'a' after events.1 removes it at tick 2",
     ),
 ]
 
 
 @pytest.mark.parametrize(("event", "expected"), BAD)
-def test_bad_event_is_one_line_naming_index_and_key(tmp_path, event, expected):
+def test_bad_event_is_one_line_naming_index_and_key(tmp_path, capsys, event, expected):
     """A bad event is refused in one line naming the file, the event's index and key; exit status 2."""
     path = tmp_path / "w.yaml"
-    first = (
-        {"every": 1, "move_location": {"name": "a", "to": [2, 2]}}
-        if "moves 'a'" in expected
-        else {"at": 1, "move_location": {"name": "a", "to": [2, 2]}}
-    )
+    timing = {"every": 1} if "moves 'a'" in expected else {"at": 1}
+    first = {**timing, "move_location": {"name": "a", "to": [2, 2]}}
     data = {"walls": [[[10, 10], [11, 11]]], "locations": {"a": [1, 1]}, "events": [first, event]}
     path.write_text(yaml.safe_dump(data))
-    result = CliRunner().invoke(main, ["run", str(path), "--no-plot"])
-    assert result.exit_code == 2
-    lines = result.output.strip().splitlines()
-    assert len(lines) == 1 and f"{path}: " in lines[0] and "Traceback" not in result.output
-    assert expected.split(": ", 1)[0] in lines[0]
-    assert expected.lower() in lines[0].lower() or expected.split(": ", 1)[1][:20].lower() in lines[0].lower()
+    code = main(["run", str(path), "--no-plot"])
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert code == 2 and not out
+    assert len(lines) == 1 and "Traceback" not in err
+    assert f"{path}: {expected}" in lines[0]
 
 
 def test_a_repeated_event_never_grows_the_world():

@@ -311,7 +311,10 @@ def run(
     middle_rules: tuple[Path, ...],
     top_rules: tuple[Path, ...],
 ) -> None:
-    """Simulate the delivery robot in WORLD: a YAML file, or a shipped world (default, trap, moving_target, closing_wall, trap_closing).
+    """Simulate the delivery robot in WORLD: a YAML file, or a shipped world.
+
+    The shipped worlds are default, trap, and three that change as the robot
+    runs: moving_target, closing_wall and trap_closing (docs/scenarios.md).
 
     The run ends when the plan is finished, the robot crashes, or --steps ticks pass.
     """
