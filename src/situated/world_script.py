@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterable
+from collections import deque
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Final
 
 from situated.errors import SituatedError
-from situated.geometry import Point
+from situated.geometry import Point, Segment
 from situated.trace import FIRST_TICK
 from situated.world import MAX_LOCATIONS, MAX_WALLS, World
 
@@ -43,6 +44,8 @@ __all__ = [
     "WorldEdit",
     "WorldScript",
     "check_script",
+    "describe",
+    "scripted_column",
 ]
 
 #: The most events a script may hold.
@@ -308,18 +311,23 @@ def _apply(edit: WorldEdit, world: World, ticks_since_first: int) -> None:  # no
 class ScriptPlayer:
     """Plays a script on a world: :meth:`reset` before tick 1, :meth:`advance` before each later tick.
 
-    The player remembers the world as it was when the player was made, and
-    :meth:`reset` brings it back (through the public edit methods), so a run
-    can start again.
+    The player remembers what each wall and location its events touched was
+    before they first touched it, and :meth:`reset` puts those back (through
+    the public edit methods), so a run can start again; other edits, such as
+    a viewer's, stay. A strict player (the default) raises when an event
+    cannot be made; one that is not skips it and notes why in :attr:`skipped`.
     """
 
-    def __init__(self, world: World, script: WorldScript) -> None:
+    def __init__(self, world: World, script: WorldScript, *, strict: bool = True) -> None:
         """Play ``script`` on ``world``, whose present walls and locations are its start."""
         self.world = world
         self.script = script
-        self._walls = dict(world.walls)
-        self._locations = dict(world.locations)
-        self._clean_version = world.version
+        self.strict = strict
+        #: The latest events skipped by a player that is not strict: (tick, index, why).
+        self.skipped: deque[tuple[int, int, str]] = deque(maxlen=100)
+        # Walls and locations as they were before the events first touched them (None: absent).
+        self._walls_before: dict[str, Segment | None] = {}
+        self._locations_before: dict[str, Point | None] = {}
         self._once: dict[int, list[int]] = {}
         self._repeating: list[int] = []
         for i, e in enumerate(script.events):
@@ -331,30 +339,35 @@ class ScriptPlayer:
         self.tick = FIRST_TICK - 1
 
     def reset(self) -> Changes:
-        """Bring the world back to its start, then apply the events of the first tick."""
-        world = self.world
-        if world.version != self._clean_version:
-            self._restore()
-        self._clean_version = world.version
+        """Undo the events' edits, then apply the events of the first tick; say what changed."""
+        undone = self.undo()
         self.tick = FIRST_TICK - 1
-        return self.advance(FIRST_TICK)
+        applied = self.advance(FIRST_TICK)
+        walls = dict.fromkeys((*undone.walls, *applied.walls))
+        locations = dict.fromkeys((*undone.locations, *applied.locations))
+        return Changes(tuple(walls), tuple(locations))
 
-    def _restore(self) -> None:
-        world, walls, locations = self.world, self._walls, self._locations
-        for wall_id in [w for w in world.walls if w not in walls]:
-            world.remove_wall(wall_id)
-        now = world.walls
+    def undo(self) -> Changes:
+        """Put back what the events touched as it was before them; say what changed."""
+        world = self.world
+        walls, self._walls_before = self._walls_before, {}
+        locations, self._locations_before = self._locations_before, {}
         for wall_id, seg in walls.items():
-            have = now.get(wall_id)
-            if have is None:
+            now = world.walls.get(wall_id)
+            if seg is None:
+                if now is not None:
+                    world.remove_wall(wall_id)
+            elif now is None:
                 world.add_wall(seg.start, seg.end, wall_id)
-            elif have != seg:
+            elif now != seg:
                 world.move_wall(wall_id, seg.start, seg.end)
-        for name in [n for n in world.locations if n not in locations]:
-            world.remove_location(name)
-        moved = {n: p for n, p in locations.items() if world.locations.get(n) != p}
-        if moved:
-            world.set_locations(moved)
+        for name, p in locations.items():
+            if p is None:
+                if name in world.locations:
+                    world.remove_location(name)
+            elif world.locations.get(name) != p:
+                world.set_location(name, p)
+        return Changes(tuple(walls), tuple(locations))
 
     def due(self, tick: int) -> list[int]:
         """The indices of the events applied before ``tick``, in order."""
@@ -364,6 +377,18 @@ class ScriptPlayer:
         if not repeating:
             return once or []
         return sorted((once or []) + repeating)
+
+    def _remember(self, edit: WorldEdit, walls: dict[str, None], locations: dict[str, None]) -> None:
+        """Note what ``edit`` touches in ``walls`` and ``locations``, and what it was before any event."""
+        world = self.world
+        for wall_id in _wall_ids(edit, world):
+            walls[wall_id] = None
+            if wall_id not in self._walls_before:
+                self._walls_before[wall_id] = world.walls.get(wall_id)
+        if isinstance(edit, AddLocation | MoveLocation | RemoveLocation | FollowPath):
+            locations[edit.name] = None
+            if edit.name not in self._locations_before:
+                self._locations_before[edit.name] = world.locations.get(edit.name)
 
     def advance(self, tick: int) -> Changes:
         """Apply the events of every tick after the last one applied, up to ``tick``; say what changed."""
@@ -383,15 +408,34 @@ class ScriptPlayer:
         for t, i in indices:
             e = events[i]
             edit = e.edit
-            for wall_id in _wall_ids(edit, world):
-                walls[wall_id] = None
-            if isinstance(edit, AddLocation | MoveLocation | RemoveLocation | FollowPath):
-                locations[edit.name] = None
+            self._remember(edit, walls, locations)
             try:
                 _apply(edit, world, t - e.first)
             except SituatedError as err:
-                raise SituatedError(f"events.{i} at tick {t}: {err}") from None
+                if self.strict:
+                    raise SituatedError(f"events.{i} at tick {t}: {err}") from None
+                self.skipped.append((t, i, str(err)))
         return Changes(tuple(walls), tuple(locations))
+
+
+def describe(edit: WorldEdit) -> str:
+    """The edit in a few words, as a world file names it."""
+    target = edit.id if isinstance(edit, AddWall | MoveWall | RemoveWall) else edit.name
+    return f"{_key(edit)} {target}"
+
+
+def scripted_column(body: object) -> Callable[[int], str] | None:
+    """For a viewer: ``body``'s events at a tick, in words, or ``None`` for a body with no script.
+
+    It also makes the body's player lenient (not strict), since a viewer's own
+    edits may take away what an event needs.
+    """
+    player = getattr(body, "player", None)
+    if not isinstance(player, ScriptPlayer) or not player.script:
+        return None
+    player.strict = False
+    events = player.script.events
+    return lambda tick: "; ".join(describe(events[i].edit) for i in player.due(tick))
 
 
 # -- checking a script against its world before it runs ------------------------------------------------

@@ -227,3 +227,44 @@ def test_format_value_is_one_short_line():
     text = format_value("x\n" * 1000)
     assert "\n" not in text
     assert len(text) <= 240
+
+
+def _scripted(controller: Controller = Controller.PYTHON) -> Session:
+    """The open world with a barrier across the way from tick 25 to tick 40."""
+    events = [
+        {"at": 25, "add_wall": {"id": "barrier", "wall": [[35, -12], [35, 12]]}},
+        {"at": 40, "remove_wall": {"id": "barrier"}},
+    ]
+    return session_for(open_world(events=events), controller=controller)
+
+
+@pytest.mark.parametrize("controller", [Controller.PYTHON, Controller.RULES])
+def test_viewer_plays_events_and_shows_them_on_the_body_timeline(controller):
+    """The viewer applies a world's events on their ticks, and the body's timeline names them."""
+    s = _scripted(controller)
+    s.advance(23)
+    assert "barrier" not in s.world.walls
+    s.advance(1)  # tick 24 ends with tick 25's events, before the body senses at 25
+    assert "barrier" in s.world.walls
+    s.advance(15)
+    assert "barrier" not in s.world.walls
+    s.advance(1)
+    timeline = s.timeline("body", 0, 45)
+    assert timeline["columns"][-1] == "world events before the tick"
+    named = {row[0]: row[-1] for row in timeline["rows"] if row[-1]}
+    assert named == {25: "add_wall barrier", 40: "remove_wall barrier"}
+
+
+@pytest.mark.parametrize("controller", [Controller.PYTHON, Controller.RULES])
+def test_viewer_edits_on_top_of_events_and_reset_replays_them(controller):
+    """A page's edit that takes away what an event needs skips that event; reset undoes the events only."""
+    s = _scripted(controller)
+    s.advance(30)
+    s.world.remove_wall("barrier")  # the page removes the event's wall before the event does
+    s.world.set_location("home", (5, 5))  # and moves a location no event touches
+    s.advance(20)
+    assert s.runner.tick == 50 and "barrier" not in s.world.walls
+    s.reset()
+    assert "barrier" not in s.world.walls and s.world.locations["home"].x == 5
+    s.advance(24)
+    assert "barrier" in s.world.walls

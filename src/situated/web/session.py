@@ -45,6 +45,7 @@ from situated.web import protocol as msg
 from situated.web.describe import describe_body, describe_state, format_value
 from situated.web.limits import Limits
 from situated.world import World
+from situated.world_script import scripted_column
 
 __all__ = ["Controller", "Session", "Status", "Watcher"]
 
@@ -213,10 +214,12 @@ class Session:
         sc = self.scenario
         self.top: TopLayer | TopRules
         if self.controller is Controller.RULES:
-            self.top = rule_robot(self.world, plan, body=sc.body, middle=sc.middle)
+            self.top = rule_robot(self.world, plan, body=sc.body, middle=sc.middle, script=sc.script)
         else:
-            self.top = delivery_robot(self.world, plan, body=sc.body, middle=sc.middle)
+            self.top = delivery_robot(self.world, plan, body=sc.body, middle=sc.middle, script=sc.script)
         self.runner: Runner[PlanReport] = Runner(self.top)
+        # The page edits the world too: an event that no longer fits the world is skipped, not fatal.
+        self._events = scripted_column(self.runner.body)
         self._cache.clear()
         body = self.runner.body
         names = [body.name, *(layer.name for layer in self.runner.layers)]
@@ -394,7 +397,10 @@ class Session:
         return reply
 
     def reset(self) -> None:
-        """Back to tick 0 with the starting plan; world edits are kept, traces are cleared."""
+        """Back to tick 0 with the starting plan; the page's world edits are kept, traces are cleared.
+
+        The world's scripted events are undone, and replayed as the ticks come again.
+        """
         # Locations deleted since the start are left out of the plan.
         locations = self.world.locations
         plan = tuple(name for name in self.plan if name in locations)
@@ -403,6 +409,9 @@ class Session:
             top.plan = plan
             self.runner.reset()
         else:  # a rule program's plan is part of the program: build the robot again
+            player = getattr(self.runner.body, "player", None)
+            if player is not None:
+                player.undo()
             self._build(plan)
         self.epoch += 1
         self._stop(Status.PAUSED, "")
@@ -685,6 +694,10 @@ class Session:
             ]
             for t in ticks
         ]
+        if below is None and self._events is not None:  # the body's timeline shows the world's events
+            columns.append("world events before the tick")
+            for row, t in zip(rows, ticks, strict=True):
+                row.append(self._events(t))
         return {
             "type": "timeline",
             "level": level,
