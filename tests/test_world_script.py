@@ -295,3 +295,28 @@ def test_a_repeated_event_never_grows_the_world():
         player.advance(t)
     assert len(sc.world.walls) == 1 and len(sc.world.locations) == 1
     assert 0.0 <= sc.world.locations["a"].x <= 10.0
+
+
+@pytest.mark.parametrize("name", ["moving_target", "closing_wall", "trap_closing"])
+def test_sweep_episode_plays_the_events(name):
+    """A sweep's episode in a scripted world ends on the single-robot run's tick, with its outcome."""
+    from situated.sweep._run import run_task
+    from situated.sweep._spec import Episode
+
+    runner, _, _ = reference(load_scenario(name))
+    (row,) = run_task([Episode(name, None, (), 0, 0.0, TICKS)])
+    assert row["error"] is None
+    assert row["ticks"] == runner.tick and row["crashed"] == runner.body.crashed
+
+
+def test_experiment_robot_with_noise_plays_the_events():
+    """The experiments' robots (noisy or not) play a world's events, on the same ticks as the plain robot."""
+    from situated.delivery.agents import Agent, agent_robot
+    from situated.delivery.noise import NoiseConfig
+
+    _, poses, _ = reference(load_scenario("closing_wall"))
+    for noise in (None, NoiseConfig()):
+        sc = load_scenario("closing_wall")
+        runner = Runner(agent_robot(Agent.REACTIVE, sc.world, sc.plan, noise=noise, script=sc.script))
+        runner.run(TICKS, plan_finished)
+        assert [(p.x, p.y, p.compass) for p in runner.boundary("body").percepts.data] == poses

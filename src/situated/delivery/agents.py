@@ -34,10 +34,12 @@ from situated.errors import SituatedError
 from situated.geometry import Point, normalize_heading
 from situated.layer import Layer
 from situated.world import Pose, World
+from situated.world_script import WorldScript
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
 from .middle import NOTHING, MiddleConfig, MiddleLayer, Progress
 from .noise import NoiseConfig, NoisyBody
+from .scripted import ScriptedNoisyBody, body_in
 from .top import PlanReport, TopLayer, TopState
 
 __all__ = [
@@ -280,7 +282,7 @@ def pipeline_robot(  # noqa: PLR0913 - each part of the robot is a keyword a use
 ) -> PipelineAgent:
     """The pipeline architecture: one controller on the body, its commands ``latency`` ticks late."""
     return PipelineAgent(
-        _body(world, body, noise), world.check_plan(plan), world.locations, middle, latency=latency
+        _body(world, body, noise, None), world.check_plan(plan), world.locations, middle, latency=latency
     )
 
 
@@ -295,7 +297,7 @@ def hierarchy_robot(  # noqa: PLR0913 - each part of the robot is a keyword a us
 ) -> LatentTopLayer:
     """The seed's hierarchy with a slow top layer: its goals take effect ``latency`` ticks late."""
     return LatentTopLayer(
-        MiddleLayer(_body(world, body, noise), middle),
+        MiddleLayer(_body(world, body, noise, None), middle),
         world.check_plan(plan),
         world.locations,
         latency=latency,
@@ -581,8 +583,12 @@ class Agent(Enum):
     """A model of the world: a pose estimate and a map of felt walls."""
 
 
-def _body(world: World, body: BodyConfig | None, noise: NoiseConfig | None) -> DeliveryBody:
-    return DeliveryBody(world, body) if noise is None else NoisyBody(world, body, noise)
+def _body(
+    world: World, body: BodyConfig | None, noise: NoiseConfig | None, script: WorldScript | None
+) -> DeliveryBody:
+    if noise is None:
+        return body_in(world, body, script)
+    return ScriptedNoisyBody(world, body, noise, script) if script else NoisyBody(world, body, noise)
 
 
 def agent_robot(  # noqa: PLR0913 - each part of the robot is a keyword a user may set
@@ -594,10 +600,14 @@ def agent_robot(  # noqa: PLR0913 - each part of the robot is a keyword a user m
     middle: MiddleConfig | None = None,
     noise: NoiseConfig | None = None,
     belief: BeliefConfig | None = None,
+    script: WorldScript | None = None,
 ) -> TopLayer:
-    """The seed's top layer following ``plan``, over ``agent``'s middle layer, on a (possibly noisy) body."""
+    """The seed's top layer following ``plan``, over ``agent``'s middle layer, on a (possibly noisy) body.
+
+    With ``script``, the world changes by its events as the robot runs.
+    """
     checked = world.check_plan(plan)
-    base = _body(world, body, noise)
+    base = _body(world, body, noise, script)
     below: Layer[object, BodyPercept, Steer, Progress, Point | None]
     if agent is Agent.REACTIVE:
         below = MiddleLayer(base, middle)  # type: ignore[assignment]

@@ -13,8 +13,9 @@ from situated.world import World
 from situated.world_script import ScriptPlayer, WorldScript
 
 from .body import BodyConfig, DeliveryBody, Steer
+from .noise import NoiseConfig, NoisyBody
 
-__all__ = ["ScriptedBody", "body_in"]
+__all__ = ["ScriptedBody", "ScriptedNoisyBody", "body_in"]
 
 
 class ScriptedBody(DeliveryBody):
@@ -35,6 +36,31 @@ class ScriptedBody(DeliveryBody):
 
     def act(self, command: Steer) -> None:
         """Turn and move (or crash), then apply the next tick's events."""
+        super().act(command)
+        self.player.advance(self.player.tick + 1)
+
+
+class ScriptedNoisyBody(NoisyBody):
+    """A :class:`NoisyBody` whose world changes by ``script``, as :class:`ScriptedBody`'s does."""
+
+    def __init__(
+        self,
+        world: World,
+        config: BodyConfig | None = None,
+        noise: NoiseConfig | None = None,
+        script: WorldScript | None = None,
+    ) -> None:
+        """Place the body at the world's start pose, the world at its start with tick 1's events applied."""
+        self.player = ScriptPlayer(world, script if script is not None else WorldScript())
+        super().__init__(world, config, noise)
+
+    def reset(self) -> None:
+        """Back to the world's start and the start pose, with the random numbers back at their seed."""
+        self.player.reset()
+        super().reset()
+
+    def act(self, command: Steer) -> None:
+        """Turn and move (or crash), with noise, then apply the next tick's events."""
         super().act(command)
         self.player.advance(self.player.tick + 1)
 

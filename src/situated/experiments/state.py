@@ -42,10 +42,10 @@ def _robot(job: _Job) -> tuple[Runner[object], int]:
     middle = MiddleConfig(give_up_after=LEG)
     if job.world in SHIPPED:
         sc = load_scenario(job.world)
-        world, plan = sc.world, sc.plan
+        world, plan, script = sc.world, sc.plan, sc.script
     else:
-        world, plan = generated_world(int(job.world)), GENERATED_PLAN
-    return Runner(agent_robot(job.agent, world, plan, middle=middle)), len(plan)  # type: ignore[arg-type]
+        world, plan, script = generated_world(int(job.world)), GENERATED_PLAN, None
+    return Runner(agent_robot(job.agent, world, plan, middle=middle, script=script)), len(plan)  # type: ignore[arg-type]
 
 
 def _episode(job: _Job) -> dict[str, Scalar]:

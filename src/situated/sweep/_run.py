@@ -18,6 +18,7 @@ from typing import Any
 from situated.delivery import BodyConfig, MiddleConfig
 from situated.errors import SituatedError
 from situated.world import Pose, World
+from situated.world_script import WorldScript
 
 from ._spec import PARAMETERS, Episode
 
@@ -31,8 +32,8 @@ Submit = Callable[[list[Episode]], Future[list[Row]]]
 COLUMNS = ("reached", "n_reached", "ticks", "crashed", "timed_out", "path_length", "whisker_ticks", "error")
 
 
-def load_world(key: str) -> tuple[World, tuple[str, ...]]:
-    """The world an episode names, and its own plan (a generated world's: all its locations)."""
+def load_world(key: str) -> tuple[World, tuple[str, ...], WorldScript | None]:
+    """The world an episode names, its own plan (a generated world's: all its locations) and its events."""
     if key.startswith("generate:"):
         from situated.batch import worlds
 
@@ -43,11 +44,11 @@ def load_world(key: str) -> tuple[World, tuple[str, ...]]:
             world = worlds.office_floor(int(size), int(size), seed=int(seed))
         else:
             world = worlds.maze(int(size), int(size), seed=int(seed))
-        return world, tuple(sorted(world.locations))
+        return world, tuple(sorted(world.locations)), None
     from situated.scenario import load_scenario
 
     scenario = load_scenario(key)
-    return scenario.world, scenario.plan or tuple(sorted(scenario.world.locations))
+    return scenario.world, scenario.plan or tuple(sorted(scenario.world.locations)), scenario.script
 
 
 def _base_row(ep: Episode) -> Row:
@@ -86,7 +87,7 @@ def run_task(episodes: Sequence[Episode]) -> list[Row]:
     """Run episodes that share a world as one batch; an episode that fails gets its error in its row."""
     rows = [_base_row(ep) for ep in episodes]
     try:
-        world, default_plan = load_world(episodes[0].world)
+        world, default_plan, script = load_world(episodes[0].world)
     except (SituatedError, OSError, ValueError) as err:
         for row in rows:
             row["error"] = f"{type(err).__name__}: {err}"
@@ -104,7 +105,7 @@ def run_task(episodes: Sequence[Episode]) -> list[Row]:
     from situated.batch import Batch, EventKind, Outcome
 
     try:
-        batch = Batch(world, specs)
+        batch = Batch(world, specs, script)
         events = batch.run_until_done()
     except Exception as err:  # noqa: BLE001 - an episode's failure is recorded, the sweep goes on
         for i in good:

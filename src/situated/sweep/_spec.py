@@ -253,7 +253,7 @@ def _check_worlds(spec: SweepSpec, path: Path) -> None:
     for i, w in enumerate(spec.worlds):
         key = _world_key(w, base)
         try:
-            world, own_plan = load_world(key)
+            world, own_plan, _ = load_world(key)
         except SituatedError as err:
             raise SituatedError(f"{path}: worlds.{i}: {err}") from None
         for j, plan in enumerate(spec.plans):
