@@ -131,7 +131,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
-    default_batch(4).run(10)  # compile or load the kernel outside the timings
+    default_batch(4).run(10)  # compile or load the kernels outside the timings
+    default_batch(4, events=True).run(110)
     for n in (1, 64, 4096, 65536):
         repeats = args.repeats if n < 65536 else max(1, args.repeats // 2)
         r, c = median_rate(lambda n=n: default_batch(n), repeats)

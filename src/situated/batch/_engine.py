@@ -38,6 +38,7 @@ _CELL_PER_REACH = 0.5  # cells half the whisker's reach: fewer candidates a quer
 # is built afresh once the rows left behind outnumber the live ones.
 _SPARE_SHARE = 4
 _SPARE_FROM = 4096
+_RESORT_TICKS = 500  # ticks an order of the robots by cell is kept for (see Batch._order)
 
 
 class EventKind(IntFlag):
@@ -273,6 +274,7 @@ class Batch:
         ]
         self._used = 0
         self._garbage = 0
+        self._sorted: tuple[I64 | None, int] = (None, 0)
         self._names: list[str] = []
         self._loc_xy = np.zeros((0, 2))
         self._loc_ok = np.zeros(0, dtype=np.bool_)
@@ -597,7 +599,7 @@ class Batch:
         return Events(t, minus, np.full(len(ticks), k.EV_WORLD_EDITED, dtype=np.int64), minus, ())
 
     def _kernel(self, t_end: int, mask: int, record: bool) -> tuple[npt.NDArray[np.int64], I64, I8]:
-        ev = np.zeros((self.n, self._cap, 3), dtype=np.int64)
+        ev = np.empty((self.n, self._cap, 3), dtype=np.int64)  # only the first ev_count[i] rows are read
         ev_count = np.zeros(self.n, dtype=np.int64)
         log = np.full((self.n, t_end - self.tick if record else 0), k.CMD_NONE, dtype=np.int8)
         k.run_robots(
@@ -626,12 +628,19 @@ class Batch:
         """The robots by world and wall-grid cell, so that robots stepped one after the other share walls."""
         if self.n < _SORT_FROM:
             return np.arange(self.n, dtype=np.int64)
+        # Robots move a unit or so a tick: an order a few hundred ticks old still groups them well,
+        # and calls split by scripted events need not sort again each time.
+        order, tick = self._sorted
+        if order is not None and self.tick - tick < _RESORT_TICKS:
+            return order
         w = self._ipar[:, k.WORLD]
         gf, gi = self._gf[w], self._gi[w]
         col = np.clip((self._fst[:, k.X] - gf[:, k.G_OX]) // gf[:, k.G_CELL], -1, gi[:, k.G_NX])
         row = np.clip((self._fst[:, k.Y] - gf[:, k.G_OY]) // gf[:, k.G_CELL], -1, gi[:, k.G_NY])
         key = gi[:, k.G_OFF] + (col.astype(np.int64) + 1) * (gi[:, k.G_NY] + 2) + row.astype(np.int64)
-        return np.argsort(key, kind="stable").astype(np.int64)
+        order = np.argsort(key, kind="stable").astype(np.int64)
+        self._sorted = (order, self.tick)
+        return order
 
     def _run_chunk(self, limit: int, mask: int, *, record: bool) -> tuple[int, Events, I8]:
         t0 = self.tick
