@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from situated import Runner
 from situated.batch import COMMANDS, Batch, EventKind, RobotSpec
@@ -13,13 +16,15 @@ from situated.cli import main
 from situated.delivery import delivery_robot, plan_finished
 from situated.delivery.rules import rule_robot
 from situated.errors import SituatedError
+from situated.geometry import Point
 from situated.gym import DeliveryEnv, DeliveryParallelEnv, DeliveryVectorEnv
 from situated.gym._env import ACTIONS
 from situated.scenario import Scenario, load_scenario, parse_scenario
-from situated.world_script import ScriptPlayer
+from situated.world_script import FollowPath, ScriptPlayer
 from strategies import scripted_world_files
 
 TICKS = 300
+coords = st.integers(-50, 50).map(float)
 
 
 def reference(sc: Scenario) -> tuple[Runner, list[tuple[float, float, float]], list[object]]:
@@ -320,3 +325,19 @@ def test_experiment_robot_with_noise_plays_the_events():
         runner = Runner(agent_robot(Agent.REACTIVE, sc.world, sc.plan, noise=noise, script=sc.script))
         runner.run(TICKS, plan_finished)
         assert [(p.x, p.y, p.compass) for p in runner.boundary("body").percepts.data] == poses
+
+
+@given(
+    path=st.lists(st.builds(Point, coords, coords), min_size=1, max_size=6),
+    speed=st.floats(0, 5),
+    back=st.booleans(),
+    ticks=st.integers(0, 10**6),
+)
+def test_a_moving_target_moves_at_most_its_speed_along_its_path(path, speed, back, ticks):
+    """A location following a path moves at most ``speed`` a tick and stays within the path's box."""
+    f = FollowPath("a", tuple(path), speed, back)
+    p, q = f.position(ticks), f.position(ticks + 1)
+    assert math.hypot(q.x - p.x, q.y - p.y) <= speed * (1 + 1e-9) + 1e-9
+    xs, ys = [c.x for c in path], [c.y for c in path]
+    assert min(xs) - 1e-9 <= p.x <= max(xs) + 1e-9 and min(ys) - 1e-9 <= p.y <= max(ys) + 1e-9
+    assert f.position(0) == path[0]

@@ -14,11 +14,12 @@ makes a world grow while it runs.
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 from collections import deque
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 from situated.errors import SituatedError
@@ -135,25 +136,36 @@ class FollowPath:
     path: tuple[Point, ...]
     speed: float
     back_and_forth: bool = False
+    # The distance along the path at each of its points, computed once.
+    _along: tuple[float, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        """Measure the path once: a position costs a search, not a walk along every segment."""
+        pts = self.path
+        if not pts:
+            raise SituatedError("a path needs at least one point")
+        along = [0.0]
+        for a, b in itertools.pairwise(pts):
+            along.append(along[-1] + math.hypot(b.x - a.x, b.y - a.y))
+        object.__setattr__(self, "_along", tuple(along))
 
     def position(self, ticks: int) -> Point:
         """Where the location is ``ticks`` ticks after the event's first tick."""
+        along, pts = self._along, self.path
+        total = along[-1]
         d = self.speed * ticks
-        pts = self.path
-        lengths = [math.hypot(b.x - a.x, b.y - a.y) for a, b in itertools.pairwise(pts)]
-        total = math.fsum(lengths)
         if total == 0.0:
             return pts[0]
         if self.back_and_forth:
             d = math.fmod(d, 2.0 * total)
             if d > total:
                 d = 2.0 * total - d
-        for a, b, n in zip(pts, pts[1:], lengths, strict=False):
-            if d <= n and n > 0.0:
-                u = d / n
-                return Point(a.x + (b.x - a.x) * u, a.y + (b.y - a.y) * u)
-            d -= n
-        return pts[-1]
+        if d >= total:
+            return pts[-1]
+        k = bisect.bisect_right(along, d) - 1  # the segment from point k, where along[k] <= d < along[k + 1]
+        a, b = pts[k], pts[k + 1]
+        u = (d - along[k]) / (along[k + 1] - along[k])
+        return Point(a.x + (b.x - a.x) * u, a.y + (b.y - a.y) * u)
 
 
 WorldEdit = (
