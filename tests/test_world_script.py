@@ -341,3 +341,15 @@ def test_a_moving_target_moves_at_most_its_speed_along_its_path(path, speed, bac
     xs, ys = [c.x for c in path], [c.y for c in path]
     assert min(xs) - 1e-9 <= p.x <= max(xs) + 1e-9 and min(ys) - 1e-9 <= p.y <= max(ys) + 1e-9
     assert f.position(0) == path[0]
+
+
+@pytest.mark.parametrize("name", ["moving_target", "closing_wall", "trap_closing"])
+def test_scripted_runs_repeat_bit_for_bit(tmp_path, capsys, name):
+    """Two `situated run --trace` of a scripted world write the same trace, byte for byte."""
+    traces = []
+    for i in range(2):
+        path = tmp_path / f"run{i}.csv"
+        assert main(["run", name, "--no-plot", "--json", "--trace", str(path)]) == 0
+        traces.append(path.read_bytes())
+    capsys.readouterr()
+    assert traces[0] == traces[1] and len(traces[0]) > 1000
