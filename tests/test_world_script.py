@@ -353,3 +353,21 @@ def test_scripted_runs_repeat_bit_for_bit(tmp_path, capsys, name):
         traces.append(path.read_bytes())
     capsys.readouterr()
     assert traces[0] == traces[1] and len(traces[0]) > 1000
+
+
+@pytest.mark.parametrize("name", ["moving_target", "closing_wall", "trap_closing"])
+def test_sync_vector_env_matches_python(name):
+    """SyncVectorEnv over the env, each sub-env with its own scripted world, follows the Python run."""
+    import gymnasium
+
+    _, poses, commands = reference(load_scenario(name))
+    envs = gymnasium.vector.SyncVectorEnv([lambda: DeliveryEnv(name, max_steps=10**6)] * 2)
+    envs.reset(seed=1)
+    for t, c in enumerate(commands):
+        for env in envs.envs:
+            body = env.unwrapped.body
+            assert (body.x, body.y, body.heading) == poses[t]
+        _, _, terminated, _, _ = envs.step(np.full(2, ACTIONS.index(c)))
+        if terminated.any():
+            break
+    envs.close()
