@@ -371,3 +371,31 @@ def test_sync_vector_env_matches_python(name):
         if terminated.any():
             break
     envs.close()
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=scripted_world_files(), ticks=st.integers(1, 150))
+def test_patched_wall_index_equals_a_fresh_one(data, ticks):
+    """After scripted edits the batch's patched cells list the walls a fresh index of the same grid lists."""
+    from situated.batch import _kernel as k
+
+    sc = parse_scenario(data, "drawn")
+    batch = Batch(sc.world, [RobotSpec(sc.plan, max_ticks=10**6)], sc.script)
+    batch.run(ticks)
+    idx = batch._index[0]
+    ox, oy, cell, nx, ny = idx.grid
+    if not nx:
+        return
+    move, whisker = idx.move, idx.whisker
+    segs = np.asarray([(s.start.x, s.start.y, s.end.x, s.end.y) for s in sc.world.walls.values()])
+    fresh, rows, _ = k.build_grid(
+        segs.reshape(-1, 4), max(move, whisker) * 1.01 + 1e-6, move * 1.01 + 1e-6, cell, ox, oy, nx, ny
+    )
+    cells, walls = batch._cells, batch._walls
+    for c in range(nx * ny + 1):
+        lo, near, hi = cells[c]
+        flo, fnear, fhi = fresh[c]
+        assert sorted(map(tuple, walls[lo:near, :4].tolist())) == sorted(
+            map(tuple, rows[flo:fnear, :4].tolist())
+        )
+        assert sorted(map(tuple, walls[lo:hi, :4].tolist())) == sorted(map(tuple, rows[flo:fhi, :4].tolist()))
