@@ -291,6 +291,7 @@ class Batch:
             self._set_robot(i, spec, plan_ids, flat)
         self._plans = np.asarray(flat, dtype=np.int64) if flat else np.zeros(1, dtype=np.int64)
         self._cap = int(self._ipar[:, k.PLAN_LEN].max(initial=0)) + 3
+        self._ev = np.empty((n, self._cap, 3), dtype=np.int64)
         groups, self._ipar[:, k.GROUP] = np.unique(
             self._fpar[:, [k.SPEED, k.WANGLE, k.WLEN]], axis=0, return_inverse=True
         )
@@ -599,7 +600,9 @@ class Batch:
         return Events(t, minus, np.full(len(ticks), k.EV_WORLD_EDITED, dtype=np.int64), minus, ())
 
     def _kernel(self, t_end: int, mask: int, record: bool) -> tuple[npt.NDArray[np.int64], I64, I8]:
-        ev = np.empty((self.n, self._cap, 3), dtype=np.int64)  # only the first ev_count[i] rows are read
+        # Kept from call to call: only the first ev_count[i] rows are read, and a fresh array would
+        # fault in its pages again at every call (calls come every few ticks in a scripted world).
+        ev = self._ev
         ev_count = np.zeros(self.n, dtype=np.int64)
         log = np.full((self.n, t_end - self.tick if record else 0), k.CMD_NONE, dtype=np.int8)
         k.run_robots(
