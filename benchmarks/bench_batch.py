@@ -20,7 +20,9 @@ Run: ``python benchmarks/bench_batch.py [--repeats 5]``.
   every 100 ticks (one event every 200 ticks shifts it a unit east, another
   moves it back), against the same world without events, run alternately; the
   ratio is the median of the pairs' ratios. In the office floor the wall is
-  one of a room's in the middle of the floor.
+  one of a room's in the middle of the floor. Beside it, the same world
+  without events run in calls of 100 ticks: what splitting the run at the
+  events costs by itself.
 """
 
 from __future__ import annotations
@@ -45,10 +47,14 @@ ROOMS = 50
 STEPS = ((1, 0), (0, 1), (-1, 0), (0, -1))
 
 
-def rate(batch: Batch, ticks: int = TICKS) -> tuple[float, float]:
-    """Robot-ticks per second and per CPU-second of one ``run(ticks)`` call on a ready batch."""
+def rate(batch: Batch, ticks: int = TICKS, call: int | None = None) -> tuple[float, float]:
+    """Robot-ticks per second and per CPU-second of running ``ticks`` ticks (in calls of ``call``)."""
     start, cpu = time.perf_counter(), time.process_time()
-    batch.run(ticks)
+    if call is None:
+        batch.run(ticks)
+    else:
+        for _ in range(ticks // call):
+            batch.run(call)
     elapsed, used = time.perf_counter() - start, time.process_time() - cpu
     stepped = float(np.where(batch.end_tick > 0, batch.end_tick, batch.tick).sum())
     return stepped / elapsed, stepped / max(used, 1e-9)
@@ -112,17 +118,24 @@ def office_batch(world: World, n: int, legs: int = 60, *, events: bool = False) 
 
 
 def with_events(name: str, make: Callable[..., Batch], repeats: int) -> None:
-    """Print the rates with an event every 100 ticks and without, and their ratio (median of pairs)."""
+    """Print the rates with an event every 100 ticks, without, and without in calls of 100 ticks; ratios.
+
+    Each ratio is the median of the ratios of runs made one after the other.
+    """
     plain: list[tuple[float, float]] = []
     scripted: list[tuple[float, float]] = []
+    split: list[tuple[float, float]] = []
     for _ in range(repeats):
         plain.append(rate(make(events=False)))
         scripted.append(rate(make(events=True)))
+        split.append(rate(make(events=False), call=100))
     ratio = statistics.median(e[0] / p[0] for e, p in zip(scripted, plain, strict=True))
+    split_ratio = statistics.median(e[0] / p[0] for e, p in zip(split, plain, strict=True))
     (rp, _), (re, _) = medians(plain), medians(scripted)
     print(f"{name}, N = 4,096, no events: {rp:>13,.0f} robot-ticks/s")
     print(f"{name}, N = 4,096, a wall moved every 100 ticks: {re:>13,.0f} robot-ticks/s")
     print(f"{name}, with events / without: {ratio:.2f}")
+    print(f"{name}, no events but run in calls of 100 ticks / in one call: {split_ratio:.2f}")
 
 
 def main() -> None:
