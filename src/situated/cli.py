@@ -311,7 +311,10 @@ def run(
     middle_rules: tuple[Path, ...],
     top_rules: tuple[Path, ...],
 ) -> None:
-    """Simulate the delivery robot in WORLD: a YAML file, or a shipped world (default, trap).
+    """Simulate the delivery robot in WORLD: a YAML file, or a shipped world.
+
+    The shipped worlds are default, trap, and three that change as the robot
+    runs: moving_target, closing_wall and trap_closing (docs/scenarios.md).
 
     The run ends when the plan is finished, the robot crashes, or --steps ticks pass.
     """
@@ -331,6 +334,7 @@ def run(
             middle=scenario.middle,
             middle_period=middle_period,
             top_period=top_period * middle_period,
+            script=scenario.script,
         )
     # A run keeps only what its outputs need: its events, the path for the plot, the trace written
     # as it goes. The animation draws the middle layer's goal too, so it keeps the traces.
@@ -470,6 +474,7 @@ def _rule_robot(
         middle=scenario.middle,
         middle_period=middle_period,
         top_period=top_period * middle_period,
+        script=scenario.script,
     )
     return top, own_plan if own_plan is not None else plan
 

@@ -34,9 +34,11 @@ from situated.rules.terms import (
     make_tuple,
 )
 from situated.world import World
+from situated.world_script import WorldScript
 
-from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
+from .body import BodyConfig, BodyPercept, Steer
 from .middle import NOTHING, MiddleConfig, Progress, merge_progress
+from .scripted import body_in
 from .top import PlanReport
 
 __all__ = [
@@ -320,7 +322,8 @@ def rule_robot(  # noqa: PLR0913 - each part of the robot may be replaced
     middle: MiddleConfig | None = None,
     middle_period: int = 1,
     top_period: int = 1,
+    script: WorldScript | None = None,
 ) -> TopRules:
     """The delivery robot with both controller layers run from rules; returns the top layer."""
-    mid = MiddleRules(DeliveryBody(world, body), middle_program, middle, period=middle_period)
+    mid = MiddleRules(body_in(world, body, script), middle_program, middle, period=middle_period)
     return TopRules(mid, world, plan, top_program, period=top_period)
