@@ -208,6 +208,15 @@ class _Handlers:
         body = await run_in_threadpool(export.png_job(self.session))
         return _download(body, "image/png", "snapshot.png")
 
+    @_one_at_a_time
+    async def animation(self, _: Request) -> Response:
+        """The run so far as an animated GIF, as ``situated run --animate`` draws it."""
+        try:
+            body = await run_in_threadpool(export.animation_job(self.session))
+        except SituatedError as err:
+            return PlainTextResponse(str(err), status_code=409, headers=_HEADERS)
+        return _download(body, "image/gif", "run.gif")
+
     async def live(self, websocket: WebSocket) -> None:
         """One page's connection: frames go out, edits and controls come in."""
         session = self.session
@@ -252,6 +261,7 @@ def create_app(session: Session, hosts: Iterable[str] = ()) -> Starlette:
         Route("/export/world.yaml", h.world_file),
         Route("/export/trace.csv", h.trace_file),
         Route("/export/snapshot.png", h.snapshot),
+        Route("/export/run.gif", h.animation),
         WebSocketRoute("/ws", h.live),
     ]
     middleware = [Middleware(_TrustedHosts, allowed_hosts=host_patterns(hosts))]
