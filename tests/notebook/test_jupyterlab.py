@@ -152,6 +152,11 @@ def drive(tab: Front, server: Server) -> None:
     )
     tab.wait(f"{VIEWER}.idle()")
     assert tab.canvas() != paused  # the location moved on the canvas, the robot standing still
+    # The export link asks the kernel for the run as a GIF, and the viewer saves the bytes it sends back.
+    with tab.page.expect_download(timeout=WAIT_MS) as download:
+        tab.page.locator(".situated.widget #export-gif").click()
+    assert download.value.suggested_filename == "run.gif"
+    assert Path(download.value.path()).read_bytes().startswith(b"GIF89a")
     assert tab.own_errors() == []
     assert all(u.startswith((server.url, "data:", "blob:")) for u in tab.requests), [
         u for u in tab.requests if not u.startswith((server.url, "data:", "blob:"))
