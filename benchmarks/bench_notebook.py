@@ -127,13 +127,26 @@ def bare_runner(seconds: float) -> float:
     return ticks / (time.perf_counter() - start)
 
 
+#: A cell that resets and plays the widget whenever its plan is finished, in the kernel.
+KEEP_GOING = """import asyncio
+
+async def keep_going():
+    while True:
+        if widget.session.status.value == "finished":
+            widget.reset()
+            widget.play()
+        await asyncio.sleep(0.05)
+
+keeper = asyncio.get_running_loop().create_task(keep_going())"""
+
+
 def jupyterlab_window(seconds: float) -> dict[str, float]:
     """The widget at full speed in a real JupyterLab: frames its canvas drew, ticks the kernel ran."""
     sys.path[:0] = [
         str(Path(__file__).parents[1] / "tests" / "notebook"),
         str(Path(__file__).parents[1] / "tests" / "web"),
     ]
-    from jupytertools import jupyter_server, write_notebook
+    from jupytertools import Front, jupyter_server, write_notebook
     from livetools import CHROMIUM, CHROMIUM_ARGS
     from playwright.sync_api import sync_playwright
 
@@ -147,33 +160,21 @@ def jupyterlab_window(seconds: float) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder) / "notebooks"
         root.mkdir()
-        write_notebook(root / "bench.ipynb", code, "widget.session._ticks_run")
+        write_notebook(root / "bench.ipynb", code, KEEP_GOING)
         with jupyter_server(root) as server, sync_playwright() as p:
             server.start_kernel("bench.ipynb")
             browser = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
-            page = browser.new_page(viewport={"width": 1400, "height": 1000})
-            page.goto(server.lab("bench.ipynb"))
-            page.wait_for_function(
-                "() => document.querySelector('.jp-Notebook-ExecutionIndicator[data-status=idle]')"
-                " && [...document.querySelectorAll('.jp-NotebookPanel-toolbar')]"
-                ".some((t) => t.innerText.includes('Python 3'))",
-                timeout=120_000,
-            )
-            page.locator(".jp-Notebook .jp-Cell .jp-InputArea-editor").nth(0).click()
-            page.keyboard.press("Shift+Enter")
-            page.wait_for_function(
-                f"() => document.querySelector('.situated.widget') && {viewer}.state.frame", timeout=120_000
-            )
-            page.locator(".situated.widget #play").click()
-            page.wait_for_function(f"() => {viewer}.state.frame.ticks_run > 0", timeout=60_000)
+            tab = Front(browser, server.lab("bench.ipynb"))
+            tab.run_cell(0)
+            tab.wait(f"document.querySelector('.situated.widget') && {viewer}.state.frame")
+            tab.run_cell(1)
+            tab.page.locator(".situated.widget #play").click()
+            tab.wait(f"{viewer}.state.frame.ticks_run > 0")
             time.sleep(1.0)
-            before = page.evaluate(
-                f"() => [{viewer}.stats.frames, {viewer}.state.frame.ticks_run, performance.now()]"
-            )
+            figures = f"[{viewer}.stats.frames, {viewer}.state.frame.ticks_run, performance.now()]"
+            before = tab.js(figures)
             time.sleep(seconds)
-            after = page.evaluate(
-                f"() => [{viewer}.stats.frames, {viewer}.state.frame.ticks_run, performance.now()]"
-            )
+            after = tab.js(figures)
             browser.close()
     elapsed = (after[2] - before[2]) / 1000
     return {"fps": (after[0] - before[0]) / elapsed, "tps": (after[1] - before[1]) / elapsed}
@@ -196,7 +197,8 @@ def main() -> None:
     each = ", ".join(f"{w['tps']:,.0f}" for w in windows)
     print(f"  windows: {each} ticks/s")
     print(
-        f"  frames sent: {median('fps'):.1f} a second, {median('frame_ms'):.2f} ms each to build and encode"
+        f"  frames sent: {median('fps'):.1f} a second ({median('fps_cpu'):.1f} per CPU-second),"
+        f" {median('frame_ms'):.2f} ms each to build and encode"
     )
     print(f"bare runner, same world: {statistics.median(bare):,.0f} ticks/s")
     if args.jupyterlab:

@@ -11,6 +11,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.error
 import urllib.request
@@ -18,11 +19,14 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import nbformat
 
 #: Longest a server may take to start, in seconds (a cold start on a loaded machine takes 10-20).
 START_LIMIT = 120.0
+#: Longest wait for anything in the front end, in milliseconds (a kernel's first start is the slowest).
+WAIT_MS = 120_000
 
 
 @dataclass(frozen=True)
@@ -112,6 +116,13 @@ def jupyter_server(root: Path) -> Iterator[Server]:
         "JUPYTERLAB_SETTINGS_DIR": str(home / "lab-settings"),
         "JUPYTERLAB_WORKSPACES_DIR": str(home / "lab-workspaces"),
         "IPYTHONDIR": str(home / "ipython"),
+        # In a virtual environment made with --system-site-packages, the front-end extensions of the
+        # packages it shares (ipywidgets', anywidget's) are under the base prefix, not its own.
+        "JUPYTER_PATH": os.pathsep.join(
+            p
+            for p in (os.environ.get("JUPYTER_PATH", ""), str(Path(sys.base_prefix) / "share" / "jupyter"))
+            if p
+        ),
     }
     command = [
         sys.executable,
@@ -168,3 +179,76 @@ def _stop_kernels(url: str, token: str) -> None:
                 pass
     except (urllib.error.URLError, OSError, ValueError):
         return  # the server is gone already; its kernels went with it
+
+
+class Front:
+    """A tab on a notebook in a Jupyter front end, with the console's errors."""
+
+    def __init__(self, browser: Any, url: str) -> None:
+        self.page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        self.errors: list[str] = []
+        self.requests: list[str] = []
+        self.ignored: tuple[str, ...] = ()
+        self.page.on("console", lambda m: self.error(m.text) if m.type == "error" else None)
+        self.page.on("pageerror", lambda e: self.error(str(e)))
+        self.page.on("request", lambda r: self.requests.append(r.url))
+        self.page.goto(url)
+        self.page.wait_for_selector(".jp-Notebook .jp-Cell .jp-InputArea-editor", timeout=WAIT_MS)
+        # The notebook's panel is connected to its kernel, which is idle: a cell run before would be lost.
+        self.wait(
+            "[...document.querySelectorAll('.jp-NotebookPanel-toolbar')].some((t) =>"
+            " t.innerText.includes('Python 3') && !t.innerText.includes('No Kernel'))"
+            " && document.querySelector('.jp-Notebook-ExecutionIndicator[data-status=idle]') !== null"
+        )
+        # What the front end logged as it loaded, before any widget, is its own (Notebook 7.7 logs a
+        # TypeError from its shortcut settings and fails to restore a file browser it does not have).
+        self.errors.clear()
+
+    def error(self, text: str) -> None:
+        self.errors.append(text)
+
+    def ignore(self, known: tuple[str, ...]) -> None:
+        """Leave out errors the front end itself logs, whatever the notebook holds."""
+        self.ignored = known
+
+    def own_errors(self) -> list[str]:
+        return [e for e in self.errors if e not in self.ignored]
+
+    def wait(self, condition: str) -> Any:
+        from playwright.sync_api import TimeoutError as Timeout
+
+        try:
+            return self.page.wait_for_function(f"() => {condition}", timeout=WAIT_MS).json_value()
+        except Timeout:
+            shot = Path(tempfile.gettempdir()) / "situated-notebook-test.png"
+            self.page.screenshot(path=str(shot))
+            raise AssertionError(
+                f"never held: {condition} (errors: {self.errors}; screenshot: {shot})"
+            ) from None
+
+    def js(self, expression: str) -> Any:
+        return self.page.evaluate(f"() => {expression}")
+
+    def run_cell(self, index: int) -> None:
+        """Click into cell ``index``'s editor, run it with Shift+Enter, and wait until it has run."""
+        editor = self.page.locator(".jp-Notebook .jp-Cell .jp-InputArea-editor").nth(index)
+        editor.click()
+        self.page.keyboard.press("Shift+Enter")
+        prompt = f"document.querySelectorAll('.jp-Notebook .jp-Cell .jp-InputPrompt')[{index}].innerText"
+        self.wait(f"/\\[\\d+\\]/.test({prompt})")
+
+    def canvas(self) -> str:
+        """The widget's canvas as a data URL."""
+        return str(self.js("document.querySelector('.situated.widget canvas').toDataURL()"))
+
+    def colours(self) -> int:
+        """How many distinct colours the widget's canvas shows (a blank canvas has one)."""
+        return int(
+            self.js(
+                "(() => { const c = document.querySelector('.situated.widget canvas');"
+                " const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;"
+                " const seen = new Set();"
+                " for (let i = 0; i < d.length; i += 16) seen.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);"
+                " return seen.size; })()"
+            )
+        )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -18,14 +17,12 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not 
 
 # Chromium is launched as the viewer's browser tests launch it.
 sys.path.append(str(Path(__file__).parents[1] / "web"))
-from jupytertools import Server, jupyter_server, write_notebook  # noqa: E402
+from jupytertools import WAIT_MS, Front, Server, jupyter_server, write_notebook  # noqa: E402
 from livetools import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 
 if not CHROMIUM.exists():
     pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium)", allow_module_level=True)
 
-#: Longest wait for anything in the front end, in milliseconds (a kernel's first start is the slowest).
-WAIT_MS = 120_000
 #: The widget's cell and a later cell that moves the robot's first goal.
 SHOW = "from situated.notebook import show\nwidget = show('default', speed=60)\nwidget"
 MOVE = "widget.world.set_location('o109', (70.0, 40.0))"
@@ -50,77 +47,6 @@ def browser() -> Iterator[Any]:
         b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         yield b
         b.close()
-
-
-class Front:
-    """A tab on a notebook in a Jupyter front end, with the console's errors."""
-
-    def __init__(self, browser: Any, url: str) -> None:
-        self.page = browser.new_page(viewport={"width": 1400, "height": 1000})
-        self.errors: list[str] = []
-        self.requests: list[str] = []
-        self.ignored: tuple[str, ...] = ()
-        self.page.on("console", lambda m: self.error(m.text) if m.type == "error" else None)
-        self.page.on("pageerror", lambda e: self.error(str(e)))
-        self.page.on("request", lambda r: self.requests.append(r.url))
-        self.page.goto(url)
-        self.page.wait_for_selector(".jp-Notebook .jp-Cell .jp-InputArea-editor", timeout=WAIT_MS)
-        # The notebook's panel is connected to its kernel, which is idle: a cell run before would be lost.
-        self.wait(
-            "[...document.querySelectorAll('.jp-NotebookPanel-toolbar')].some((t) =>"
-            " t.innerText.includes('Python 3') && !t.innerText.includes('No Kernel'))"
-            " && document.querySelector('.jp-Notebook-ExecutionIndicator[data-status=idle]') !== null"
-        )
-        # What the front end logged as it loaded, before any widget, is its own (Notebook 7.7 logs a
-        # TypeError from its shortcut settings and fails to restore a file browser it does not have).
-        self.errors.clear()
-
-    def error(self, text: str) -> None:
-        self.errors.append(text)
-
-    def ignore(self, known: tuple[str, ...]) -> None:
-        """Leave out errors the front end itself logs, whatever the notebook holds."""
-        self.ignored = known
-
-    def own_errors(self) -> list[str]:
-        return [e for e in self.errors if e not in self.ignored]
-
-    def wait(self, condition: str) -> Any:
-        try:
-            return self.page.wait_for_function(f"() => {condition}", timeout=WAIT_MS).json_value()
-        except sync_api.TimeoutError:
-            shot = Path(tempfile.gettempdir()) / "situated-notebook-test.png"
-            self.page.screenshot(path=str(shot))
-            raise AssertionError(
-                f"never held: {condition} (errors: {self.errors}; screenshot: {shot})"
-            ) from None
-
-    def js(self, expression: str) -> Any:
-        return self.page.evaluate(f"() => {expression}")
-
-    def run_cell(self, index: int) -> None:
-        """Click into cell ``index``'s editor, run it with Shift+Enter, and wait until it has run."""
-        editor = self.page.locator(".jp-Notebook .jp-Cell .jp-InputArea-editor").nth(index)
-        editor.click()
-        self.page.keyboard.press("Shift+Enter")
-        prompt = f"document.querySelectorAll('.jp-Notebook .jp-Cell .jp-InputPrompt')[{index}].innerText"
-        self.wait(f"/\\[\\d+\\]/.test({prompt})")
-
-    def canvas(self) -> str:
-        """The widget's canvas as a data URL."""
-        return str(self.js("document.querySelector('.situated.widget canvas').toDataURL()"))
-
-    def colours(self) -> int:
-        """How many distinct colours the widget's canvas shows (a blank canvas has one)."""
-        return int(
-            self.js(
-                "(() => { const c = document.querySelector('.situated.widget canvas');"
-                " const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;"
-                " const seen = new Set();"
-                " for (let i = 0; i < d.length; i += 16) seen.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);"
-                " return seen.size; })()"
-            )
-        )
 
 
 #: What JupyterLab 4.7 itself may log as a notebook connects to its kernel (its debugger sidebar asks

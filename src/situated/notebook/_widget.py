@@ -33,8 +33,8 @@ __all__ = ["FULL_SPEED_FPS", "RobotWidget"]
 #: Most frames a second sent at full speed. The page of ``situated serve`` gets 10 (a frame there
 #: covers thousands of ticks); the widget is one view and is meant to be drawn at 30 or more. The
 #: session runs ticks in slices of 25 ms and a frame can only go out between two, so the bound is
-#: set above one frame a slice: every slice is followed by a frame (about 35 a second), where a
-#: bound of 30 would skip one slice in four and give 25.
+#: set above one frame a slice, so that every slice is followed by a frame, where a bound of 30
+#: would skip one slice in four (docs/notebook.md has the figures).
 FULL_SPEED_FPS: Final = 45.0
 #: How often, in seconds, the widget looks for changes a cell made while it is not playing (a wall
 #: added, ticks run by ``widget.runner.run``) and then sends a frame showing them.
