@@ -6,7 +6,6 @@ import contextlib
 import json
 import os
 import secrets
-import shutil
 import signal
 import socket
 import subprocess
@@ -102,9 +101,6 @@ def jupyter_server(root: Path) -> Iterator[Server]:
     Its configuration, data and runtime files are kept in ``root``'s sibling folders, so the user's
     own settings play no part; the widget's front-end code comes with the Python packages.
     """
-    jupyter = shutil.which("jupyter")
-    if jupyter is None:
-        raise RuntimeError("jupyter is not installed: pip install 'situated[test]'")
     token = secrets.token_hex(16)
     port = _free_port()
     home = root.parent / "jupyter-home"
