@@ -3,6 +3,8 @@
 ``pip install -e .`` compiles the hot path with mypyc into extension modules
 next to their sources, and Python imports an extension module before the
 source beside it. A source edited after the build would then go untested.
+With ``SITUATED_PURE=1`` the package imports its sources instead (``situated._pure``),
+so there is nothing stale to refuse.
 
 Hypothesis by default fails an example that takes over 200 ms, and a test whose
 examples are slow to draw: both depend on the machine's speed (and its load), so
@@ -18,6 +20,7 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from compiled import COMPILED_MODULES
+from situated._pure import is_pure
 
 settings.register_profile("situated", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("situated")
@@ -26,6 +29,8 @@ settings.load_profile("situated")
 def pytest_sessionstart(session: pytest.Session) -> None:
     """Stop at once if a compiled module is older than its source."""
     del session
+    if is_pure():
+        return
     for name in COMPILED_MODULES:
         spec = importlib.util.find_spec(name)
         if spec is None or spec.origin is None or spec.origin.endswith(".py"):

@@ -1,15 +1,22 @@
-"""The installed package runs its hot path as compiled code, with the behaviour of its source."""
+"""The installed package runs its hot path as compiled code, with the behaviour of its source.
+
+Under ``SITUATED_PURE=1`` the same tests check that the hot path runs from source instead.
+"""
 
 from __future__ import annotations
 
 import copy
 import importlib
+import os
 import pickle
+import subprocess
+import sys
 
 import pytest
 
 from compiled import COMPILED_MODULES
 from situated import Runner
+from situated._pure import is_pure
 from situated.delivery import MiddleConfig, PlanReport, Progress, TopState, delivery_robot, plan_finished
 from situated.delivery.body import BodyConfig
 from situated.geometry import Point, Segment, SegmentGrid, SegmentTable
@@ -20,10 +27,29 @@ from toys import Counter, Threshold
 
 @pytest.mark.parametrize("name", COMPILED_MODULES)
 def test_hot_modules_are_compiled(name):
-    """Installing the package built these modules as extension modules (a failed build would be silent)."""
+    """Installing the package built these modules as extension modules (a failed build would be silent).
+
+    With ``SITUATED_PURE`` set, each runs from its source instead.
+    """
     module = importlib.import_module(name)
     assert module.__file__ is not None
-    assert not module.__file__.endswith(".py"), f"{name} runs from source: was mypyc skipped?"
+    if is_pure():
+        assert module.__file__.endswith(".py"), f"{name} runs compiled although SITUATED_PURE is set"
+    else:
+        assert not module.__file__.endswith(".py"), f"{name} runs from source: was mypyc skipped?"
+
+
+def test_pure_mode_reaches_a_fresh_interpreter():
+    """``SITUATED_PURE=1`` makes a new process import every hot module from its ``.py`` source."""
+    code = (
+        "import importlib, sys;"
+        " print(all(importlib.import_module(n).__file__.endswith('.py') for n in sys.argv[1:]))"
+    )
+    env = {**os.environ, "SITUATED_PURE": "1"}
+    out = subprocess.run(  # noqa: S603 - our own interpreter and code
+        [sys.executable, "-c", code, *COMPILED_MODULES], env=env, capture_output=True, text=True, check=True
+    )
+    assert out.stdout.strip() == "True"
 
 
 @pytest.mark.parametrize(

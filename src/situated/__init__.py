@@ -4,7 +4,16 @@ A robot is a body and a controller. A controller implements a causal
 transduction from percept traces to command traces through a belief state, a
 state-transition function and a command function. Controllers are built as
 hierarchies of layers, each treating the layer below as a virtual body.
+
+With ``SITUATED_PURE=1`` in the environment the package runs its hot path from
+the ``.py`` sources instead of the mypyc-compiled modules beside them
+(``docs/speed.md``); CI runs the tests both ways.
 """
+
+from situated import _pure
+
+if _pure.is_pure():
+    _pure.install()
 
 from situated.body import Body as Body
 from situated.body import VirtualBody as VirtualBody
