@@ -474,6 +474,7 @@ class Batch:
         ev = np.zeros((self.n, self._cap, 3), dtype=np.int64)
         ev_count = np.zeros(self.n, dtype=np.int64)
         log = np.full((self.n, t_end - self.tick if record else 0), k.CMD_NONE, dtype=np.int8)
+        k.prefer_workqueue()
         k.run_robots(
             self.tick,
             t_end,

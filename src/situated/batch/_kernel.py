@@ -23,9 +23,24 @@ import numpy as np
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-if "NUMBA_THREADING_LAYER" not in os.environ:
-    # Numba's own work queue: OpenMP's measured two to three times slower on these machines.
-    numba.config.THREADING_LAYER = "workqueue"  # type: ignore[attr-defined]
+
+def prefer_workqueue() -> None:
+    """Before the first parallel kernel runs, choose numba's own work queue, unless someone else chose.
+
+    Numba picks one threading layer per process, when parallel code first
+    runs, so importing this module must not pick it: a program that imports
+    ``situated.batch`` and runs its own parallel numba code keeps numba's
+    default. The work queue is chosen only here, just before this package's
+    first parallel call, and only if no layer is running yet and neither
+    ``NUMBA_THREADING_LAYER`` nor ``numba.config.THREADING_LAYER`` names one
+    (OpenMP measured slower on these kernels, ``docs/batch.md``).
+    """
+    try:
+        numba.threading_layer()  # type: ignore[attr-defined]
+    except ValueError:  # no threading layer launched yet
+        if "NUMBA_THREADING_LAYER" not in os.environ and numba.config.THREADING_LAYER == "default":  # type: ignore[attr-defined]
+            numba.config.THREADING_LAYER = "workqueue"  # type: ignore[attr-defined]
+
 
 EPS = 1e-9
 """How close to a threshold a decision must be to count as a tie."""

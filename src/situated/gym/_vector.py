@@ -154,6 +154,7 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         restart_from = (self._goals, self._start, self._picks, self._pick_at)
         if n >= PARALLEL_ENVS:
             self._pick_at = k.start_envs(self._restart, self._pose, self._state, self._goal, *restart_from)
+            k.prefer_workqueue()
             k.step_envs_parallel(*step_arrays)
         else:
             self._pick_at = k.step_envs(*step_arrays, *restart_from)
