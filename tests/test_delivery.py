@@ -19,7 +19,7 @@ from situated.delivery import (
     delivery_robot,
     plan_finished,
 )
-from situated.geometry import heading_difference
+from situated.delivery.steering import heading_difference
 from situated.scenario import load_scenario
 from strategies import location_maps, wall_lists
 

@@ -8,7 +8,7 @@ from fractions import Fraction
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from situated.delivery.middle import _DEGREES
+from situated.delivery.steering import _DEGREES
 from situated.geometry import (
     LONG_WALL_CELLS,
     Point,
@@ -16,7 +16,6 @@ from situated.geometry import (
     SegmentGrid,
     SegmentTable,
     bearing,
-    heading_difference,
     normalize_heading,
     segment_hits_any,
 )
@@ -217,16 +216,6 @@ def test_normalized_heading_is_in_range_and_equivalent(h):
 def test_tiny_negative_heading_wraps_to_zero():
     """-1e-20 degrees is 0, not 360 (plain float modulo would give 360.0)."""
     assert normalize_heading(-1e-20) == 0.0
-
-
-@given(headings, headings)
-def test_heading_difference_is_the_signed_shortest_turn(g, c):
-    """The seed's (G - C + 540) mod 360 - 180 lies in [-180, 180) and turns C onto G."""
-    d = heading_difference(g, c)
-    assert -180.0 <= d < 180.0
-    assert math.isclose(normalize_heading(c + d), normalize_heading(g), abs_tol=1e-6) or math.isclose(
-        abs(normalize_heading(c + d) - normalize_heading(g)), 360.0, abs_tol=1e-6
-    )
 
 
 @given(coord, coord, coord, coord)

@@ -20,7 +20,6 @@ __all__ = [
     "SegmentGrid",
     "SegmentTable",
     "bearing",
-    "heading_difference",
     "normalize_heading",
     "segment_hits_any",
     "segments_intersect",
@@ -73,14 +72,6 @@ def normalize_heading(degrees: float) -> float:
     h = degrees % 360.0
     # A tiny negative angle wraps to 360.0 exactly after rounding; fold it to 0.
     return 0.0 if h >= 360.0 else h
-
-
-def heading_difference(goal: float, current: float) -> float:
-    """Signed turn from ``current`` to ``goal`` in ``[-180, 180)``; positive is left.
-
-    This is the seed's ``(G - C + 540) mod 360 - 180``.
-    """
-    return (goal - current + 540.0) % 360.0 - 180.0
 
 
 def bearing(fx: float, fy: float, tx: float, ty: float) -> float:

@@ -23,11 +23,10 @@ from situated.delivery.agents import (
     BeliefConfig,
     BeliefLayer,
     DeadReckoningLayer,
-    LatentTopLayer,
-    PipelineAgent,
     agent_robot,
 )
 from situated.delivery.noise import Contact, NoiseConfig, NoisyBody
+from situated.delivery.pipeline import LatentTopLayer, PipelineAgent
 from situated.scenario import load_scenario
 
 PERCEPTS = [

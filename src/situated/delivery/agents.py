@@ -1,10 +1,5 @@
-"""Other controllers for the delivery task, to test the seed's arguments against.
+"""What should be in an agent's state? Three controllers of the delivery robot, under the seed's top layer.
 
-* :class:`PipelineAgent`: one controller that perceives, decides where to go
-  and steers, all in one step, for the seed's "perceive, reason, act"
-  architecture; give it a ``latency`` and its every command is late.
-* :class:`LatentTopLayer`: the seed's top layer when it takes time to decide
-  the next goal, for the hierarchy under the same latency.
 * The **purely reactive** controller is the seed's own middle layer
   (:class:`~situated.delivery.MiddleLayer`): its command at T is a function of
   the percept and the goal at T; it keeps no belief about the robot or the
@@ -16,17 +11,22 @@
   routes through. It escapes the trap world, where the seed's controller
   crashes into the wall between it and the goal.
 
-Each sits under the seed's :class:`~situated.delivery.TopLayer` (the pipeline
-replaces both layers); :func:`agent_robot` builds any of them.
+Each steers, judges arrival and integrates its pose by the seed's own
+functions (:mod:`situated.delivery.steering`,
+:func:`~situated.delivery.middle.progress`,
+:func:`~situated.delivery.body.turn_and_move`), so with an exact body the
+first two drive exactly as the seed's middle layer does.
+:func:`agent_robot` builds any of them. The pipeline and the slow top layer of
+the latency experiment are in :mod:`situated.delivery.pipeline`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import Enum
-from math import atan2, cos, degrees, radians, sin, sqrt
+from math import cos, radians, sin
 from typing import NamedTuple
 
 from situated.body import VirtualBody
@@ -35,10 +35,11 @@ from situated.geometry import Point, normalize_heading
 from situated.layer import Layer
 from situated.world import Pose, World
 
-from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
-from .middle import NOTHING, MiddleConfig, MiddleLayer, Progress
-from .noise import NoiseConfig, NoisyBody
-from .top import PlanReport, TopLayer, TopState
+from .body import BodyConfig, BodyPercept, Steer, turn_and_move
+from .middle import MiddleConfig, MiddleLayer, Progress, next_leg, progress
+from .noise import NoiseConfig, make_body
+from .steering import heading_difference, steer, steer_towards
+from .top import TopLayer
 
 __all__ = [
     "Agent",
@@ -47,262 +48,10 @@ __all__ = [
     "BeliefState",
     "DeadReckoningLayer",
     "DeadReckoningState",
-    "LatentTopLayer",
-    "LatentTopState",
-    "PipelineAgent",
-    "PipelineState",
     "agent_robot",
-    "hierarchy_robot",
-    "pipeline_robot",
-    "steer_towards",
 ]
 
 _LEFT, _STRAIGHT, _RIGHT = Steer.LEFT, Steer.STRAIGHT, Steer.RIGHT
-_CRASHED = Progress(crashed=True)
-
-
-def steer_towards(x: float, y: float, compass: float, goal: Point, within: float) -> Steer:
-    """The seed's ``goal_is``: with d = (G - C + 540) mod 360 - 180, left if d > within, right if d < -within.
-
-    The same arithmetic as :class:`~situated.delivery.MiddleLayer`, so the same commands.
-    """
-    d = (degrees(atan2(goal.y - y, goal.x - x)) - compass + 540.0) % 360.0 - 180.0
-    if d > within:
-        return _LEFT
-    if d < -within:
-        return _RIGHT
-    return _STRAIGHT
-
-
-def _integrate(
-    x: float, y: float, heading: float, command: Steer, cfg: BodyConfig
-) -> tuple[float, float, float]:
-    """Where the exact body ends up after ``command``: the same arithmetic, so the same bits."""
-    if command is _LEFT:
-        heading += cfg.turn
-        if heading >= 360.0:
-            heading = normalize_heading(heading)
-    elif command is _RIGHT:
-        heading -= cfg.turn
-        if heading < 0.0:
-            heading = normalize_heading(heading)
-    move = radians(heading)
-    return x + cfg.speed * cos(move), y + cfg.speed * sin(move), heading
-
-
-def _leg(
-    goal: Point | None, state_goal: Point | None, leg_ticks: int, period: int
-) -> tuple[Point | None, int]:
-    """The middle layer's bookkeeping: the goal handed down, and base ticks since it changed."""
-    if goal is state_goal or goal == state_goal:
-        return state_goal, leg_ticks + period
-    return goal, period
-
-
-def _progress(
-    cfg: MiddleConfig, goal: Point | None, leg_ticks: int, at: tuple[float, float], crashed: bool
-) -> Progress:
-    """The middle layer's report, judged from the pose (x, y) the controller believes it has."""
-    if goal is None:
-        return _CRASHED if crashed else NOTHING
-    dx, dy = at[0] - goal.x, at[1] - goal.y
-    arrived = sqrt(dx * dx + dy * dy) < cfg.arrive_within
-    limit = cfg.give_up_after
-    gave_up = limit is not None and leg_ticks >= limit
-    if arrived or gave_up or crashed:
-        return Progress(arrived, gave_up, crashed)
-    return NOTHING
-
-
-# -- time for thinking: the pipeline, and the hierarchy's slow top layer ----------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class PipelineState:
-    """The pipeline's belief state: the locations still to visit, the current one, and the leg's length."""
-
-    to_do: tuple[str, ...]
-    goal: str | None = None
-    leg_ticks: int = 0
-
-
-class PipelineAgent(Layer[PipelineState, BodyPercept, Steer, PlanReport, None]):
-    """Perceive, reason, act, in one controller directly on the body.
-
-    Each step it judges arrival, chooses the next location of its plan when
-    the last was reached (or given up on), and steers: left when the whisker
-    is on, otherwise towards the goal as the seed's middle layer does. With no
-    latency it drives exactly as the seed's two layers do; with a latency of k
-    ticks, every command, the whisker's left turn included, comes k ticks
-    after the percept it answers.
-    """
-
-    name = "pipeline"
-
-    def __init__(  # noqa: PLR0913 - the robot's numbers are keywords a user may set
-        self,
-        below: VirtualBody[BodyPercept, Steer],
-        plan: Sequence[str],
-        locations: Mapping[str, Point],
-        config: MiddleConfig | None = None,
-        *,
-        period: int = 1,
-        latency: int = 0,
-    ) -> None:
-        """Follow ``plan`` through the live ``locations``; commands take effect ``latency`` ticks late."""
-        self.plan = tuple(plan)
-        self.locations = locations
-        self.config = config if config is not None else MiddleConfig()
-        super().__init__(below, period=period, latency=latency)
-
-    def initial_state(self) -> PipelineState:
-        """All of the plan to do."""
-        return PipelineState(self.plan)
-
-    def initial_command(self) -> Steer:
-        """Before its first decision takes effect the robot keeps its heading (its speed never changes)."""
-        return _STRAIGHT
-
-    def _where(self, name: str) -> Point:
-        try:
-            return self.locations[name]
-        except KeyError:
-            raise SituatedError(f"location {name!r} in the plan is no longer in the world") from None
-
-    def _progress(self, state: PipelineState, percept: BodyPercept) -> Progress:
-        goal = None if state.goal is None else self._where(state.goal)
-        return _progress(self.config, goal, state.leg_ticks, (percept.x, percept.y), percept.crashed)
-
-    def perceive(self, state: PipelineState, percept: BodyPercept) -> PlanReport:
-        """Which location was reached or given up on, as the seed's top layer reports it."""
-        p = self._progress(state, percept)
-        if not (p.arrived or p.gave_up):
-            if p.crashed:
-                return PlanReport(crashed=True)
-            if state.goal is None and not state.to_do:
-                return PlanReport(done=True)
-            return PlanReport()
-        return PlanReport(
-            arrived=state.goal if p.arrived else None,
-            gave_up=state.goal if p.gave_up and not p.arrived else None,
-            done=not state.to_do,
-            crashed=p.crashed,
-        )
-
-    def transition(self, state: PipelineState, percept: BodyPercept, command: None) -> PipelineState:
-        """Take the next location when the last one was reached or given up on; count the leg's ticks."""
-        del command
-        p = self._progress(state, percept)
-        if (state.goal is None or p.arrived or p.gave_up) and state.to_do:
-            return PipelineState(state.to_do[1:], state.to_do[0], self.period)
-        if p.arrived or p.gave_up:
-            return PipelineState((), None, 0)  # the plan is done
-        if state.goal is None:
-            return state
-        return PipelineState(state.to_do, state.goal, state.leg_ticks + self.period)
-
-    def command(self, state: PipelineState, percept: BodyPercept, command: None) -> Steer:
-        """Left if the whisker is on, else towards the goal chosen at this step."""
-        if percept.whisker:
-            return _LEFT
-        goal = self.transition(state, percept, command).goal
-        if goal is None:
-            return _STRAIGHT
-        return steer_towards(
-            percept.x, percept.y, percept.compass, self._where(goal), self.config.straight_within
-        )
-
-
-@dataclass(frozen=True, slots=True)
-class LatentTopState:
-    """The seed's top-layer state, and how many base ticks the last goal still needs to take effect."""
-
-    top: TopState
-    wait: int = 0
-
-
-class LatentTopLayer(Layer[LatentTopState, Progress, "Point | None", PlanReport, None]):
-    """The seed's top layer, for when it takes ``latency`` ticks to decide.
-
-    Until a new goal has reached the middle layer, the middle layer still
-    judges arrival against the old one; this layer knows its own latency and
-    disregards arrivals and give-ups for that long, so it does not skip a
-    location it has not been to. Otherwise it is :class:`TopLayer`.
-    """
-
-    name = "top"
-
-    def __init__(
-        self,
-        below: VirtualBody[Progress, Point | None],
-        plan: Sequence[str],
-        locations: Mapping[str, Point],
-        *,
-        period: int = 1,
-        latency: int = 0,
-    ) -> None:
-        """Follow ``plan`` through the live ``locations``, deciding each goal ``latency`` ticks late."""
-        self.top = TopLayer(below, plan, locations, period=period)
-        super().__init__(below, period=period, latency=latency)
-
-    def initial_state(self) -> LatentTopState:
-        """The seed's initial state, nothing in flight."""
-        return LatentTopState(self.top.initial_state())
-
-    def _heard(self, state: LatentTopState, percept: Progress) -> Progress:
-        if state.wait <= 0 or not (percept.arrived or percept.gave_up):
-            return percept
-        return _CRASHED if percept.crashed else NOTHING
-
-    def perceive(self, state: LatentTopState, percept: Progress) -> PlanReport:
-        """The seed's report, on what this layer heeds."""
-        return self.top.perceive(state.top, self._heard(state, percept))
-
-    def transition(self, state: LatentTopState, percept: Progress, command: None) -> LatentTopState:
-        """The seed's transition; a new goal starts the wait for it to take effect."""
-        nxt = self.top.transition(state.top, self._heard(state, percept), command)
-        wait = self.latency if nxt != state.top else state.wait - self.period
-        return LatentTopState(nxt, max(0, wait))
-
-    def command(self, state: LatentTopState, percept: Progress, command: None) -> Point | None:
-        """The seed's goal position."""
-        return self.top.command(state.top, self._heard(state, percept), command)
-
-
-def pipeline_robot(  # noqa: PLR0913 - each part of the robot is a keyword a user may set
-    world: World,
-    plan: Sequence[str],
-    *,
-    latency: int = 0,
-    body: BodyConfig | None = None,
-    middle: MiddleConfig | None = None,
-    noise: NoiseConfig | None = None,
-) -> PipelineAgent:
-    """The pipeline architecture: one controller on the body, its commands ``latency`` ticks late."""
-    return PipelineAgent(
-        _body(world, body, noise), world.check_plan(plan), world.locations, middle, latency=latency
-    )
-
-
-def hierarchy_robot(  # noqa: PLR0913 - each part of the robot is a keyword a user may set
-    world: World,
-    plan: Sequence[str],
-    *,
-    latency: int = 0,
-    body: BodyConfig | None = None,
-    middle: MiddleConfig | None = None,
-    noise: NoiseConfig | None = None,
-) -> LatentTopLayer:
-    """The seed's hierarchy with a slow top layer: its goals take effect ``latency`` ticks late."""
-    return LatentTopLayer(
-        MiddleLayer(_body(world, body, noise), middle),
-        world.check_plan(plan),
-        world.locations,
-        latency=latency,
-    )
-
-
-# -- what should be in the state ---------------------------------------------------------------------------
 
 
 class DeadReckoningState(NamedTuple):
@@ -350,22 +99,27 @@ class DeadReckoningLayer(Layer[DeadReckoningState, BodyPercept, Steer, Progress,
 
     def perceive(self, state: DeadReckoningState, percept: BodyPercept) -> Progress:
         """Arrival and giving up, judged from the integrated pose."""
-        return _progress(self.config, state.goal, state.leg_ticks, (state.x, state.y), percept.crashed)
+        cfg = self.config
+        return progress(
+            state.goal,
+            state.leg_ticks,
+            state.x,
+            state.y,
+            percept.crashed,
+            cfg.arrive_within,
+            cfg.give_up_after,
+        )
 
     def command(self, state: DeadReckoningState, percept: BodyPercept, command: Point | None) -> Steer:
         """Left if the whisker is on, else towards the goal from the integrated pose."""
-        if percept.whisker:
-            return _LEFT
-        if command is None:
-            return _STRAIGHT
-        return steer_towards(state.x, state.y, state.heading, command, self.config.straight_within)
+        return steer(percept.whisker, state.x, state.y, state.heading, command, self.config.straight_within)
 
     def transition(
         self, state: DeadReckoningState, percept: BodyPercept, command: Point | None
     ) -> DeadReckoningState:
         """Integrate this tick's command into the pose."""
-        goal, leg = _leg(command, state.goal, state.leg_ticks, self.period)
-        x, y, h = _integrate(
+        goal, leg = next_leg(command, state.goal, state.leg_ticks, self.period)
+        x, y, h = turn_and_move(
             state.x, state.y, state.heading, self.command(state, percept, command), self.body_config
         )
         return DeadReckoningState(goal, leg, x, y, h)
@@ -477,14 +231,17 @@ class BeliefLayer(Layer[BeliefState, BodyPercept, Steer, Progress, "Point | None
         if b.compass_gain == 1:
             h = percept.compass
         else:
-            d = (percept.compass - state.heading + 540.0) % 360.0 - 180.0
+            d = heading_difference(percept.compass, state.heading)
             h = normalize_heading(state.heading + b.compass_gain * d)
         return x, y, h
 
     def perceive(self, state: BeliefState, percept: BodyPercept) -> Progress:
         """Arrival and giving up, judged from the pose estimate."""
         x, y, _ = self.estimate(state, percept)
-        return _progress(self.config, state.goal, state.leg_ticks, (x, y), percept.crashed)
+        cfg = self.config
+        return progress(
+            state.goal, state.leg_ticks, x, y, percept.crashed, cfg.arrive_within, cfg.give_up_after
+        )
 
     def _cell(self, x: float, y: float) -> Cell:
         c = self.belief.cell
@@ -524,29 +281,29 @@ class BeliefLayer(Layer[BeliefState, BodyPercept, Steer, Progress, "Point | None
 
     def decide(self, state: BeliefState, percept: BodyPercept, command: Point | None) -> _Decision:
         """The command, and the next belief state (with its pose predicted for the next tick)."""
-        goal, leg = _leg(command, state.goal, state.leg_ticks, self.period)
+        goal, leg = next_leg(command, state.goal, state.leg_ticks, self.period)
         x, y, h = self.estimate(state, percept)
         walls = state.walls
         met_at = state.met_at if goal == state.goal else None
         if percept.whisker:
             walls = walls | self.felt(x, y, h)
         if goal is None:
-            steer = _LEFT if percept.whisker else _STRAIGHT
+            choice = _LEFT if percept.whisker else _STRAIGHT
         elif percept.whisker:
-            steer = _LEFT
+            choice = _LEFT
             if met_at is None:
                 met_at = math.hypot(goal.x - x, goal.y - y)
         elif met_at is None:
-            steer = steer_towards(x, y, h, goal, self.config.straight_within)
+            choice = steer_towards(x, y, h, goal, self.config.straight_within)
         elif math.hypot(goal.x - x, goal.y - y) < met_at - self.belief.leave_margin and self.clear_way(
             walls, x, y, goal
         ):
             met_at = None
-            steer = steer_towards(x, y, h, goal, self.config.straight_within)
+            choice = steer_towards(x, y, h, goal, self.config.straight_within)
         else:
-            steer = _RIGHT  # back towards the wall being followed
-        nx, ny, nh = _integrate(x, y, h, steer, self.body_config)
-        return _Decision(steer, BeliefState(goal, leg, nx, ny, nh, walls, met_at))
+            choice = _RIGHT  # back towards the wall being followed
+        nx, ny, nh = turn_and_move(x, y, h, choice, self.body_config)
+        return _Decision(choice, BeliefState(goal, leg, nx, ny, nh, walls, met_at))
 
     def command(self, state: BeliefState, percept: BodyPercept, command: Point | None) -> Steer:
         """Left if the whisker is on; otherwise towards the goal, or back to the wall it follows."""
@@ -581,10 +338,6 @@ class Agent(Enum):
     """A model of the world: a pose estimate and a map of felt walls."""
 
 
-def _body(world: World, body: BodyConfig | None, noise: NoiseConfig | None) -> DeliveryBody:
-    return DeliveryBody(world, body) if noise is None else NoisyBody(world, body, noise)
-
-
 def agent_robot(  # noqa: PLR0913 - each part of the robot is a keyword a user may set
     agent: Agent,
     world: World,
@@ -597,7 +350,7 @@ def agent_robot(  # noqa: PLR0913 - each part of the robot is a keyword a user m
 ) -> TopLayer:
     """The seed's top layer following ``plan``, over ``agent``'s middle layer, on a (possibly noisy) body."""
     checked = world.check_plan(plan)
-    base = _body(world, body, noise)
+    base = make_body(world, body, noise)
     below: Layer[object, BodyPercept, Steer, Progress, Point | None]
     if agent is Agent.REACTIVE:
         below = MiddleLayer(base, middle)  # type: ignore[assignment]

@@ -14,7 +14,7 @@ from situated.errors import SituatedError
 from situated.geometry import SegmentGrid, SegmentTable, normalize_heading, segment_hits_any
 from situated.world import MAX_DISTANCE, World
 
-__all__ = ["BodyConfig", "BodyPercept", "DeliveryBody", "Steer"]
+__all__ = ["BodyConfig", "BodyPercept", "DeliveryBody", "Steer", "move_vector", "turn", "turn_and_move"]
 
 
 class Steer(Enum):
@@ -79,6 +79,41 @@ class BodyConfig:
 # Final, so that compiled code holds them in C variables instead of looking them up in the module's dict.
 _LEFT: Final = Steer.LEFT
 _RIGHT: Final = Steer.RIGHT
+
+
+# The body's motion, written once: the body acts by these, and the controllers that predict their own
+# pose (situated.delivery.agents) integrate by them, so an exact prediction is exact to the bit.
+
+
+def turn(heading: float, command: Steer, angle: float) -> float:
+    """The heading after ``command``: ``angle`` degrees left or right, wrapped into ``[0, 360)``."""
+    # Wrapping only when out of range gives the same bits as always wrapping.
+    if command is _LEFT:
+        heading += angle
+        if heading >= 360.0:
+            heading = normalize_heading(heading)
+    elif command is _RIGHT:
+        heading -= angle
+        if heading < 0.0:
+            heading = normalize_heading(heading)
+    return heading
+
+
+def move_vector(heading: float, speed: float) -> tuple[float, float]:
+    """One tick's move at ``heading`` degrees: ``speed`` units along it."""
+    move = math.radians(heading)
+    return speed * math.cos(move), speed * math.sin(move)
+
+
+def turn_and_move(
+    x: float, y: float, heading: float, command: Steer, config: BodyConfig
+) -> tuple[float, float, float]:
+    """Where the body ends up after ``command`` from (x, y, heading), if no wall is in the way."""
+    heading = turn(heading, command, config.turn)
+    mx, my = move_vector(heading, config.speed)
+    return x + mx, y + my, heading
+
+
 _new_percept: Final = tuple.__new__  # skips NamedTuple's Python-level __new__ in the hot path
 _BodyPercept: Final = BodyPercept  # read once, not from the module's dict every tick
 
@@ -118,14 +153,9 @@ class DeliveryBody(Body[BodyPercept, Steer]):
 
     def _vectors_for(self, heading: float) -> tuple[float, float, float, float]:
         cfg = self.config
-        move = math.radians(heading)
-        whisker = math.radians(heading - cfg.whisker_angle)
-        v = (
-            cfg.speed * math.cos(move),
-            cfg.speed * math.sin(move),
-            cfg.whisker_length * math.cos(whisker),
-            cfg.whisker_length * math.sin(whisker),
-        )
+        mx, my = move_vector(heading, cfg.speed)
+        wx, wy = move_vector(heading - cfg.whisker_angle, cfg.whisker_length)
+        v = (mx, my, wx, wy)
         self._vectors[heading] = v
         return v
 
@@ -181,16 +211,7 @@ class DeliveryBody(Body[BodyPercept, Steer]):
         """Turn, then move one step; a move that would cross a wall is a crash instead."""
         if self.crashed:
             return
-        heading = self.heading
-        # Wrapping only when out of range gives the same bits as always wrapping.
-        if command is _LEFT:
-            heading += self._turn
-            if heading >= 360.0:
-                heading = normalize_heading(heading)
-        elif command is _RIGHT:
-            heading -= self._turn
-            if heading < 0.0:
-                heading = normalize_heading(heading)
+        heading = turn(self.heading, command, self._turn)
         if heading != self._vector_heading:
             self._use_heading(heading)
         x, y = self.x, self.y

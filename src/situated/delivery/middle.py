@@ -14,8 +14,9 @@ from situated.geometry import Point
 from situated.layer import Layer
 
 from .body import BodyPercept, Steer
+from .steering import steer
 
-__all__ = ["MiddleConfig", "MiddleLayer", "MiddleState", "Progress"]
+__all__ = ["MiddleConfig", "MiddleLayer", "MiddleState", "Progress", "next_leg", "progress", "progress_of"]
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,48 @@ class Progress:
 # Every Progress there can be, built once: the hot path never allocates one.
 _PROGRESS: Final = tuple(Progress(bool(i & 4), bool(i & 2), bool(i & 1)) for i in range(8))
 NOTHING: Final = _PROGRESS[0]
+
+
+def progress_of(arrived: bool, gave_up: bool, crashed: bool) -> Progress:
+    """The one shared :class:`Progress` with these flags."""
+    return _PROGRESS[4 * arrived + 2 * gave_up + crashed]
+
+
+# The middle layer's judgements, written once: every controller that reports Progress calls these.
+
+
+def progress(  # noqa: PLR0913, PLR0917 - plain numbers, as in situated.geometry
+    goal: Point | None,
+    leg_ticks: int,
+    x: float,
+    y: float,
+    crashed: bool,
+    arrive_within: float,
+    give_up_after: int | None,
+) -> Progress:
+    """Arrived (nearer ``goal`` than ``arrive_within``), gave up (the leg lasted ``give_up_after``), crashed.
+
+    (x, y) is the position the controller believes it has; ``goal`` is the
+    goal of the leg so far, so arrival is judged against the previous goal.
+    """
+    if goal is None:
+        return _PROGRESS[1] if crashed else NOTHING
+    dx = x - goal.x
+    dy = y - goal.y
+    arrived = math.sqrt(dx * dx + dy * dy) < arrive_within
+    gave_up = give_up_after is not None and leg_ticks >= give_up_after
+    if arrived or gave_up or crashed:
+        return _PROGRESS[4 * arrived + 2 * gave_up + crashed]
+    return NOTHING
+
+
+def next_leg(
+    goal: Point | None, previous: Point | None, leg_ticks: int, period: int
+) -> tuple[Point | None, int]:
+    """The goal of the leg after this tick and its length in base ticks: a new goal starts a new leg."""
+    if goal is previous or goal == previous:
+        return previous, leg_ticks + period
+    return goal, period
 
 
 class MiddleState(NamedTuple):
@@ -75,17 +118,6 @@ class MiddleConfig:
         return (MiddleConfig, (self.straight_within, self.arrive_within, self.give_up_after))
 
 
-_LEFT: Final = Steer.LEFT
-_STRAIGHT: Final = Steer.STRAIGHT
-_RIGHT: Final = Steer.RIGHT
-_new_state: Final = tuple.__new__
-# Read once: compiled code would look a class or a math function up in a module's dict on every call.
-_MiddleState: Final = MiddleState
-_atan2: Final = math.atan2
-#: ``x * _DEGREES`` is ``math.degrees(x)`` bit for bit: CPython multiplies by the same constant.
-_DEGREES: Final = 180.0 / math.pi
-
-
 @mypyc_attr(allow_interpreted_subclasses=True)
 class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None"]):
     """The seed's middle layer.
@@ -119,68 +151,21 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
     def perceive(self, state: MiddleState, percept: BodyPercept) -> Progress:
         """Arrived, gave up or crashed, judged against the previous goal."""
         goal, leg_ticks = state
-        crashed = percept[4]
-        if goal is None:
-            return _PROGRESS[1] if crashed else NOTHING
-        dx = percept[0] - goal.x
-        dy = percept[1] - goal.y
-        arrived = math.sqrt(dx * dx + dy * dy) < self._arrive_within
-        limit = self._give_up_after
-        gave_up = limit is not None and leg_ticks >= limit
-        if arrived or gave_up or crashed:
-            return _PROGRESS[4 * arrived + 2 * gave_up + crashed]
-        return NOTHING
+        x, y, _, _, crashed = percept
+        return progress(goal, leg_ticks, x, y, crashed, self._arrive_within, self._give_up_after)
 
     def merge(self, earlier: Progress, later: Progress) -> Progress:
         """Keep arrival and giving up until the top layer has seen them."""
-        return _PROGRESS[
-            4 * (earlier.arrived or later.arrived) + 2 * (earlier.gave_up or later.gave_up) + later.crashed
-        ]
+        return progress_of(earlier.arrived or later.arrived, earlier.gave_up or later.gave_up, later.crashed)
 
     def command(self, state: MiddleState, percept: BodyPercept, command: Point | None) -> Steer:
         """The steering direction; it needs only the percept and the goal from above."""
         del state
-        if percept.whisker:
-            return _LEFT
-        if command is None:
-            return _STRAIGHT
-        g = math.degrees(math.atan2(command.y - percept.y, command.x - percept.x))
-        d = (g - percept.compass + 540.0) % 360.0 - 180.0
-        within = self.config.straight_within
-        if d > within:
-            return _LEFT
-        if d < -within:
-            return _RIGHT
-        return _STRAIGHT
+        x, y, compass, whisker, _ = percept
+        return steer(whisker, x, y, compass, command, self._straight_within)
 
     def transition(self, state: MiddleState, percept: BodyPercept, command: Point | None) -> MiddleState:
         """Remember the goal; count the base ticks since it last changed."""
         del percept
-        prev = state.goal
-        if command is prev or command == prev:
-            return MiddleState(prev, state.leg_ticks + self.period)
-        return MiddleState(command, self.period)
-
-    def step(
-        self, state: MiddleState, percept: BodyPercept, command: Point | None
-    ) -> tuple[Steer, MiddleState]:
-        """Both at once; the runner's hot path, so :meth:`command` and :meth:`transition` are inlined."""
-        prev, leg_ticks = state
-        nxt: MiddleState = (
-            _new_state(_MiddleState, (prev, leg_ticks + self.period))
-            if command is prev or command == prev
-            else _new_state(_MiddleState, (command, self.period))
-        )
-        if percept[3]:  # whisker
-            return _LEFT, nxt
-        if command is None:
-            return _STRAIGHT, nxt
-        d = (
-            _atan2(command.y - percept[1], command.x - percept[0]) * _DEGREES - percept[2] + 540.0
-        ) % 360.0 - 180.0
-        within = self._straight_within
-        if d > within:
-            return _LEFT, nxt
-        if d < -within:
-            return _RIGHT, nxt
-        return _STRAIGHT, nxt
+        goal, leg_ticks = next_leg(command, state.goal, state.leg_ticks, self.period)
+        return MiddleState(goal, leg_ticks)

@@ -24,9 +24,9 @@ from situated.errors import SituatedError
 from situated.geometry import normalize_heading, segment_hits_any
 from situated.world import World
 
-from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
+from .body import BodyConfig, BodyPercept, DeliveryBody, Steer, move_vector
 
-__all__ = ["Contact", "NoiseConfig", "NoisyBody"]
+__all__ = ["Contact", "NoiseConfig", "NoisyBody", "make_body"]
 
 
 class Contact(Enum):
@@ -195,9 +195,9 @@ class NoisyBody(DeliveryBody):
         step = cfg.speed * min(_MAX_STRETCH, max(0.0, stretch))
         if len(self._vectors) > _MAX_CACHED:
             self._vectors.clear()  # noisy headings rarely repeat; sensing caches one per heading
-        rad = math.radians(heading)
+        mx, my = move_vector(heading, step)
         x, y = self.x, self.y
-        nx, ny = x + step * math.cos(rad), y + step * math.sin(rad)
+        nx, ny = x + mx, y + my
         if self.world.version != self._grid_version:
             self._regrid()
         walls = self._walls_near(x, y)
@@ -209,3 +209,10 @@ class NoisyBody(DeliveryBody):
             return
         self.x, self.y, self.heading = nx, ny, heading
         self._walls_near(nx, ny)
+
+
+def make_body(
+    world: World, config: BodyConfig | None = None, noise: NoiseConfig | None = None
+) -> DeliveryBody:
+    """The exact body when ``noise`` is ``None``, else a :class:`NoisyBody` with that noise."""
+    return DeliveryBody(world, config) if noise is None else NoisyBody(world, config, noise)

@@ -15,7 +15,7 @@ from situated.layer import Layer
 
 from .middle import NOTHING, Progress
 
-__all__ = ["PlanReport", "TopLayer", "TopState", "plan_finished"]
+__all__ = ["PlanReport", "TopLayer", "TopState", "leg_over", "plan_finished", "plan_report", "position_of"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,46 @@ class PlanReport:
 
 _QUIET: Final = PlanReport()
 _CRASHED: Final = PlanReport(crashed=True)
+_DONE: Final = PlanReport(done=True)
+
+
+# The top layer's judgements, written once: every controller that follows a plan calls these.
+
+
+def plan_report(goal: str | None, to_do: tuple[str, ...], progress: Progress) -> PlanReport:
+    """Which location was reached or given up on, and whether the plan is done.
+
+    ``goal`` is the current location and ``to_do`` the rest of the plan;
+    ``progress`` is judged against ``goal``.
+    """
+    if progress is NOTHING and goal is not None:
+        return _QUIET  # the usual tick, answered without looking further
+    arrived, gave_up = progress.arrived, progress.gave_up
+    if not (arrived or gave_up):
+        if progress.crashed:
+            return _CRASHED
+        if goal is None and not to_do:
+            return _DONE
+        return _QUIET
+    return PlanReport(
+        arrived=goal if arrived else None,
+        gave_up=goal if gave_up and not arrived else None,
+        done=not to_do,
+        crashed=progress.crashed,
+    )
+
+
+def leg_over(goal: str | None, progress: Progress) -> bool:
+    """The current location is reached, given up on, or not chosen yet (the seed's ``arrived(1)``)."""
+    return goal is None or progress.arrived or progress.gave_up
+
+
+def position_of(locations: Mapping[str, Point], name: str) -> Point:
+    """Where location ``name`` is now; one clear error if it has gone from the world."""
+    try:
+        return locations[name]
+    except KeyError:
+        raise SituatedError(f"location {name!r} in the plan is no longer in the world") from None
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)
@@ -85,52 +125,26 @@ class TopLayer(Layer[TopState, Progress, "Point | None", PlanReport, None]):
 
     def perceive(self, state: TopState, percept: Progress) -> PlanReport:
         """Which location was reached or given up on, and whether the plan is done."""
-        if percept is NOTHING and state.goal is not None:
-            return _QUIET  # the usual tick, answered without looking further
-        arrived, gave_up = percept.arrived, percept.gave_up
-        if not (arrived or gave_up):
-            if percept.crashed:
-                return _CRASHED
-            if state.goal is None and not state.to_do:
-                return PlanReport(done=True)
-            return _QUIET
-        goal = state.goal
-        return PlanReport(
-            arrived=goal if arrived else None,
-            gave_up=goal if gave_up and not arrived else None,
-            done=not state.to_do,
-            crashed=percept.crashed,
-        )
+        return plan_report(state.goal, state.to_do, percept)
 
     def transition(self, state: TopState, percept: Progress, command: None) -> TopState:
         """Take the next location when the last one was reached or given up on."""
         del command
-        if (state.goal is None or percept.arrived or percept.gave_up) and state.to_do:
-            return TopState(state.to_do[1:], state.to_do[0])
+        to_do = state.to_do
+        if to_do and leg_over(state.goal, percept):
+            return TopState(to_do[1:], to_do[0])
         return state
 
     def command(self, state: TopState, percept: Progress, command: None) -> Point | None:
         """The goal position to send down, for the state after this tick's transition."""
         goal = self.transition(state, percept, command).goal
-        return None if goal is None else self._position(goal)
+        return None if goal is None else position_of(self.locations, goal)
 
     def step(self, state: TopState, percept: Progress, command: None) -> tuple[Point | None, TopState]:
         """Assign the next goal at this tick; the middle layer already heads for it."""
-        goal = state.goal
-        if goal is not None and (percept is NOTHING or not (percept.arrived or percept.gave_up)):
-            try:
-                return self.locations[goal], state
-            except KeyError:
-                pass  # reported below
         nxt = self.transition(state, percept, command)
         goal = nxt.goal
-        return (None if goal is None else self._position(goal)), nxt
-
-    def _position(self, name: str) -> Point:
-        try:
-            return self.locations[name]
-        except KeyError:
-            raise SituatedError(f"location {name!r} in the plan is no longer in the world") from None
+        return (None if goal is None else position_of(self.locations, goal)), nxt
 
 
 def plan_finished(report: PlanReport) -> bool:

@@ -12,7 +12,7 @@ from collections import defaultdict
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from situated.delivery.agents import hierarchy_robot, pipeline_robot
+from situated.delivery.pipeline import hierarchy_robot, pipeline_robot
 from situated.runner import Runner
 from situated.tables import Scalar
 

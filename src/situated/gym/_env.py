@@ -11,7 +11,8 @@ import numpy.typing as npt
 from gymnasium import spaces
 
 from situated.delivery import BodyConfig, BodyPercept, DeliveryBody, MiddleConfig, MiddleLayer, Steer
-from situated.geometry import Point, heading_difference
+from situated.delivery.steering import goal_direction
+from situated.geometry import Point
 from situated.world import World
 
 from ._render import Bounds, Window, bounds_of, draw
@@ -42,14 +43,13 @@ def observation_space() -> spaces.Box:
 
 def observe(p: BodyPercept, goal: Point) -> Obs:
     """The observation for percept ``p`` and ``goal``."""
-    bearing = math.degrees(math.atan2(goal.y - p.y, goal.x - p.x))
     return np.array(
         [
             float(p.whisker),
             p.x,
             p.y,
             p.compass,
-            heading_difference(bearing, p.compass),
+            goal_direction(p.x, p.y, p.compass, goal),
             math.hypot(goal.x - p.x, goal.y - p.y),
         ],
         dtype=np.float32,
