@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -9,7 +11,9 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
 
 import situated.gym  # noqa: F401 - registers the environments
+from situated import Point
 from situated.gym import DeliveryEnv, DeliveryGoalEnv, DeliveryParallelEnv, DeliveryVectorEnv
+from situated.gym._env import observe
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")
@@ -68,6 +72,55 @@ def test_vector_env_matches_single_env():
         assert np.allclose(obs[1], sobs, atol=1e-5) and abs(reward[1] - sreward) < 1e-6 and term[1] == sterm
         if sterm:
             break
+
+
+def _same_goal(single: DeliveryEnv, vec: DeliveryVectorEnv, i: int) -> np.ndarray:
+    """Give ``single`` sub-environment ``i``'s goal (they draw goals differently); return its observation."""
+    single.goal = Point(*(float(v) for v in vec._goal[i]))
+    p = single.body.sense()
+    single._dist = math.hypot(single.goal.x - p.x, single.goal.y - p.y)
+    return observe(p, single.goal)
+
+
+@pytest.mark.parametrize(
+    ("num_envs", "max_steps", "arrive_within"),
+    [(1, 5, 3.0), (4, 30, 3.0), (7, 120, 3.0), (3, 1, 1e3), (5, 4, 40.0)],
+)
+def test_single_and_vector_envs_agree_step_for_step(num_envs, max_steps, arrive_within):
+    """Each sub-environment of the vector env is the single env, step for step, truncations and resets too.
+
+    With ``arrive_within`` large every episode ends on its first step, which is also
+    its last when ``max_steps`` is 1: it is terminated there, not truncated, in both.
+    """
+    ended = {"terminated": 0, "truncated": 0}
+    for seed in range(4):
+        vec = DeliveryVectorEnv(num_envs, "default", max_steps=max_steps, arrive_within=arrive_within)
+        first, _ = vec.reset(seed=seed)
+        singles = [DeliveryEnv("default", max_steps=max_steps, arrive_within=arrive_within) for _ in first]
+        restart = [False] * num_envs
+        for i, single in enumerate(singles):
+            single.reset(seed=seed)
+            assert np.allclose(first[i], _same_goal(single, vec, i), atol=1e-5)
+        rng = np.random.default_rng(seed)
+        for _ in range(3 * max_steps + 10):
+            actions = rng.integers(0, 3, size=num_envs)
+            obs, reward, term, trunc, _ = vec.step(actions)
+            for i, single in enumerate(singles):
+                if restart[i]:  # the vector env's autoreset step: the new episode's first observation
+                    single.reset()
+                    sobs, sreward, sterm, strunc = _same_goal(single, vec, i), 0.0, False, False
+                else:
+                    sobs, sreward, sterm, strunc, _ = single.step(actions[i])
+                assert np.allclose(obs[i], sobs, atol=1e-5) and abs(reward[i] - sreward) < 1e-6
+                assert (bool(term[i]), bool(trunc[i])) == (sterm, strunc)
+                assert not (sterm and strunc)
+                ended["terminated"] += sterm
+                ended["truncated"] += strunc
+                restart[i] = sterm or strunc
+    if arrive_within < 1e3:
+        assert ended["truncated"] > 0
+    else:
+        assert ended["terminated"] > 0 and ended["truncated"] == 0
 
 
 def _vector_run(vec: DeliveryVectorEnv, steps: int) -> list[np.ndarray]:

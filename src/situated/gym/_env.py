@@ -17,7 +17,7 @@ from situated.world import World
 
 from ._render import Bounds, Window, bounds_of, draw
 
-__all__ = ["ACTIONS", "DeliveryEnv", "DeliveryGoalEnv", "observation_space"]
+__all__ = ["ACTIONS", "DeliveryEnv", "DeliveryGoalEnv", "ended", "observation_space"]
 
 Obs = npt.NDArray[np.float32]
 
@@ -56,6 +56,15 @@ def observe(p: BodyPercept, goal: Point) -> Obs:
     )
 
 
+def ended(terminated: bool, steps: int, max_steps: int) -> tuple[bool, bool]:
+    """``(terminated, truncated)``: an episode that ends on its last step is terminated, not truncated.
+
+    Gymnasium allows both flags at once; situated sets one, as its vector
+    env's kernel does, so a learner never bootstraps from a state that ended.
+    """
+    return terminated, not terminated and steps >= max_steps
+
+
 def resolve_world(world: World | str | None) -> World | None:
     """A world object from a shipped name, a file path, or itself; ``None`` stays ``None`` (generated)."""
     if world is None or isinstance(world, World):
@@ -78,7 +87,8 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
     **Reward** per step: -0.01, plus 0.1 per unit of distance gained on the
     goal; +10 on arriving (within ``arrive_within`` of the goal), -10 on crashing.
 
-    **Termination**: arrived or crashed. **Truncation**: after ``max_steps``.
+    **Termination**: arrived or crashed. **Truncation**: after ``max_steps``, unless
+    the same step terminates (then it is terminated only).
 
     ``reset(seed=...)`` draws a generated world (:func:`situated.batch.worlds.random_world`)
     with a random start and goal, or, when ``world`` is given, a random goal
@@ -157,7 +167,7 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
         if self.render_mode == "human":
             self.render()
         info = {"arrived": arrived, "crashed": p.crashed}
-        return obs, reward, arrived or p.crashed, self.steps >= self.max_steps, info
+        return obs, reward, *ended(arrived or p.crashed, self.steps, self.max_steps), info
 
     def frame(self) -> npt.NDArray[np.uint8]:
         """The current scene as an RGB array."""
@@ -281,4 +291,4 @@ class DeliveryGoalEnv(DeliveryEnv):
         if self.render_mode == "human":
             self.render()
         info = {"arrived": arrived, "crashed": p.crashed}
-        return observe(p, self.goal), reward, arrived or p.crashed, self.steps >= self.max_steps, info
+        return observe(p, self.goal), reward, *ended(arrived or p.crashed, self.steps, self.max_steps), info

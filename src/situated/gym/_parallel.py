@@ -21,6 +21,7 @@ from ._env import (
     PROGRESS_REWARD,
     TICK_REWARD,
     Obs,
+    ended,
     observation_space,
     observe,
     resolve_world,
@@ -45,7 +46,7 @@ class DeliveryParallelEnv(ParallelEnv[str, Obs, np.int64]):  # type: ignore[misc
     location). A robot is a disc of radius ``radius``: another robot's whisker
     is on when it touches the disc, and a move that ends inside another
     robot's disc is a crash. A robot that arrives or crashes leaves the
-    episode; all are truncated after ``max_steps``. Robots start side by side
+    episode; the rest are truncated after ``max_steps``. Robots start side by side
     west of the world's start pose, ``spacing`` apart.
     """
 
@@ -163,8 +164,7 @@ class DeliveryParallelEnv(ParallelEnv[str, Obs, np.int64]):  # type: ignore[misc
             self._dist[agent] = dist
             obs[agent] = self._obs(agent)
             rewards[agent] = float(reward)
-            terms[agent] = bool(arrived or body.crashed)
-            truncs[agent] = self._steps >= self.max_steps
+            terms[agent], truncs[agent] = ended(bool(arrived or body.crashed), self._steps, self.max_steps)
             infos[agent] = {"arrived": arrived, "crashed": body.crashed}
         self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
         return obs, rewards, terms, truncs, infos
