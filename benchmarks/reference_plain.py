@@ -23,27 +23,8 @@ def _cross(ax: float, ay: float, bx: float, by: float, cx: float, cy: float, dx:
     return d1 * d2 <= 0 and d3 * d4 <= 0
 
 
-def run(max_ticks: int = 5000) -> int:
+def run(max_ticks: int = 5000) -> int:  # noqa: C901 - one fused loop is the point
     """Run the default plan; return the number of body ticks."""
-    return drive(WALLS, LOCATIONS, PLAN, (0.0, 0.0, 90.0), max_ticks)[0]
-
-
-Wall = tuple[tuple[float, float], tuple[float, float]]
-
-
-def drive(  # noqa: C901 - one fused loop is the point
-    walls: tuple[Wall, ...],
-    locations: dict[str, tuple[float, float]],
-    plan: tuple[str, ...],
-    start: tuple[float, float, float],
-    max_ticks: int,
-) -> tuple[int, float, float, float, bool]:
-    """Run ``plan`` from ``start``: the tick it ended, the pose then, and whether it crashed.
-
-    The book's robot and numbers (speed 1, turns of 18 degrees, a whisker of 6
-    at 30 degrees, straight within 11, arrived within 3), never giving up.
-    ``tests/test_decisions.py`` holds it to situated's hierarchy on drawn worlds.
-    """
     cos, sin, radians, atan2, degrees, hypot = (
         math.cos,
         math.sin,
@@ -52,8 +33,8 @@ def drive(  # noqa: C901 - one fused loop is the point
         math.degrees,
         math.hypot,
     )
-    x, y, heading = start
-    to_do = list(plan)
+    x, y, heading = 0.0, 0.0, 90.0
+    to_do = list(PLAN)
     goal: tuple[float, float] | None = None
     tick = 0
     while tick < max_ticks:
@@ -61,14 +42,14 @@ def drive(  # noqa: C901 - one fused loop is the point
         a = radians(heading - 30)
         ex, ey = x + 6 * cos(a), y + 6 * sin(a)
         whisker = False
-        for (cx, cy), (dx, dy) in walls:
+        for (cx, cy), (dx, dy) in WALLS:
             if _cross(x, y, ex, ey, cx, cy, dx, dy):
                 whisker = True
                 break
         if goal is None or hypot(goal[0] - x, goal[1] - y) < 3.0:
             if not to_do:
-                return tick, x, y, heading, False
-            goal = locations[to_do.pop(0)]
+                return tick
+            goal = LOCATIONS[to_do.pop(0)]
         if whisker:
             heading += 18
         else:
@@ -80,8 +61,8 @@ def drive(  # noqa: C901 - one fused loop is the point
         heading %= 360
         a = radians(heading)
         nx, ny = x + cos(a), y + sin(a)
-        for (cx, cy), (dx, dy) in walls:
+        for (cx, cy), (dx, dy) in WALLS:
             if _cross(x, y, nx, ny, cx, cy, dx, dy):
-                return tick, x, y, heading, True
+                return tick
         x, y = nx, ny
-    return max_ticks, x, y, heading, False
+    return max_ticks

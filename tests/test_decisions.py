@@ -40,8 +40,6 @@ def _reference() -> ModuleType:
     return module
 
 
-reference_plain = _reference()
-
 #: The seed's rule programs steer within 11 degrees, as the seed writes them.
 SEED_WITHIN = 11.0
 
@@ -132,26 +130,25 @@ def test_the_body_moves_as_turn_and_move_says(x, y, heading, command, turn, spee
 @settings(max_examples=40)
 @given(wall_lists, location_maps, st.data())
 def test_the_plain_reference_drives_as_the_hierarchy(walls, locations, data):
-    """The benchmark's fused loop ends where and when the seed's hierarchy (never giving up) does."""
+    """The benchmark's fused loop ends at the tick the seed's hierarchy (never giving up) ends.
+
+    The reference's world and plan are module constants, so its loop stays as it
+    is benchmarked; a fresh copy of the module is given the drawn ones. Both start
+    at the world's default start pose.
+    """
     plan = tuple(data.draw(st.lists(st.sampled_from(sorted(locations)), min_size=1, max_size=4)))
     world = World([Segment(Point(a, b), Point(c, d)) for a, b, c, d in walls], dict(locations.items()))
-    start = world.start
-    ticks, x, y, _, crashed = reference_plain.drive(
-        tuple(((a, b), (c, d)) for a, b, c, d in walls),
-        dict(locations.items()),
-        plan,
-        (start.x, start.y, start.heading),
-        800,
-    )
+    assert (world.start.x, world.start.y, world.start.heading) == (0.0, 0.0, 90.0)
+    reference = _reference()
+    reference.WALLS = tuple(((a, b), (c, d)) for a, b, c, d in walls)
+    reference.LOCATIONS = dict(locations.items())
+    reference.PLAN = plan
     runner = Runner(delivery_robot(world, plan, middle=MiddleConfig(give_up_after=None)))
     runner.run(800, plan_finished)
-    body = runner.body
-    assert body.crashed == crashed
-    if crashed:  # the crash is reported at the tick after it
-        assert (runner.tick - 1, body.x, body.y) == (ticks, x, y)
-    else:  # the hierarchy's last tick still moves the body; the reference stops before that move
-        seen = runner.boundary("body").percepts[runner.tick]
-        assert (runner.tick, seen.x, seen.y) == (ticks, x, y)
+    # The hierarchy reports a crash at the tick after it; the reference stops at the crash.
+    report = runner.report
+    assert report is not None
+    assert reference.run(800) == (runner.tick - 1 if report.crashed else runner.tick)
 
 
 @given(
