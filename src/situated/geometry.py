@@ -11,6 +11,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Final, TypeAlias
 
+from situated._pickling import rebuilt_by_init
+
 _floor: Final = math.floor
 
 __all__ = [
@@ -37,10 +39,6 @@ class Point:
         """Euclidean distance to ``other``."""
         return math.hypot(other.x - self.x, other.y - self.y)
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (Point, (self.x, self.y))
-
 
 @dataclass(frozen=True)
 class Segment:
@@ -61,10 +59,6 @@ class Segment:
             other.end.x,
             other.end.y,
         )
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (Segment, (self.start, self.end))
 
 
 def normalize_heading(degrees: float) -> float:
@@ -132,10 +126,6 @@ class SegmentTable:
             ax, ay, bx, by = s.start.x, s.start.y, s.end.x, s.end.y
             rows.append((ax, ay, bx, by, min(ax, bx), max(ax, bx), min(ay, by), max(ay, by)))
         return cls(tuple(rows))
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (SegmentTable, (self.rows,))
 
 
 def segment_hits_any(ax: float, ay: float, bx: float, by: float, table: SegmentTable) -> bool:
@@ -347,6 +337,9 @@ class SegmentGrid:  # noqa: PLW1641 - edited in place, so equal but never hashab
         mine = (self.cell, self.reach, self.cells, self.long)
         return mine == (other.cell, other.reach, other.cells, other.long)
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``."""
-        return (SegmentGrid, (self.cell, self.reach, self.cells, self.long))
+
+# Compiled, these values can be pickled and copied only through __init__ (situated._pickling).
+rebuilt_by_init(Point)
+rebuilt_by_init(Segment)
+rebuilt_by_init(SegmentTable)
+rebuilt_by_init(SegmentGrid, "cell", "reach", "cells", "long")

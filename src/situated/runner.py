@@ -16,6 +16,7 @@ from typing import Any, Final, Generic, Protocol, TypeVar
 
 from mypy_extensions import mypyc_attr
 
+from situated._pickling import rebuilt_by_init
 from situated.body import Body, VirtualBody, name_of, period_of
 from situated.layer import Layer, check_latency
 from situated.trace import FIRST_TICK, Trace
@@ -51,10 +52,6 @@ class Boundary:
     upper: str
     percepts: Trace[Any]
     commands: Trace[Any] | None
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (Boundary, (self.lower, self.upper, self.percepts, self.commands))
 
 
 class Recorder(Protocol):
@@ -393,3 +390,7 @@ def _forget(trace: Trace[Any], tick: int, slack: int) -> None:
     if k > slack // trace.period:
         del trace.data[:k]
         trace.start += k * trace.period
+
+
+# Compiled, these values can be pickled and copied only through __init__ (situated._pickling).
+rebuilt_by_init(Boundary)

@@ -14,6 +14,7 @@ from typing import Any, Final, cast
 
 from mypy_extensions import mypyc_attr
 
+from situated._pickling import rebuilt_by_init
 from situated.errors import SituatedError
 from situated.geometry import Point, Segment, SegmentGrid, SegmentTable, WallRow, normalize_heading
 
@@ -64,10 +65,6 @@ class Pose:
     def position(self) -> Point:
         """Where the pose is."""
         return Point(self.x, self.y)
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (Pose, (self.x, self.y, self.heading))
 
 
 @mypyc_attr(native_class=False)  # it derives from two exception classes
@@ -323,3 +320,7 @@ class World:
     def __repr__(self) -> str:
         """Summarise the contents."""
         return f"World({len(self._walls)} walls, locations={sorted(self._locations)}, start={self.start})"
+
+
+# Compiled, these values can be pickled and copied only through __init__ (situated._pickling).
+rebuilt_by_init(Pose)

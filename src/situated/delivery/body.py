@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import Enum
-from typing import Any, Final, NamedTuple
+from typing import Final, NamedTuple
 
 from mypy_extensions import mypyc_attr
 
+from situated._pickling import rebuilt_by_init
 from situated.body import Body
 from situated.errors import SituatedError
 from situated.geometry import SegmentGrid, SegmentTable, normalize_heading, segment_hits_any
@@ -70,10 +71,6 @@ class BodyConfig:
         _require("turn", self.turn)
         _require("whisker_angle", self.whisker_angle)
         _require("whisker_length", self.whisker_length, positive=True, most=MAX_DISTANCE)
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (BodyConfig, (self.speed, self.turn, self.whisker_angle, self.whisker_length))
 
 
 # Final, so that compiled code holds them in C variables instead of looking them up in the module's dict.
@@ -225,3 +222,7 @@ class DeliveryBody(Body[BodyPercept, Steer]):
             return
         self.x, self.y, self.heading = nx, ny, heading
         self._walls_near(nx, ny)
+
+
+# Compiled, these values can be pickled and copied only through __init__ (situated._pickling).
+rebuilt_by_init(BodyConfig)

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Final, NamedTuple
+from typing import Final, NamedTuple
 
 from mypy_extensions import mypyc_attr
 
+from situated._pickling import rebuilt_by_init
 from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.geometry import Point
@@ -29,10 +30,6 @@ class Progress:
     """Too many ticks on this leg without arriving."""
     crashed: bool = False
     """The body has crashed."""
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (Progress, (self.arrived, self.gave_up, self.crashed))
 
 
 # Every Progress there can be, built once: the hot path never allocates one.
@@ -113,9 +110,12 @@ class MiddleConfig:
         if g is not None and (isinstance(g, bool) or not isinstance(g, int) or g < 1):
             raise SituatedError(f"give_up_after: expected a positive whole number of ticks, got {g!r}")
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (MiddleConfig, (self.straight_within, self.arrive_within, self.give_up_after))
+
+# A new state every tick: ``MiddleState(...)`` runs NamedTuple's Python-level ``__new__``, which cost
+# the compiled hierarchy a quarter of its speed (bench_delivery.py, measured alternately); building the
+# tuple directly gives the same value. The body builds its percepts the same way.
+_new_state: Final = tuple.__new__
+_MiddleState: Final = MiddleState
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)
@@ -168,4 +168,10 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         """Remember the goal; count the base ticks since it last changed."""
         del percept
         goal, leg_ticks = next_leg(command, state.goal, state.leg_ticks, self.period)
-        return MiddleState(goal, leg_ticks)
+        nxt: MiddleState = _new_state(_MiddleState, (goal, leg_ticks))
+        return nxt
+
+
+# Compiled, these values can be pickled and copied only through __init__ (situated._pickling).
+rebuilt_by_init(Progress)
+rebuilt_by_init(MiddleConfig)

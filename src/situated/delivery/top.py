@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Final
+from typing import Final
 
 from mypy_extensions import mypyc_attr
 
+from situated._pickling import rebuilt_by_init
 from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.geometry import Point
@@ -29,10 +30,6 @@ class TopState:
     to_do: tuple[str, ...]
     goal: str | None = None
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (TopState, (self.to_do, self.goal))
-
 
 @dataclass(frozen=True)
 class PlanReport:
@@ -45,10 +42,6 @@ class PlanReport:
     done: bool = False
     """The plan is finished: its last location was reached or given up on."""
     crashed: bool = False
-
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (PlanReport, (self.arrived, self.gave_up, self.done, self.crashed))
 
 
 _QUIET: Final = PlanReport()
@@ -150,3 +143,8 @@ class TopLayer(Layer[TopState, Progress, "Point | None", PlanReport, None]):
 def plan_finished(report: PlanReport) -> bool:
     """The runner's stop condition: the plan is done or the robot crashed."""
     return report.done or report.crashed
+
+
+# Compiled, these values can be pickled and copied only through __init__ (situated._pickling).
+rebuilt_by_init(TopState)
+rebuilt_by_init(PlanReport)
