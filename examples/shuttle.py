@@ -14,8 +14,8 @@ class Shuttle(Layer[int, Progress, Point, int, None]):
     """Shuttle between two points; report how many trips are done."""
 
     def __init__(self, below, a: Point, b: Point):
-        self.ends = (a, b)
         super().__init__(below)
+        self.ends = (a, b)                         # state is made at reset, so any order works
 
     def initial_state(self) -> int:
         return 0                                   # trips completed

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from situated import (
     CausalityError,
     FunctionController,
+    Layer,
     Runner,
     StopReason,
     Trace,
@@ -196,3 +197,38 @@ def test_checker_catches_a_state_mutating_layer():
 
     with pytest.raises(CheckError, match="changed the state"):
         check_layer(Mutating(Counter()), [1, 2], [None])
+
+
+class _Offset(Threshold):
+    """A Threshold whose initial total is set after ``super().__init__``, as Gymnasium's envs set theirs."""
+
+    name = "offset"
+
+    def __init__(self, below, start: int, *, name: str | None = None) -> None:
+        Layer.__init__(self, below, name=name)
+        self.start = start
+
+    def initial_state(self) -> int:
+        return self.start
+
+
+def test_state_is_made_at_reset_not_by_the_constructor():
+    """A layer may set what ``initial_state`` reads after ``super().__init__``; reset makes the state."""
+    top = _Offset(Counter(), 25)
+    runner = Runner(top)
+    assert top.state == 25
+    runner.run(3)
+    assert top.state == 2  # the counter's total before this tick's command
+    top.reset()
+    assert top.state == 25
+
+
+@pytest.mark.parametrize("name", [None, "custom"])
+def test_a_subclass_name_is_the_same_everywhere(name):
+    """A subclass's class-level name, or one set on the instance, reaches repr, runner and traces alike."""
+    top = _Offset(Counter(), 0, name=name)
+    expected = name or "offset"
+    runner = Runner(top)
+    assert repr(top) == f"<{expected}<counter>>"
+    assert [b.upper for b in runner.boundaries] == [expected, "runner"]
+    assert top.name == expected

@@ -193,20 +193,13 @@ def test_unknown_plan_location_is_rejected():
         delivery_robot(sc.world, ["kitchen"])
 
 
-@pytest.mark.parametrize("record", [True, False])
-def test_unrolled_loop_equals_the_general_loop(record):
-    """The fast loop used when every layer runs every tick gives exactly the general loop's run."""
+@pytest.mark.parametrize("periods", [{}, {"top_period": 5}, {"middle_period": 2, "top_period": 6}])
+def test_recording_does_not_change_the_run(periods):
+    """A runner that records nothing drives the robot exactly as one that records every boundary."""
     results = []
-    for unroll in (True, False):
+    for record in (True, False):
         sc = load_scenario("default")
-        runner = Runner(delivery_robot(sc.world, sc.plan), record=record)
-        runner._unroll = unroll
+        runner = Runner(delivery_robot(sc.world, sc.plan, **periods), record=record)
         res = runner.run(5000, plan_finished)
-        results.append(
-            (
-                res,
-                runner.body.sense(),
-                [(b.percepts.data, b.commands and b.commands.data) for b in runner.boundaries],
-            )
-        )
+        results.append((res, runner.body.sense(), [layer.state for layer in runner.layers]))
     assert results[0] == results[1]

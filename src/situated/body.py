@@ -7,7 +7,7 @@ from typing import Any, Generic, TypeVar
 
 from mypy_extensions import mypyc_attr
 
-__all__ = ["Body", "VirtualBody", "name_of", "period_of"]
+__all__ = ["Body", "VirtualBody", "name_of", "period_of", "set_name_and_period"]
 
 P = TypeVar("P")
 C = TypeVar("C")
@@ -69,11 +69,13 @@ class Body(VirtualBody[P, C]):
         return f"<{name_of(self)}>"
 
 
-# When this module is compiled (see docs/speed.md), compiled code reads an
-# attribute of these classes from the instance's C struct. A Python subclass
-# that sets ``name = "..."`` in its class body changes what Python's attribute
-# lookup finds, not the struct, so code that reads names and periods goes
-# through ``getattr``, which is right either way.
+# When this module is compiled (see docs/speed.md), compiled code reads and
+# writes an attribute of these classes in the instance's C struct. A Python
+# subclass that sets ``name = "..."`` in its class body changes what Python's
+# attribute lookup finds, not the struct, and a value compiled code then writes
+# reaches only the struct. So names and periods are read and written through
+# Python's attribute protocol, here and only here, which is right either way:
+# these three functions are the one place the build shapes the core's code.
 
 
 def name_of(level: VirtualBody[Any, Any]) -> str:
@@ -86,3 +88,11 @@ def period_of(level: VirtualBody[Any, Any]) -> int:
     """The level's ``period``, as Python's attribute lookup finds it."""
     period: int = getattr(level, "period")  # noqa: B009 - see the note above
     return period
+
+
+def set_name_and_period(level: VirtualBody[Any, Any], name: str, period: int) -> None:
+    """Give the level its ``name`` and ``period`` where both compiled code and Python's lookup find them."""
+    level.name = name
+    level.period = period
+    setattr(level, "name", name)  # noqa: B010 - see the note above
+    setattr(level, "period", period)  # noqa: B010

@@ -107,7 +107,7 @@ def check_layer(
     script = [(percepts[k % len(percepts)], commands[k % len(commands)]) for k in range(ticks)]
     alternatives = [LayerPercept(p, c) for p in percepts[:3] for c in commands[:3]]
     trace = Trace([LayerPercept(p, c) for p, c in script])
-    if getattr(layer, "mutable_state", False):
+    if layer.mutable_state:
         _check_growing_layer(layer, script)
         check_causality(layer.as_controller(), trace, alternatives)
         return

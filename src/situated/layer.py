@@ -14,11 +14,11 @@ from __future__ import annotations
 
 from abc import abstractmethod
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any, ClassVar, Generic, TypeVar
 
 from mypy_extensions import mypyc_attr
 
-from situated.body import Body, VirtualBody, name_of
+from situated.body import Body, VirtualBody, name_of, set_name_and_period
 from situated.controller import Controller
 
 __all__ = ["Layer", "LayerController", "LayerPercept", "check_latency"]
@@ -42,7 +42,9 @@ class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
 
     Subclasses give :meth:`initial_state`, :meth:`perceive`, :meth:`command` and
     :meth:`transition`. They may override :meth:`step` to compute the last two
-    together, and :meth:`merge` to keep events for a slower layer above.
+    together, and :meth:`merge` to keep events for a slower layer above. The
+    constructor makes no state: :meth:`reset` does (and a runner, when it is
+    built), so a subclass may set its fields before or after ``super().__init__``.
 
     A layer can take time to decide: its ``latency`` is the number of base
     ticks between the percept it acts on and the moment its command takes
@@ -54,6 +56,10 @@ class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
     latency: int = 0
     #: Subclasses name themselves; a layer without a name is named after its class.
     name = ""
+    #: ``True`` for a layer whose belief state is a store that changes in place (a rule layer's):
+    #: :func:`~situated.check_layer` then checks it by behaviour instead of comparing states.
+    #: A class attribute, so a class that says ``mutable_state = True`` is read as it says.
+    mutable_state: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -68,14 +74,14 @@ class Layer(VirtualBody[PA, CA], Generic[S, PB, CB, PA, CA]):
             raise ValueError(f"a layer's period must be a positive whole number of ticks, got {period!r}")
         check_latency(latency)
         self.below = below
-        self.period = period
         self.latency = latency
-        if name is not None:
-            self.name = name
-        elif not name_of(self):
-            self.name = type(self).__name__
-        #: The current belief state; the runner keeps it up to date.
-        self.state: S = self.initial_state()
+        set_name_and_period(self, name if name is not None else name_of(self) or type(self).__name__, period)
+        # No state yet: as in Gymnasium, state is made at reset (reset(), or a Runner built on the
+        # hierarchy), not here, so a subclass may set what initial_state() reads after super().__init__.
+
+    #: The current belief state, made by :meth:`reset` (a :class:`~situated.Runner` resets its layers'
+    #: states when it is built) and kept up to date by the runner.
+    state: S
 
     @abstractmethod
     def initial_state(self) -> S:

@@ -141,27 +141,33 @@ class Runner(Generic[R]):
         # step instead of at every tick; keeping nothing moves nothing.
         self._trim_slack = max(1024, keep // 8) if keep else 0
         self.body, self.layers = levels_of(top)
-        below: VirtualBody[Any, Any] = self.body
-        for layer in self.layers:
-            if period_of(layer) % period_of(below):
+        levels = (self.body, *self.layers)
+        # Read once, through Python's lookup (situated.body.name_of says why).
+        self._names = tuple(name_of(level) for level in levels)
+        periods = tuple(period_of(level) for level in levels)
+        for i in range(1, len(levels)):
+            if periods[i] % periods[i - 1]:
                 raise ValueError(
-                    f"layer {name_of(layer)!r} runs every {period_of(layer)} ticks, which is not a"
-                    f" multiple of the {period_of(below)} of {name_of(below)!r} below it"
+                    f"layer {self._names[i]!r} runs every {periods[i]} ticks, which is not a"
+                    f" multiple of the {periods[i - 1]} of {self._names[i - 1]!r} below it"
                 )
-            below = layer
-        for layer in self.layers:
+        for name, layer in zip(self._names[1:], self.layers, strict=True):
             try:
                 check_latency(layer.latency)
             except ValueError as err:
-                raise ValueError(f"layer {name_of(layer)!r}: {err}") from None
+                raise ValueError(f"layer {name!r}: {err}") from None
+        self._periods = periods
         self._latencies = tuple(layer.latency for layer in self.layers)
         self._delayed = any(self._latencies)
-        self._cycle = period_of(self.layers[-1]) if self.layers else 1
+        self._cycle = periods[-1] if self.layers else 1
         # How many layers (counted from the bottom) run at each phase of the cycle.
         self._running = tuple(
-            sum(1 for layer in self.layers if phase % period_of(layer) == 0) for phase in range(self._cycle)
+            sum(1 for period in periods[1:] if phase % period == 0) for phase in range(self._cycle)
         )
-        self._unroll = True  # the tests turn it off to compare with the general loop
+        # As in Gymnasium, a layer's state is made at reset, not when the layer is built: a new
+        # runner starts every layer from its initial state, and leaves the body where it is.
+        for layer in self.layers:
+            layer.state = layer.initial_state()
         self.reset(reset_hierarchy=False)
 
     def reset(self, *, reset_hierarchy: bool = True) -> None:
@@ -182,14 +188,13 @@ class Runner(Generic[R]):
         ]
         # Per layer, the commands decided but not yet in effect: (tick they take effect, command).
         self._queues: tuple[deque[tuple[int, Any]], ...] = tuple(deque() for _ in self.layers)
-        lower = [self.body, *self.layers]
-        upper = [name_of(layer) for layer in self.layers] + ["runner"]
+        names, periods = self._names, self._periods
         self.boundaries = tuple(
             Boundary(
-                name_of(lower[i]),
-                upper[i],
-                Trace(period=period_of(lower[i + 1]) if i < n else self._cycle),
-                Trace(period=period_of(lower[i + 1])) if i < n else None,
+                names[i],
+                names[i + 1] if i < n else "runner",
+                Trace(period=periods[i + 1] if i < n else self._cycle),
+                Trace(period=periods[i + 1]) if i < n else None,
             )
             for i in range(n + 1)
         )
@@ -248,23 +253,21 @@ class Runner(Generic[R]):
                 if b.commands is not None:
                     _forget(b.commands, last - keep, self._trim_slack)
 
-    def _run(self, max_ticks: int, until: Callable[[R], bool] | None) -> RunResult[R]:  # noqa: C901, PLR0912, PLR0915 - the tick loop is inlined for speed
-        """Run up to ``max_ticks`` ticks, recording into ``self.boundaries``."""
-        if self._cycle == 1 and self._unroll and not self._delayed:
-            return self._run_every_tick(max_ticks, until)
-        layers = self.layers
+    def _run(self, max_ticks: int, until: Callable[[R], bool] | None) -> RunResult[R]:  # noqa: C901, PLR0912, PLR0915 - one tick loop, inlined
+        """Run up to ``max_ticks`` ticks, recording into ``self.boundaries``.
+
+        Compiled (docs/speed.md), its calls to the body and layers are C calls.
+        """
+        body = self.body
+        layers = list(self.layers)
+        levels: list[VirtualBody[Any, Any]] = [body, *layers]
         n_layers = len(layers)
-        merges = [lower.merge for lower in (self.body, *layers)]
-        perceives = [layer.perceive for layer in layers]
-        steps = [layer.step for layer in layers]
-        sense = self.body.sense
-        act = self.body.act
         inbox, seen, held = self._inbox, self._seen, self._held
         running, cycle = self._running, self._cycle
         delayed, latencies, queues = self._delayed, self._latencies, self._queues
         record = self.record
-        pts = [b.percepts.data.append for b in self.boundaries]
-        cts = [b.commands.data.append for b in self.boundaries if b.commands is not None]
+        pts = [b.percepts.data for b in self.boundaries]
+        cts = [b.commands.data for b in self.boundaries if b.commands is not None]
         report = self.report
         t = self.tick
         done = 0
@@ -273,99 +276,51 @@ class Runner(Generic[R]):
             t += 1
             done += 1
             n = running[(t - FIRST_TICK) % cycle]
-            p = sense()
-            # Percepts flow up through the layers that run at this tick.
+            p: Any = body.sense()
+            # Percepts flow up through the layers that run at this tick; what a slower layer has
+            # not seen yet waits in its inbox, merged.
             for i in range(n):
-                held_p = inbox[i]
-                if held_p is not None:
-                    p = merges[i](held_p, p)
+                waiting = inbox[i]
+                if waiting is not None:
+                    p = levels[i].merge(waiting, p)
                     inbox[i] = None
                 seen[i] = p
-                p = perceives[i](layers[i].state, p)
+                layer = layers[i]
+                p = layer.perceive(layer.state, p)
             if n < n_layers:
-                held_p = inbox[n]
-                inbox[n] = p if held_p is None else merges[n](held_p, p)
+                waiting = inbox[n]
+                inbox[n] = p if waiting is None else levels[n].merge(waiting, p)
             else:
                 report = p
-            # Commands flow down; a layer that does not run keeps its last command.
+            # Commands flow down; a layer that does not run keeps its last command. With latencies,
+            # commands decided `latency` ticks ago take effect now; the rest wait in the queue, and
+            # what was in effect holds meanwhile.
             if delayed:
-                # Commands decided `latency` ticks ago take effect now; the rest wait in the queue,
-                # and what was in effect holds meanwhile.
                 for q, i in zip(queues, range(n_layers), strict=True):
                     while q and q[0][0] <= t:
                         held[i] = q.popleft()[1]
-                c = held[n]
-                for i in range(n - 1, -1, -1):
-                    layer = layers[i]
-                    c, layer.state = steps[i](layer.state, seen[i], c)
-                    latency = latencies[i]
-                    if latency:
-                        queues[i].append((t + latency, c))
-                        c = held[i]
-                    else:
-                        held[i] = c
-            else:
-                c = held[n]
-                for i in range(n - 1, -1, -1):
-                    layer = layers[i]
-                    c, layer.state = steps[i](layer.state, seen[i], c)
+            c = held[n]
+            for i in range(n - 1, -1, -1):
+                layer = layers[i]
+                c, layer.state = layer.step(layer.state, seen[i], c)
+                if delayed and latencies[i]:
+                    queues[i].append((t + latencies[i], c))
+                else:
                     held[i] = c
-            act(held[0])
+                c = held[i]
+            body.act(held[0])
             if record:
                 for i in range(n):
-                    pts[i](seen[i])
-                    cts[i](held[i])
+                    pts[i].append(seen[i])
+                    cts[i].append(held[i])
                 if n == n_layers:
-                    pts[n](report)
+                    pts[n].append(report)
             if until is not None and report is not None and until(report):
                 reason = StopReason.UNTIL
                 break
         self.tick = t
         self.report = report
         return RunResult(done, t, reason, report)
-
-    def _run_every_tick(self, max_ticks: int, until: Callable[[R], bool] | None) -> RunResult[R]:
-        """The loop of :meth:`run` for when every layer runs every tick with no latency.
-
-        Compiled (docs/speed.md), its calls to the body and layers are C calls.
-        """
-        body = self.body
-        layers = list(self.layers)
-        n = len(layers)
-        held = self._held
-        seen: list[Any] = [None] * n
-        record = self.record
-        pts = [b.percepts.data for b in self.boundaries]
-        cts = [b.commands.data for b in self.boundaries if b.commands is not None]
-        report = self.report
-        t = self.tick
-        done = 0
-        stopped = False
-        while done < max_ticks:
-            t += 1
-            done += 1
-            p: Any = body.sense()
-            for i in range(n):
-                seen[i] = p
-                p = layers[i].perceive(layers[i].state, p)
-            report = p
-            c = held[n]
-            for i in range(n - 1, -1, -1):
-                layer = layers[i]
-                c, layer.state = layer.step(layer.state, seen[i], c)
-                held[i] = c
-            body.act(c)
-            if record:
-                for i in range(n):
-                    pts[i].append(seen[i])
-                    cts[i].append(held[i])
-                pts[n].append(report)
-            if until is not None and until(report):
-                stopped = True
-                break
-        self.tick = t
-        self.report = report
-        return RunResult(done, t, StopReason.UNTIL if stopped else StopReason.TICK_LIMIT, report)
 
 
 def _after(trace: Trace[Any], tick: int) -> Trace[Any]:

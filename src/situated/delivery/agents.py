@@ -85,12 +85,12 @@ class DeadReckoningLayer(Layer[DeadReckoningState, BodyPercept, Steer, Progress,
         period: int = 1,
     ) -> None:
         """Start from ``start``, believing the body moves as ``body`` says."""
-        self.start = start
-        self.body_config = body if body is not None else BodyConfig()
-        self.config = config if config is not None else MiddleConfig()
         if period != 1:
             raise ValueError("a dead-reckoning layer must run every tick: it integrates every command")
         super().__init__(below, period=period)
+        self.start = start
+        self.body_config = body if body is not None else BodyConfig()
+        self.config = config if config is not None else MiddleConfig()
 
     def initial_state(self) -> DeadReckoningState:
         """No goal yet, at the start pose."""
@@ -207,13 +207,13 @@ class BeliefLayer(Layer[BeliefState, BodyPercept, Steer, Progress, "Point | None
         period: int = 1,
     ) -> None:
         """Start from ``start`` with an empty map."""
+        if period != 1:
+            raise ValueError("a belief-state layer must run every tick: it predicts its pose every command")
+        super().__init__(below, period=period)
         self.start = start
         self.body_config = body if body is not None else BodyConfig()
         self.config = config if config is not None else MiddleConfig()
         self.belief = belief if belief is not None else BeliefConfig()
-        if period != 1:
-            raise ValueError("a belief-state layer must run every tick: it predicts its pose every command")
-        super().__init__(below, period=period)
 
     def initial_state(self) -> BeliefState:
         """No goal, at the start pose, an empty map."""

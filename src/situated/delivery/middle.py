@@ -137,12 +137,12 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         period: int = 1,
     ) -> None:
         """Stack on ``below`` (normally the body)."""
+        super().__init__(below, period=period)
         self.config = config if config is not None else MiddleConfig()
         # Copied out of the config: they are read every tick.
         self._arrive_within = self.config.arrive_within
         self._give_up_after = self.config.give_up_after
         self._straight_within = self.config.straight_within
-        super().__init__(below, period=period)
 
     def initial_state(self) -> MiddleState:
         """No previous goal."""

@@ -71,10 +71,10 @@ class PipelineAgent(Layer[PipelineState, BodyPercept, Steer, PlanReport, None]):
         latency: int = 0,
     ) -> None:
         """Follow ``plan`` through the live ``locations``; commands take effect ``latency`` ticks late."""
+        super().__init__(below, period=period, latency=latency)
         self.plan = tuple(plan)
         self.locations = locations
         self.config = config if config is not None else MiddleConfig()
-        super().__init__(below, period=period, latency=latency)
 
     def initial_state(self) -> PipelineState:
         """All of the plan to do."""
@@ -145,8 +145,8 @@ class LatentTopLayer(Layer[LatentTopState, Progress, "Point | None", PlanReport,
         latency: int = 0,
     ) -> None:
         """Follow ``plan`` through the live ``locations``, deciding each goal ``latency`` ticks late."""
-        self.top = TopLayer(below, plan, locations, period=period)
         super().__init__(below, period=period, latency=latency)
+        self.top = TopLayer(below, plan, locations, period=period)
 
     def initial_state(self) -> LatentTopState:
         """The seed's initial state, nothing in flight."""

@@ -108,9 +108,9 @@ class TopLayer(Layer[TopState, Progress, "Point | None", PlanReport, None]):
         period: int = 1,
     ) -> None:
         """Follow ``plan``, looking positions up in the live ``locations`` mapping."""
+        super().__init__(below, period=period)
         self.plan = tuple(plan)
         self.locations = locations
-        super().__init__(below, period=period)
 
     def initial_state(self) -> TopState:
         """All of the plan still to do, no goal yet."""
