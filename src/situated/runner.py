@@ -264,6 +264,7 @@ class Runner(Generic[R]):
         n_layers = len(layers)
         inbox, seen, held = self._inbox, self._seen, self._held
         running, cycle = self._running, self._cycle
+        staggered = cycle > 1  # only then does a layer skip ticks, and percepts wait in its inbox
         delayed, latencies, queues = self._delayed, self._latencies, self._queues
         record = self.record
         pts = [b.percepts.data for b in self.boundaries]
@@ -280,10 +281,11 @@ class Runner(Generic[R]):
             # Percepts flow up through the layers that run at this tick; what a slower layer has
             # not seen yet waits in its inbox, merged.
             for i in range(n):
-                waiting = inbox[i]
-                if waiting is not None:
-                    p = levels[i].merge(waiting, p)
-                    inbox[i] = None
+                if staggered:
+                    waiting = inbox[i]
+                    if waiting is not None:
+                        p = levels[i].merge(waiting, p)
+                        inbox[i] = None
                 seen[i] = p
                 layer = layers[i]
                 p = layer.perceive(layer.state, p)
@@ -305,9 +307,9 @@ class Runner(Generic[R]):
                 c, layer.state = layer.step(layer.state, seen[i], c)
                 if delayed and latencies[i]:
                     queues[i].append((t + latencies[i], c))
+                    c = held[i]
                 else:
                     held[i] = c
-                c = held[i]
             body.act(held[0])
             if record:
                 for i in range(n):

@@ -171,6 +171,15 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         nxt: MiddleState = _new_state(_MiddleState, (goal, leg_ticks))
         return nxt
 
+    def step(
+        self, state: MiddleState, percept: BodyPercept, command: Point | None
+    ) -> tuple[Steer, MiddleState]:
+        """:meth:`command` and :meth:`transition` together, from the same functions."""
+        x, y, compass, whisker, _ = percept
+        goal, leg_ticks = next_leg(command, state.goal, state.leg_ticks, self.period)
+        nxt: MiddleState = _new_state(_MiddleState, (goal, leg_ticks))
+        return steer(whisker, x, y, compass, command, self._straight_within), nxt
+
 
 # Compiled, these values can be pickled and copied only through __init__ (situated._pickling).
 rebuilt_by_init(Progress)
