@@ -273,22 +273,31 @@ class Runner(Generic[R]):
         t = self.tick
         done = 0
         reason = StopReason.TICK_LIMIT
+        phase = (t + 1 - FIRST_TICK) % cycle  # of the next tick in the top layer's cycle
         while done < max_ticks:
             t += 1
             done += 1
-            n = running[(t - FIRST_TICK) % cycle]
+            n = running[phase]
+            phase += 1
+            if phase == cycle:
+                phase = 0
             p: Any = body.sense()
             # Percepts flow up through the layers that run at this tick; what a slower layer has
             # not seen yet waits in its inbox, merged.
-            for i in range(n):
-                if staggered:
+            if staggered:
+                for i in range(n):
                     waiting = inbox[i]
                     if waiting is not None:
                         p = levels[i].merge(waiting, p)
                         inbox[i] = None
-                seen[i] = p
-                layer = layers[i]
-                p = layer.perceive(layer.state, p)
+                    seen[i] = p
+                    layer = layers[i]
+                    p = layer.perceive(layer.state, p)
+            else:
+                for i in range(n):
+                    seen[i] = p
+                    layer = layers[i]
+                    p = layer.perceive(layer.state, p)
             if n < n_layers:
                 waiting = inbox[n]
                 inbox[n] = p if waiting is None else levels[n].merge(waiting, p)
@@ -297,18 +306,24 @@ class Runner(Generic[R]):
             # Commands flow down; a layer that does not run keeps its last command. With latencies,
             # commands decided `latency` ticks ago take effect now; the rest wait in the queue, and
             # what was in effect holds meanwhile.
+            c = held[n]
             if delayed:
                 for q, i in zip(queues, range(n_layers), strict=True):
                     while q and q[0][0] <= t:
                         held[i] = q.popleft()[1]
-            c = held[n]
-            for i in range(n - 1, -1, -1):
-                layer = layers[i]
-                c, layer.state = layer.step(layer.state, seen[i], c)
-                if delayed and latencies[i]:
-                    queues[i].append((t + latencies[i], c))
-                    c = held[i]
-                else:
+                c = held[n]  # the command from above may have just taken effect
+                for i in range(n - 1, -1, -1):
+                    layer = layers[i]
+                    c, layer.state = layer.step(layer.state, seen[i], c)
+                    if latencies[i]:
+                        queues[i].append((t + latencies[i], c))
+                        c = held[i]
+                    else:
+                        held[i] = c
+            else:
+                for i in range(n - 1, -1, -1):
+                    layer = layers[i]
+                    c, layer.state = layer.step(layer.state, seen[i], c)
                     held[i] = c
             body.act(held[0])
             if record:

@@ -160,21 +160,16 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
 
     def command(self, state: MiddleState, percept: BodyPercept, command: Point | None) -> Steer:
         """The steering direction; it needs only the percept and the goal from above."""
-        del state
-        x, y, compass, whisker, _ = percept
-        return steer(whisker, x, y, compass, command, self._straight_within)
+        return self.step(state, percept, command)[0]
 
     def transition(self, state: MiddleState, percept: BodyPercept, command: Point | None) -> MiddleState:
         """Remember the goal; count the base ticks since it last changed."""
-        del percept
-        goal, leg_ticks = next_leg(command, state.goal, state.leg_ticks, self.period)
-        nxt: MiddleState = _new_state(_MiddleState, (goal, leg_ticks))
-        return nxt
+        return self.step(state, percept, command)[1]
 
     def step(
         self, state: MiddleState, percept: BodyPercept, command: Point | None
     ) -> tuple[Steer, MiddleState]:
-        """:meth:`command` and :meth:`transition` together, from the same functions."""
+        """Steer towards the goal (left while the whisker is on); remember the goal and the leg's length."""
         x, y, compass, whisker, _ = percept
         goal, leg_ticks = next_leg(command, state.goal, state.leg_ticks, self.period)
         nxt: MiddleState = _new_state(_MiddleState, (goal, leg_ticks))

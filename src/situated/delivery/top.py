@@ -122,22 +122,20 @@ class TopLayer(Layer[TopState, Progress, "Point | None", PlanReport, None]):
 
     def transition(self, state: TopState, percept: Progress, command: None) -> TopState:
         """Take the next location when the last one was reached or given up on."""
-        del command
-        to_do = state.to_do
-        if to_do and leg_over(state.goal, percept):
-            return TopState(to_do[1:], to_do[0])
-        return state
+        return self.step(state, percept, command)[1]
 
     def command(self, state: TopState, percept: Progress, command: None) -> Point | None:
         """The goal position to send down, for the state after this tick's transition."""
-        goal = self.transition(state, percept, command).goal
-        return None if goal is None else position_of(self.locations, goal)
+        return self.step(state, percept, command)[0]
 
     def step(self, state: TopState, percept: Progress, command: None) -> tuple[Point | None, TopState]:
-        """Assign the next goal at this tick; the middle layer already heads for it."""
-        nxt = self.transition(state, percept, command)
-        goal = nxt.goal
-        return (None if goal is None else position_of(self.locations, goal)), nxt
+        """Assign the next goal at this tick (the middle layer already heads for it), and send it down."""
+        del command
+        to_do = state.to_do
+        if to_do and leg_over(state.goal, percept):
+            state = TopState(to_do[1:], to_do[0])
+        goal = state.goal
+        return (None if goal is None else position_of(self.locations, goal)), state
 
 
 def plan_finished(report: PlanReport) -> bool:
