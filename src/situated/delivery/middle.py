@@ -4,18 +4,29 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Final, NamedTuple
+from typing import Final, NamedTuple
 
 from mypy_extensions import mypyc_attr
 
+from situated._pickling import rebuilt_by_init
 from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.layer import Layer
 
 from .body import BodyPercept, Steer
+from .steering import steer
 
-__all__ = ["MiddleConfig", "MiddleLayer", "MiddleState", "Progress", "merge_progress"]
+__all__ = [
+    "MiddleConfig",
+    "MiddleLayer",
+    "MiddleState",
+    "Progress",
+    "merge_progress",
+    "next_leg",
+    "progress",
+    "progress_of",
+]
 
 
 @dataclass(frozen=True)
@@ -29,10 +40,6 @@ class Progress:
     crashed: bool = False
     """The body has crashed."""
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (Progress, (self.arrived, self.gave_up, self.crashed))
-
 
 # Every Progress there can be, built once: the hot path never allocates one.
 _PROGRESS: Final = tuple(Progress(bool(i & 4), bool(i & 2), bool(i & 1)) for i in range(8))
@@ -41,9 +48,49 @@ NOTHING: Final = _PROGRESS[0]
 
 def merge_progress(earlier: Progress, later: Progress) -> Progress:
     """Two reports the top layer has not seen yet, as one: arrival and giving up are kept."""
-    return _PROGRESS[
-        4 * (earlier.arrived or later.arrived) + 2 * (earlier.gave_up or later.gave_up) + later.crashed
-    ]
+    return progress_of(earlier.arrived or later.arrived, earlier.gave_up or later.gave_up, later.crashed)
+
+
+def progress_of(arrived: bool, gave_up: bool, crashed: bool) -> Progress:
+    """The one shared :class:`Progress` with these flags."""
+    return _PROGRESS[4 * arrived + 2 * gave_up + crashed]
+
+
+# The middle layer's judgements, written once: every controller that reports Progress calls these.
+
+
+def progress(  # noqa: PLR0913, PLR0917 - plain numbers, as in situated.geometry
+    goal: Point | None,
+    leg_ticks: int,
+    x: float,
+    y: float,
+    crashed: bool,
+    arrive_within: float,
+    give_up_after: int | None,
+) -> Progress:
+    """Arrived (nearer ``goal`` than ``arrive_within``), gave up (the leg lasted ``give_up_after``), crashed.
+
+    (x, y) is the position the controller believes it has; ``goal`` is the
+    goal of the leg so far, so arrival is judged against the previous goal.
+    """
+    if goal is None:
+        return _PROGRESS[1] if crashed else NOTHING
+    dx = x - goal.x
+    dy = y - goal.y
+    arrived = math.sqrt(dx * dx + dy * dy) < arrive_within
+    gave_up = give_up_after is not None and leg_ticks >= give_up_after
+    if arrived or gave_up or crashed:
+        return _PROGRESS[4 * arrived + 2 * gave_up + crashed]
+    return NOTHING
+
+
+def next_leg(
+    goal: Point | None, previous: Point | None, leg_ticks: int, period: int
+) -> tuple[Point | None, int]:
+    """The goal of the leg after this tick and its length in base ticks: a new goal starts a new leg."""
+    if goal is previous or goal == previous:
+        return previous, leg_ticks + period
+    return goal, period
 
 
 class MiddleState(NamedTuple):
@@ -77,20 +124,12 @@ class MiddleConfig:
         if g is not None and (isinstance(g, bool) or not isinstance(g, int) or g < 1):
             raise SituatedError(f"give_up_after: expected a positive whole number of ticks, got {g!r}")
 
-    def __reduce__(self) -> tuple[Any, ...]:
-        """Rebuild through ``__init__``: a compiled frozen class cannot be restored field by field."""
-        return (MiddleConfig, (self.straight_within, self.arrive_within, self.give_up_after))
 
-
-_LEFT: Final = Steer.LEFT
-_STRAIGHT: Final = Steer.STRAIGHT
-_RIGHT: Final = Steer.RIGHT
+# A new state every tick: ``MiddleState(...)`` runs NamedTuple's Python-level ``__new__``, which cost
+# the compiled hierarchy a quarter of its speed (bench_delivery.py, measured alternately); building the
+# tuple directly gives the same value. The body builds its percepts the same way.
 _new_state: Final = tuple.__new__
-# Read once: compiled code would look a class or a math function up in a module's dict on every call.
 _MiddleState: Final = MiddleState
-_atan2: Final = math.atan2
-#: ``x * _DEGREES`` is ``math.degrees(x)`` bit for bit: CPython multiplies by the same constant.
-_DEGREES: Final = 180.0 / math.pi
 
 
 @mypyc_attr(allow_interpreted_subclasses=True)
@@ -112,12 +151,12 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
         period: int = 1,
     ) -> None:
         """Stack on ``below`` (normally the body)."""
+        super().__init__(below, period=period)
         self.config = config if config is not None else MiddleConfig()
         # Copied out of the config: they are read every tick.
         self._arrive_within = self.config.arrive_within
         self._give_up_after = self.config.give_up_after
         self._straight_within = self.config.straight_within
-        super().__init__(below, period=period)
 
     def initial_state(self) -> MiddleState:
         """No previous goal."""
@@ -126,17 +165,8 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
     def perceive(self, state: MiddleState, percept: BodyPercept) -> Progress:
         """Arrived, gave up or crashed, judged against the previous goal."""
         goal, leg_ticks = state
-        crashed = percept[4]
-        if goal is None:
-            return _PROGRESS[1] if crashed else NOTHING
-        dx = percept[0] - goal.x
-        dy = percept[1] - goal.y
-        arrived = math.sqrt(dx * dx + dy * dy) < self._arrive_within
-        limit = self._give_up_after
-        gave_up = limit is not None and leg_ticks >= limit
-        if arrived or gave_up or crashed:
-            return _PROGRESS[4 * arrived + 2 * gave_up + crashed]
-        return NOTHING
+        x, y, _, _, crashed = percept
+        return progress(goal, leg_ticks, x, y, crashed, self._arrive_within, self._give_up_after)
 
     def merge(self, earlier: Progress, later: Progress) -> Progress:
         """Keep arrival and giving up until the top layer has seen them."""
@@ -144,48 +174,22 @@ class MiddleLayer(Layer[MiddleState, BodyPercept, Steer, Progress, "Point | None
 
     def command(self, state: MiddleState, percept: BodyPercept, command: Point | None) -> Steer:
         """The steering direction; it needs only the percept and the goal from above."""
-        del state
-        if percept.whisker:
-            return _LEFT
-        if command is None:
-            return _STRAIGHT
-        g = math.degrees(math.atan2(command.y - percept.y, command.x - percept.x))
-        d = (g - percept.compass + 540.0) % 360.0 - 180.0
-        within = self.config.straight_within
-        if d > within:
-            return _LEFT
-        if d < -within:
-            return _RIGHT
-        return _STRAIGHT
+        return self.step(state, percept, command)[0]
 
     def transition(self, state: MiddleState, percept: BodyPercept, command: Point | None) -> MiddleState:
         """Remember the goal; count the base ticks since it last changed."""
-        del percept
-        prev = state.goal
-        if command is prev or command == prev:
-            return MiddleState(prev, state.leg_ticks + self.period)
-        return MiddleState(command, self.period)
+        return self.step(state, percept, command)[1]
 
     def step(
         self, state: MiddleState, percept: BodyPercept, command: Point | None
     ) -> tuple[Steer, MiddleState]:
-        """Both at once; the runner's hot path, so :meth:`command` and :meth:`transition` are inlined."""
-        prev, leg_ticks = state
-        nxt: MiddleState = (
-            _new_state(_MiddleState, (prev, leg_ticks + self.period))
-            if command is prev or command == prev
-            else _new_state(_MiddleState, (command, self.period))
-        )
-        if percept[3]:  # whisker
-            return _LEFT, nxt
-        if command is None:
-            return _STRAIGHT, nxt
-        d = (
-            _atan2(command.y - percept[1], command.x - percept[0]) * _DEGREES - percept[2] + 540.0
-        ) % 360.0 - 180.0
-        within = self._straight_within
-        if d > within:
-            return _LEFT, nxt
-        if d < -within:
-            return _RIGHT, nxt
-        return _STRAIGHT, nxt
+        """Steer towards the goal (left while the whisker is on); remember the goal and the leg's length."""
+        x, y, compass, whisker, _ = percept
+        goal, leg_ticks = next_leg(command, state.goal, state.leg_ticks, self.period)
+        nxt: MiddleState = _new_state(_MiddleState, (goal, leg_ticks))
+        return steer(whisker, x, y, compass, command, self._straight_within), nxt
+
+
+# Compiled, these values can be pickled and copied only through __init__ (situated._pickling).
+rebuilt_by_init(Progress)
+rebuilt_by_init(MiddleConfig)

@@ -24,7 +24,7 @@ from situated.errors import SituatedError
 from situated.geometry import normalize_heading, segment_hits_any
 from situated.world import World
 
-from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
+from .body import BodyConfig, BodyPercept, DeliveryBody, Steer, move_vector
 
 __all__ = ["Contact", "NoiseConfig", "NoisyBody"]
 
@@ -195,9 +195,9 @@ class NoisyBody(DeliveryBody):
         step = cfg.speed * min(_MAX_STRETCH, max(0.0, stretch))
         if len(self._vectors) > _MAX_CACHED:
             self._vectors.clear()  # noisy headings rarely repeat; sensing caches one per heading
-        rad = math.radians(heading)
+        mx, my = move_vector(heading, step)
         x, y = self.x, self.y
-        nx, ny = x + step * math.cos(rad), y + step * math.sin(rad)
+        nx, ny = x + mx, y + my
         if self.world.version != self._grid_version:
             self._regrid()
         walls = self._walls_near(x, y)

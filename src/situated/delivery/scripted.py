@@ -66,9 +66,14 @@ class ScriptedNoisyBody(NoisyBody):
 
 
 def body_in(
-    world: World, config: BodyConfig | None = None, script: WorldScript | None = None
+    world: World,
+    config: BodyConfig | None = None,
+    script: WorldScript | None = None,
+    noise: NoiseConfig | None = None,
 ) -> DeliveryBody:
-    """The body for ``world``: a :class:`ScriptedBody` when ``script`` has events, else a plain one."""
+    """The body for ``world``: one that plays ``script`` when it has events, noisy when ``noise`` is given."""
     if script:
-        return ScriptedBody(world, config, script)
-    return DeliveryBody(world, config)
+        if noise is None:
+            return ScriptedBody(world, config, script)
+        return ScriptedNoisyBody(world, config, noise, script)
+    return DeliveryBody(world, config) if noise is None else NoisyBody(world, config, noise)

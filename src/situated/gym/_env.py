@@ -11,13 +11,14 @@ import numpy.typing as npt
 from gymnasium import spaces
 
 from situated.delivery import BodyConfig, BodyPercept, MiddleConfig, MiddleLayer, Steer, body_in
-from situated.geometry import Point, heading_difference
+from situated.delivery.steering import goal_direction
+from situated.geometry import Point
 from situated.world import World
 from situated.world_script import WorldScript
 
 from ._render import Bounds, Window, bounds_of, draw
 
-__all__ = ["ACTIONS", "DeliveryEnv", "DeliveryGoalEnv", "observation_space"]
+__all__ = ["ACTIONS", "DeliveryEnv", "DeliveryGoalEnv", "ended", "observation_space"]
 
 Obs = npt.NDArray[np.float32]
 
@@ -43,18 +44,26 @@ def observation_space() -> spaces.Box:
 
 def observe(p: BodyPercept, goal: Point) -> Obs:
     """The observation for percept ``p`` and ``goal``."""
-    bearing = math.degrees(math.atan2(goal.y - p.y, goal.x - p.x))
     return np.array(
         [
             float(p.whisker),
             p.x,
             p.y,
             p.compass,
-            heading_difference(bearing, p.compass),
+            goal_direction(p.x, p.y, p.compass, goal),
             math.hypot(goal.x - p.x, goal.y - p.y),
         ],
         dtype=np.float32,
     )
+
+
+def ended(terminated: bool, steps: int, max_steps: int) -> tuple[bool, bool]:
+    """``(terminated, truncated)``: an episode that ends on its last step is terminated, not truncated.
+
+    Gymnasium allows both flags at once; situated sets one, as its vector
+    env's kernel does, so a learner never bootstraps from a state that ended.
+    """
+    return terminated, not terminated and steps >= max_steps
 
 
 def resolve_world(world: World | str | None) -> World | None:
@@ -87,7 +96,8 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
     **Reward** per step: -0.01, plus 0.1 per unit of distance gained on the
     goal; +10 on arriving (within ``arrive_within`` of the goal), -10 on crashing.
 
-    **Termination**: arrived or crashed. **Truncation**: after ``max_steps``.
+    **Termination**: arrived or crashed. **Truncation**: after ``max_steps``, unless
+    the same step terminates (then it is terminated only).
 
     ``reset(seed=...)`` draws a generated world (:func:`situated.batch.worlds.random_world`)
     with a random start and goal, or, when ``world`` is given, a random goal
@@ -174,7 +184,7 @@ class DeliveryEnv(gym.Env[Obs, np.int64]):
         if self.render_mode == "human":
             self.render()
         info = {"arrived": arrived, "crashed": p.crashed}
-        return obs, reward, arrived or p.crashed, self.steps >= self.max_steps, info
+        return obs, reward, *ended(arrived or p.crashed, self.steps, self.max_steps), info
 
     def _follow_goal(self) -> None:
         """A scripted goal may have moved: the task's goal is the location, wherever it is now."""
@@ -306,4 +316,4 @@ class DeliveryGoalEnv(DeliveryEnv):
         if self.render_mode == "human":
             self.render()
         info = {"arrived": arrived, "crashed": p.crashed}
-        return observe(p, self.goal), reward, arrived or p.crashed, self.steps >= self.max_steps, info
+        return observe(p, self.goal), reward, *ended(arrived or p.crashed, self.steps, self.max_steps), info
