@@ -11,7 +11,7 @@ from livetools import CHROMIUM, CHROMIUM_ARGS, live_server
 from webtools import endless_world, open_world, session_for
 
 from situated.scenario import load_scenario
-from situated.web import Controller, Session
+from situated.web import ControllerKind, Session
 from situated.web.limits import Limits
 
 if not CHROMIUM.exists():
@@ -115,7 +115,7 @@ def test_play_moves_the_robot(browser, serve):
 
 def test_play_moves_the_rule_robot(browser, serve):
     """With the rules controller the page loads without errors, shows fluents, and play moves the robot."""
-    session = Session(load_scenario("default"), controller=Controller.RULES, speed=60)
+    session = Session(load_scenario("default"), controller=ControllerKind.RULES, speed=60)
     tab = Page(browser, serve(session))
     tab.wait("document.querySelectorAll('.level').length === 3")
     start = tab.js("[window.situated.state.frame.robot.x, window.situated.state.frame.robot.y]")

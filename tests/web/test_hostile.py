@@ -21,8 +21,7 @@ from webtools import (
     session_for,
 )
 
-from situated.web import Session, create_app, server
-from situated.web import session as session_module
+from situated.web import Session, create_app, pacing, server
 from situated.web.limits import Allowance, Limits
 from situated.web.protocol import MAX_TIMELINE_ROWS
 from situated.web.session import Status
@@ -160,7 +159,7 @@ def test_a_page_that_never_stops_sending_cannot_hold_the_event_loop(monkeypatch)
     Reading a message that is waiting does not suspend, so without a turn of the loop between
     messages the page would hold the loop for as long as it kept sending.
     """
-    monkeypatch.setattr(session_module, "SLICE_SECONDS", 0.001)
+    monkeypatch.setattr(pacing, "SLICE_SECONDS", 0.001)
     session = session_with(Limits(units_per_cpu_second=0, burst=10**6), speed=None)
     slices = 0
     run_slice = session._full_speed_slice

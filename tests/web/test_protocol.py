@@ -10,7 +10,7 @@ from webtools import frame_where, local_client, open_world, receive, request, se
 
 from situated.cli import main
 from situated.scenario import load_scenario
-from situated.web import Controller, Session, create_app
+from situated.web import ControllerKind, Session, create_app
 from situated.web.protocol import MAX_MESSAGE_BYTES
 
 
@@ -258,7 +258,7 @@ def test_open_world_fixture_runs():
 
 def test_the_rules_controller_answers_plan_edits_with_an_error():
     """With rule layers a plan edit is answered with an error naming why, and the simulation goes on."""
-    session = Session(load_scenario("default"), controller=Controller.RULES)
+    session = Session(load_scenario("default"), controller=ControllerKind.RULES)
     with local_client(create_app(session)) as client, client.websocket_connect("/ws") as ws:
         hello = receive(ws, "hello")
         assert hello["controller"] == "rules"

@@ -10,8 +10,7 @@ import pytest
 from starlette.websockets import WebSocketState
 from webtools import endless_world, session_for
 
-from situated.web import server
-from situated.web import session as session_module
+from situated.web import pacing, server
 from situated.web.session import Session, Status
 
 #: Longest wait for something the sender must do, in seconds; only a failing test waits this long.
@@ -55,7 +54,7 @@ def test_at_full_speed_a_frame_goes_out_after_each_slice_once_its_interval_passe
     each after another slice, and sent a frame only every other slice.
     """
     monkeypatch.setattr(server, "MAX_FPS_FULL_SPEED", 1000.0)  # 1 ms: shorter than any slice
-    monkeypatch.setattr(session_module, "SLICE_SECONDS", 0.005)
+    monkeypatch.setattr(pacing, "SLICE_SECONDS", 0.005)
     s = endless(None)
     slices = 0
     run_slice = s._full_speed_slice

@@ -12,7 +12,7 @@ from webtools import endless_world, open_world, session_for
 from situated.errors import SituatedError
 from situated.rules.layer import RuleBelief
 from situated.scenario import load_scenario
-from situated.web import Controller, Session
+from situated.web import ControllerKind, Session
 from situated.web.describe import describe_state, format_value
 from situated.web.session import MAX_FRAME_POINTS_FULL_SPEED, OUTBOX_SIZE, Status
 
@@ -158,7 +158,7 @@ def test_a_thinned_path_keeps_the_last_point_and_every_whisker_mark():
 
 def rule_session() -> Session:
     """The default world with the rules controller."""
-    return Session(load_scenario("default"), controller=Controller.RULES)
+    return Session(load_scenario("default"), controller=ControllerKind.RULES)
 
 
 def test_the_rules_controller_shows_its_plan_and_fluents():

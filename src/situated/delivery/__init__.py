@@ -8,6 +8,7 @@ from situated.world import World
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
 from .middle import MiddleConfig, MiddleLayer, MiddleState, Progress
+from .plan import PlanEditing, PlanLayer, PlanView
 from .top import PlanReport, TopLayer, TopState, plan_finished
 
 __all__ = [
@@ -17,7 +18,10 @@ __all__ = [
     "MiddleConfig",
     "MiddleLayer",
     "MiddleState",
+    "PlanEditing",
+    "PlanLayer",
     "PlanReport",
+    "PlanView",
     "Progress",
     "Steer",
     "TopLayer",

@@ -7,19 +7,20 @@ out, and situated's extensions (giving up, and the top layer's report).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 
 from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.rules import Engine, Program, RuleError, load_program, parse_program, program_path
-from situated.rules.layer import RuleIO, RuleLayer
+from situated.rules.layer import RuleBelief, RuleIO, RuleLayer
 from situated.rules.terms import NIL, Atom, Compound, list_items, to_term
 from situated.world import World
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
 from .middle import NOTHING, MiddleConfig, Progress
+from .plan import PlanEditing, PlanView
 from .top import PlanReport
 
 __all__ = [
@@ -255,6 +256,49 @@ class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
     def make_io(self, engine: Engine) -> _TopIO:
         """Arrived in; the goal position down; reached, given up and done to the runner."""
         return _TopIO(engine)
+
+    # -- what the viewer, the notebook and the CLI are told (situated.delivery.plan.PlanLayer) --
+
+    def plan_view(self) -> PlanView:
+        """The goal_loc fluent (situated's extension), the goal_pos the rules derived, and to_do."""
+        fluents = self.state.engine.fluents
+        goal, to_do = fluents.latest("goal_loc"), fluents.latest("to_do")
+        # The seed's rules read at/2 when a leg starts, so a goal moved meanwhile is not followed.
+        xy = None if goal is None else fluents.latest("goal_pos")
+        at = None
+        if isinstance(xy, tuple) and len(xy) == 2 and all(isinstance(v, int | float) for v in xy):
+            at = Point(float(xy[0]), float(xy[1]))
+        items = to_do if isinstance(to_do, list | tuple) else ()
+        return PlanView(None if goal is None else str(goal), at, tuple(_location_name(i) for i in items))
+
+    def plan_editing(self) -> PlanEditing:
+        """The plan cannot be edited: to_do is derived by the rules."""
+        return _RULES_PLAN_READONLY
+
+    def set_plan(self, names: Sequence[str]) -> None:
+        """Refused: see :meth:`plan_editing`."""
+        del names
+        raise SituatedError(_RULES_PLAN_READONLY.reason)
+
+    def describe_state(self, state: RuleBelief) -> Mapping[str, object]:
+        """The latest value of each of the program's fluents."""
+        return state.describe()
+
+
+_RULES_PLAN_READONLY = PlanEditing(
+    editable=False,
+    reason="the plan cannot be edited with the rules controller: to_do is a fluent the top layer's rules"
+    " derive, not an input, so it can only change by the rules; use --controller python to edit it",
+)
+
+
+def _location_name(item: object) -> str:
+    """The location of a to_do item of the seed's rules, ``goto(Location)``."""
+    args = getattr(item, "args", None)
+    if getattr(item, "functor", None) == "goto" and isinstance(args, tuple) and len(args) == 1:
+        name = getattr(args[0], "name", None)
+        return name if isinstance(name, str) else str(args[0])
+    return str(item)
 
 
 def _needs(program: Program | None, indicator: str) -> bool:

@@ -12,8 +12,10 @@ from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.layer import Layer
+from situated.world import UnknownLocationError
 
-from .middle import NOTHING, Progress
+from .middle import NOTHING, MiddleLayer, Progress
+from .plan import EDITABLE, PlanEditing, PlanView
 
 __all__ = ["PlanReport", "TopLayer", "TopState", "plan_finished"]
 
@@ -131,6 +133,44 @@ class TopLayer(Layer[TopState, Progress, "Point | None", PlanReport, None]):
             return self.locations[name]
         except KeyError:
             raise SituatedError(f"location {name!r} in the plan is no longer in the world") from None
+
+    # -- what the viewer, the notebook and the CLI are told (situated.delivery.plan.PlanLayer) --
+
+    def plan_view(self) -> PlanView:
+        """The goal (looked up live, as the layer follows it), and ``to_do``."""
+        state = self.state
+        goal = state.goal
+        return PlanView(goal, None if goal is None else self.locations.get(goal), state.to_do)
+
+    def plan_editing(self) -> PlanEditing:
+        """The plan is this layer's belief state, which may be set between ticks."""
+        return EDITABLE
+
+    def set_plan(self, names: Sequence[str]) -> None:
+        """Set the belief state to ``names``: the first the goal (once there is one), the rest ``to_do``.
+
+        When the goal changes, the middle layer's remembered goal is cleared
+        too, so that being near the old goal is not taken for arriving at the new one.
+        """
+        plan = tuple(names)
+        for name in plan:
+            if name not in self.locations:
+                raise UnknownLocationError(name, self.locations)
+        old = self.state
+        if old.goal is None:
+            new = TopState(plan, None)
+        elif plan:
+            new = TopState(plan[1:], plan[0])
+        else:
+            new = TopState((), None)
+        below = self.below
+        if new.goal != old.goal and isinstance(below, MiddleLayer):
+            below.state = below.initial_state()
+        self.state = new
+
+    def describe_state(self, state: TopState) -> dict[str, object]:
+        """The seed's two fluents, for the layer's panel."""
+        return {"to_do": state.to_do, "goal": state.goal}
 
 
 def plan_finished(report: PlanReport) -> bool:

@@ -12,12 +12,12 @@ from situated.web.describe import DescribesState as DescribesState
 from situated.web.describe import describe_state as describe_state
 from situated.web.describe import format_value as format_value
 from situated.web.server import create_app as create_app
-from situated.web.session import Controller as Controller
+from situated.web.session import ControllerKind as ControllerKind
 from situated.web.session import Session as Session
 from situated.web.session import Status as Status
 
 __all__ = [
-    "Controller",
+    "ControllerKind",
     "DescribesItself",
     "DescribesState",
     "Session",

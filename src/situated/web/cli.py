@@ -134,7 +134,7 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
         import uvicorn
 
         from situated.web.server import UVICORN_SETTINGS, create_app
-        from situated.web.session import Controller, Session, Status
+        from situated.web.session import ControllerKind, Session
     except ModuleNotFoundError as err:
         raise click.ClickException(
             f"'situated serve' needs {err.name}: pip install 'situated[web]'"
@@ -147,9 +147,9 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
             if name not in scenario.world.locations:
                 known = ", ".join(sorted(scenario.world.locations)) or "none"
                 raise SituatedError(f"--plan: unknown location {name!r} (the world has: {known})")
-    session = Session(scenario, names, controller=Controller(controller), speed=speed, history=history)
+    session = Session(scenario, names, controller=ControllerKind(controller), speed=speed, history=history)
     if play:
-        session.status = Status.PLAYING
+        session.play()
     sock = _listen(host, port)
     bound = sock.getsockname()[1]
     shown = f"[{host}]" if ":" in host else host
