@@ -18,7 +18,6 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from situated._files import check_output
-from situated.body import VirtualBody
 from situated.delivery import BodyPercept, PlanReport, delivery_robot, plan_finished
 from situated.errors import SituatedError
 from situated.runner import Boundary, Recorder, Runner, RunResult
@@ -26,6 +25,8 @@ from situated.scenario import Scenario, load_scenario
 from situated.trace import Trace
 
 if TYPE_CHECKING:
+    from situated.delivery import TopLayer
+    from situated.delivery.rules import TopRules
     from situated.plot import PathRecorder, RunPath
 
 __all__ = ["Ending", "main"]
@@ -318,9 +319,9 @@ def run(
     scenario = load_scenario(world)
     names = _parse_plan(plan, scenario)
     _check_outputs(None if no_plot else plot_path, trace_path, animate_path)
-    top: VirtualBody[PlanReport, None]
+    top: TopLayer | TopRules
     if controller == "rules" or middle_rules or top_rules:
-        top, names = _rule_robot(
+        top = _rule_robot(
             scenario, names, plan is not None, middle_rules, top_rules, middle_period, top_period
         )
     else:
@@ -332,6 +333,8 @@ def run(
             middle_period=middle_period,
             top_period=top_period * middle_period,
         )
+    # The plan as the top layer holds it before the first tick (a --top-rules program may assign its own).
+    names = top.plan_view().entries
     # A run keeps only what its outputs need: its events, the path for the plot, the trace written
     # as it goes. The animation draws the middle layer's goal too, so it keeps the traces.
     events = PlanEvents()
@@ -451,7 +454,7 @@ def _rule_robot(
     top_files: tuple[Path, ...],
     middle_period: int,
     top_period: int,
-) -> tuple[VirtualBody[PlanReport, None], tuple[str, ...]]:
+) -> TopRules:
     from situated.delivery.rules import load_rules, rule_robot, startup_plan
 
     middle_program = load_rules(middle_files) if middle_files else None
@@ -461,7 +464,7 @@ def _rule_robot(
         if plan_given:
             raise SituatedError("--plan: the --top-rules files assign to_do at time 0 themselves")
         scenario.world.check_plan(own_plan)
-    top = rule_robot(
+    return rule_robot(
         scenario.world,
         None if own_plan is not None else plan,
         middle_program=middle_program,
@@ -471,7 +474,6 @@ def _rule_robot(
         middle_period=middle_period,
         top_period=top_period * middle_period,
     )
-    return top, own_plan if own_plan is not None else plan
 
 
 def _print_summary(

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from webtools import endless_world, open_world, session_for
 
 from situated.errors import SituatedError
@@ -227,3 +229,44 @@ def test_format_value_is_one_short_line():
     text = format_value("x\n" * 1000)
     assert "\n" not in text
     assert len(text) <= 240
+
+
+PLAN_KEYS = ("goal", "plan", "plan_length", "plan_started")
+DEFAULT_LOCATIONS = sorted(load_scenario("default").world.locations)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.lists(st.sampled_from(DEFAULT_LOCATIONS), max_size=4), st.lists(st.integers(1, 60), max_size=4))
+def test_both_controllers_show_the_same_plan_and_goal_in_their_frames(plan, steps):
+    """Python and rule top layers on the same plan give frames with the same goal and plan, step by step."""
+    sessions = [session_for(plan=plan, controller=kind) for kind in ControllerKind]
+    for ticks in [0, *steps]:
+        frames = []
+        for s in sessions:
+            s.advance(ticks)
+            frame = s.frame(s.attach())
+            frames.append({k: frame[k] for k in PLAN_KEYS})
+        assert frames[0] == frames[1]
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.lists(st.sampled_from(DEFAULT_LOCATIONS), min_size=1, max_size=4))
+def test_a_plan_edit_is_carried_out_or_refused_as_the_hello_says(names):
+    """The hello says if the plan may be edited; a plan insert then takes, or fails with that reason."""
+    editable = {}
+    for kind in ControllerKind:
+        s = session_for(controller=kind)
+        s.advance(5)
+        hello = s.hello()
+        editable[kind] = hello["plan_editable"]
+        before = s.plan_list()
+        edit = s.parse(f'{{"type": "plan_insert", "name": "{names[0]}", "index": 1}}')
+        if hello["plan_editable"]:
+            s.handle(edit)
+            assert s.plan_list() == [before[0], names[0], *before[1:]]
+        else:
+            with pytest.raises(SituatedError) as refused:
+                s.handle(edit)
+            assert str(refused.value) == hello["plan_readonly_reason"]
+            assert s.plan_list() == before
+    assert editable == {ControllerKind.PYTHON: True, ControllerKind.RULES: False}

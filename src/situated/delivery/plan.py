@@ -15,9 +15,11 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final, Protocol
 
+from situated.checkers import CheckError
+from situated.errors import SituatedError
 from situated.geometry import Point
 
-__all__ = ["EDITABLE", "PlanEditing", "PlanLayer", "PlanView"]
+__all__ = ["EDITABLE", "PlanEditing", "PlanLayer", "PlanView", "check_plan_layer"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,3 +84,37 @@ class PlanLayer(Protocol):
     def describe_state(self, state: Any) -> Mapping[str, object]:
         """The layer's belief state for its panel: field name to value, each shown on one line."""
         ...
+
+
+def check_plan_layer(layer: PlanLayer, names: Sequence[str]) -> None:
+    """Check that ``layer`` answers as the viewer expects, by editing its plan to ``names``.
+
+    Asking for the view or the editing has no side effects; a layer that
+    may be edited then lists exactly ``names``; one that may not gives a
+    reason, refuses :meth:`~PlanLayer.set_plan` with it, and keeps its plan.
+    The edit is real: check a layer built for the purpose.
+    """
+    view = layer.plan_view()
+    if not isinstance(view, PlanView) or layer.plan_view() != view:
+        raise CheckError(f"{layer!r}: plan_view() must return the same PlanView each time it is asked")
+    editing = layer.plan_editing()
+    if not isinstance(editing, PlanEditing):
+        raise CheckError(f"{layer!r}: plan_editing() must return a PlanEditing, got {editing!r}")
+    if editing.editable:
+        layer.set_plan(names)
+        if layer.plan_view().entries != tuple(names):
+            raise CheckError(
+                f"{layer!r}: after set_plan({list(names)!r}) the plan is {list(layer.plan_view().entries)!r}"
+            )
+        return
+    if not editing.reason:
+        raise CheckError(f"{layer!r}: a plan that cannot be edited needs a reason the user can act on")
+    try:
+        layer.set_plan(names)
+    except SituatedError as err:
+        if str(err) != editing.reason:
+            raise CheckError(f"{layer!r}: set_plan() was refused with {err}, not the reason given") from None
+    else:
+        raise CheckError(f"{layer!r}: set_plan() was not refused, though plan_editing() says it is")
+    if layer.plan_view() != view:
+        raise CheckError(f"{layer!r}: a refused set_plan() changed the plan")
