@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from webtools import endless_world, open_world, session_for
 
+from situated.delivery import DeliveryBody, MiddleLayer
 from situated.errors import SituatedError
 from situated.rules.layer import RuleBelief
 from situated.scenario import load_scenario
@@ -270,3 +271,14 @@ def test_a_plan_edit_is_carried_out_or_refused_as_the_hello_says(names):
             assert str(refused.value) == hello["plan_readonly_reason"]
             assert s.plan_list() == before
     assert editable == {ControllerKind.PYTHON: True, ControllerKind.RULES: False}
+
+
+def test_a_robot_whose_top_layer_cannot_describe_its_plan_is_refused_in_one_line():
+    """A robot builder whose top layer lacks the PlanLayer methods is refused, naming what it lacks."""
+
+    def bare_robot(world, plan, *, body=None, middle=None):
+        return MiddleLayer(DeliveryBody(world, body), middle)
+
+    with pytest.raises(SituatedError, match=r"no plan_view, plan_editing, set_plan, describe_state") as err:
+        Session(load_scenario("default"), robot=bare_robot)
+    assert "\n" not in str(err.value)

@@ -8,7 +8,7 @@ from situated.world import World
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
 from .middle import MiddleConfig, MiddleLayer, MiddleState, Progress
-from .plan import PlanEditing, PlanLayer, PlanView, check_plan_layer
+from .plan import PlanEditing, PlanLayer, PlanView, as_plan_layer, check_plan_layer
 from .top import PlanReport, TopLayer, TopState, plan_finished
 
 __all__ = [
@@ -26,6 +26,7 @@ __all__ = [
     "Steer",
     "TopLayer",
     "TopState",
+    "as_plan_layer",
     "check_plan_layer",
     "delivery_robot",
     "plan_finished",

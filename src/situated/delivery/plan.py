@@ -13,13 +13,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Final, Protocol
+from typing import Any, Final, Protocol, cast
 
 from situated.checkers import CheckError
 from situated.errors import SituatedError
 from situated.geometry import Point
 
-__all__ = ["EDITABLE", "PlanEditing", "PlanLayer", "PlanView", "check_plan_layer"]
+__all__ = ["EDITABLE", "PlanEditing", "PlanLayer", "PlanView", "as_plan_layer", "check_plan_layer"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,6 +84,21 @@ class PlanLayer(Protocol):
     def describe_state(self, state: Any) -> Mapping[str, object]:
         """The layer's belief state for its panel: field name to value, each shown on one line."""
         ...
+
+
+#: The methods of :class:`PlanLayer`.
+PLAN_METHODS: Final = ("plan_view", "plan_editing", "set_plan", "describe_state")
+
+
+def as_plan_layer(layer: object) -> PlanLayer:
+    """``layer`` as a :class:`PlanLayer`, or a one-line :class:`SituatedError` naming what it lacks."""
+    missing = [m for m in PLAN_METHODS if not callable(getattr(layer, m, None))]
+    if missing:
+        raise SituatedError(
+            f"{layer!r} cannot be shown as a top layer: it has no {', '.join(missing)}"
+            " (see situated.delivery.PlanLayer)"
+        )
+    return cast("PlanLayer", layer)
 
 
 def check_plan_layer(layer: PlanLayer, names: Sequence[str]) -> None:

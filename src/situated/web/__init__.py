@@ -4,7 +4,8 @@
 :func:`create_app` serves it with Starlette. Layers can say how their belief
 state is shown in their panel with a ``describe_state`` method, and states
 with a ``describe`` method (as rule layers' are) describe themselves (see
-:mod:`situated.web.describe`).
+:mod:`situated.web.describe`). The top layer tells the map and the plan
+editor what its plan is through :class:`situated.delivery.PlanLayer`.
 """
 
 from situated.web.describe import DescribesItself as DescribesItself

@@ -1,7 +1,7 @@
 """Short text for percepts, commands and belief states, for the per-layer panels.
 
 Any layer can say how its belief state should be shown by giving a method
-``describe_state(state) -> Mapping[str, str]``. Without one, a state that
+``describe_state(state) -> Mapping[str, object]``. Without one, a state that
 describes itself (``state.describe() -> Mapping[str, str]``, as a rule
 layer's :class:`~situated.rules.layer.RuleBelief` lists the latest value of
 each fluent) is shown that way, a dataclass or NamedTuple state field by
@@ -28,7 +28,7 @@ MAX_TEXT = 240
 class DescribesState(Protocol):
     """A level that says how its belief state should be shown: field name to text."""
 
-    def describe_state(self, state: Any) -> Mapping[str, str]:
+    def describe_state(self, state: Any) -> Mapping[str, object]:
         """The fields of ``state`` worth showing, as short texts."""
         ...
 

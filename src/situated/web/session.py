@@ -16,11 +16,20 @@ through :class:`~situated.delivery.PlanLayer`, whichever controller runs it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from enum import Enum
 from typing import TYPE_CHECKING, Any
 
-from situated.delivery import DeliveryBody, PlanLayer, PlanReport, delivery_robot, plan_finished
+from situated.body import VirtualBody
+from situated.delivery import (
+    DeliveryBody,
+    PlanLayer,
+    PlanReport,
+    as_plan_layer,
+    delivery_robot,
+    plan_finished,
+)
+from situated.delivery.rules import rule_robot
 from situated.errors import SituatedError
 from situated.runner import Runner, StopReason
 from situated.scenario import Scenario
@@ -52,6 +61,7 @@ __all__ = [
     "OUTBOX_SIZE",
     "ControllerKind",
     "LevelView",
+    "RobotBuilder",
     "Session",
     "Status",
     "Watcher",
@@ -65,6 +75,15 @@ class ControllerKind(Enum):
     """Situated's Python layers (:func:`situated.delivery.delivery_robot`)."""
     RULES = "rules"
     """The seed's rules (:func:`situated.delivery.rules.rule_robot`)."""
+
+
+#: Builds a robot in a world following a plan, with keywords ``body`` and ``middle``; returns its top layer.
+RobotBuilder = Callable[..., VirtualBody[PlanReport, None]]
+
+_ROBOTS: dict[ControllerKind, RobotBuilder] = {
+    ControllerKind.PYTHON: delivery_robot,
+    ControllerKind.RULES: rule_robot,
+}
 
 
 class Status(Enum):
@@ -94,6 +113,7 @@ class Session:
         speed: float | None = NORMAL_SPEED,
         history: int = 200_000,
         limits: Limits | None = None,
+        robot: RobotBuilder | None = None,
     ) -> None:
         """Build the robot for ``scenario`` following ``plan`` (the scenario's own by default).
 
@@ -101,13 +121,18 @@ class Session:
         rules. ``history`` is how many recent ticks of traces are kept for the
         timelines and the exports; older ticks are forgotten so a long run at
         full speed does not fill the memory. ``limits`` is what the pages may
-        ask of the server (:class:`~situated.web.limits.Limits`).
+        ask of the server (:class:`~situated.web.limits.Limits`). ``robot``
+        builds a robot of one's own instead: it is called as
+        ``robot(world, plan, body=..., middle=...)``, like
+        :func:`~situated.delivery.delivery_robot`, and returns a top layer
+        that is a :class:`~situated.delivery.PlanLayer`.
         """
         self.scenario = scenario
         self.limits = limits if limits is not None else Limits()
         self.world: World = scenario.world
         self.plan = self.world.check_plan(scenario.plan if plan is None else plan)
         self.controller = controller
+        self._robot = robot
         self.history = history
         self.pacer = pacing.Pacer(speed)
         self._changed = self.pacer.changed
@@ -123,16 +148,10 @@ class Session:
     def _build(self, plan: Sequence[str]) -> None:
         """A new robot following ``plan``, its runner, and the levels the panels show."""
         sc = self.scenario
-        if self.controller is ControllerKind.RULES:
-            from situated.delivery.rules import rule_robot
-
-            robot = rule_robot(self.world, plan, body=sc.body, middle=sc.middle)
-            self.runner: Runner[PlanReport] = Runner(robot)
-            self.top: PlanLayer = robot
-        else:
-            python_robot = delivery_robot(self.world, plan, body=sc.body, middle=sc.middle)
-            self.runner = Runner(python_robot)
-            self.top = python_robot
+        build = self._robot if self._robot is not None else _ROBOTS[self.controller]
+        robot = build(self.world, plan, body=sc.body, middle=sc.middle)
+        self.top: PlanLayer = as_plan_layer(robot)
+        self.runner: Runner[PlanReport] = Runner(robot)
         self._cache.clear()
         self.levels = timelines.levels_of(self.runner)
 
