@@ -29,7 +29,7 @@ class DescribesState(Protocol):
     """A level that says how its belief state should be shown: field name to text."""
 
     def describe_state(self, state: Any) -> Mapping[str, object]:
-        """The fields of ``state`` worth showing, as short texts."""
+        """The fields of ``state`` worth showing, each shown on one line."""
         ...
 
 

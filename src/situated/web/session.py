@@ -125,7 +125,9 @@ class Session:
         builds a robot of one's own instead: it is called as
         ``robot(world, plan, body=..., middle=...)``, like
         :func:`~situated.delivery.delivery_robot`, and returns a top layer
-        that is a :class:`~situated.delivery.PlanLayer`.
+        that is a :class:`~situated.delivery.PlanLayer` on a
+        :class:`~situated.delivery.DeliveryBody` (``controller`` is then only
+        what the pages are told).
         """
         self.scenario = scenario
         self.limits = limits if limits is not None else Limits()
@@ -152,6 +154,10 @@ class Session:
         robot = build(self.world, plan, body=sc.body, middle=sc.middle)
         self.top: PlanLayer = as_plan_layer(robot)
         self.runner: Runner[PlanReport] = Runner(robot)
+        body = self.runner.body
+        if not isinstance(body, DeliveryBody):  # the map draws a delivery robot's pose and whisker
+            raise SituatedError(f"{robot!r}: the viewer shows a robot whose body is a DeliveryBody")
+        self._body = body
         self._cache.clear()
         self.levels = timelines.levels_of(self.runner)
 
@@ -358,15 +364,13 @@ class Session:
         return out
 
     def _frame_common(self) -> dict[str, Any]:
-        body = self.runner.body
-        assert isinstance(body, DeliveryBody)  # noqa: S101 - the session builds a delivery robot
         return {
             "type": "frame",
             "tick": self.runner.tick,
             "status": self.status.value,
             "message": self.message,
             "speed": self.speed,
-            "robot": frames.robot_json(body),
+            "robot": frames.robot_json(self._body),
             **frames.plan_json(self.top.plan_view()),
             "levels": self.level_panels(),
         }
