@@ -11,13 +11,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from webtools import endless_world, open_world, session_for
 
-from situated.delivery import DeliveryBody, MiddleLayer
+from situated.delivery import DeliveryBody, MiddleLayer, TopLayer
 from situated.errors import SituatedError
 from situated.rules.layer import RuleBelief
 from situated.scenario import load_scenario
 from situated.web import ControllerKind, Session
 from situated.web.describe import describe_state, format_value
 from situated.web.session import MAX_FRAME_POINTS_FULL_SPEED, OUTBOX_SIZE, Status
+from toys import Counter
 
 
 def test_a_location_added_to_a_finished_plan_is_visited():
@@ -281,4 +282,15 @@ def test_a_robot_whose_top_layer_cannot_describe_its_plan_is_refused_in_one_line
 
     with pytest.raises(SituatedError, match=r"no plan_view, plan_editing, set_plan, describe_state") as err:
         Session(load_scenario("default"), robot=bare_robot)
+    assert "\n" not in str(err.value)
+
+
+def test_a_robot_on_another_body_is_refused_in_one_line():
+    """The map draws a delivery robot: a top layer standing on another kind of body is refused, saying so."""
+
+    def counting_robot(world, plan, *, body=None, middle=None):
+        return TopLayer(Counter(), plan, world.locations)
+
+    with pytest.raises(SituatedError, match="DeliveryBody") as err:
+        Session(load_scenario("default"), robot=counting_robot)
     assert "\n" not in str(err.value)

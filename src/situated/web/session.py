@@ -152,11 +152,13 @@ class Session:
         sc = self.scenario
         build = self._robot if self._robot is not None else _ROBOTS[self.controller]
         robot = build(self.world, plan, body=sc.body, middle=sc.middle)
-        self.top: PlanLayer = as_plan_layer(robot)
-        self.runner: Runner[PlanReport] = Runner(robot)
-        body = self.runner.body
+        top = as_plan_layer(robot)
+        runner: Runner[PlanReport] = Runner(robot)
+        body = runner.body
         if not isinstance(body, DeliveryBody):  # the map draws a delivery robot's pose and whisker
             raise SituatedError(f"{robot!r}: the viewer shows a robot whose body is a DeliveryBody")
+        self.top: PlanLayer = top
+        self.runner = runner
         self._body = body
         self._cache.clear()
         self.levels = timelines.levels_of(self.runner)
