@@ -33,9 +33,10 @@ from starlette.websockets import WebSocket, WebSocketDisconnect, WebSocketState
 
 from situated.errors import SituatedError
 from situated.web import export
+from situated.web.frames import MAX_FPS, MAX_FPS_FULL_SPEED, Watcher
 from situated.web.limits import Allowance
 from situated.web.protocol import MAX_MESSAGE_BYTES, ProtocolError, ref_of
-from situated.web.session import MAX_FPS, MAX_FPS_FULL_SPEED, Session, Watcher
+from situated.web.session import Session
 
 __all__ = ["LOCAL_HOSTS", "UVICORN_SETTINGS", "create_app", "host_patterns"]
 
