@@ -9,19 +9,23 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from situated.body import VirtualBody
+from situated.delivery.plan import PlanEditing, PlanView
 from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.rules import Engine, Program, RuleError, load_program, parse_program, program_path
-from situated.rules.layer import RuleBelief, RuleIO, RuleLayer
+from situated.rules.layer import RuleIO, RuleLayer
 from situated.rules.terms import NIL, Atom, Compound, list_items, to_term
 from situated.world import World
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
 from .middle import NOTHING, MiddleConfig, Progress
-from .plan import PlanEditing, PlanView
 from .top import PlanReport
+
+if TYPE_CHECKING:
+    from situated.rules.layer import RuleBelief
 
 __all__ = [
     "MIDDLE_PROGRAMS",
