@@ -7,14 +7,18 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from webtools import endless_world, open_world, session_for
 
+from situated.delivery import DeliveryBody, MiddleLayer, TopLayer
 from situated.errors import SituatedError
 from situated.rules.layer import RuleBelief
 from situated.scenario import load_scenario
-from situated.web import Controller, Session
+from situated.web import ControllerKind, Session
 from situated.web.describe import describe_state, format_value
 from situated.web.session import MAX_FRAME_POINTS_FULL_SPEED, OUTBOX_SIZE, Status
+from toys import Counter
 
 
 def test_a_location_added_to_a_finished_plan_is_visited():
@@ -158,7 +162,7 @@ def test_a_thinned_path_keeps_the_last_point_and_every_whisker_mark():
 
 def rule_session() -> Session:
     """The default world with the rules controller."""
-    return Session(load_scenario("default"), controller=Controller.RULES)
+    return Session(load_scenario("default"), controller=ControllerKind.RULES)
 
 
 def test_the_rules_controller_shows_its_plan_and_fluents():
@@ -229,7 +233,7 @@ def test_format_value_is_one_short_line():
     assert len(text) <= 240
 
 
-def _scripted(controller: Controller = Controller.PYTHON) -> Session:
+def _scripted(controller: ControllerKind = ControllerKind.PYTHON) -> Session:
     """The open world with a barrier across the way from tick 25 to tick 40."""
     events = [
         {"at": 25, "add_wall": {"id": "barrier", "wall": [[35, -12], [35, 12]]}},
@@ -238,7 +242,7 @@ def _scripted(controller: Controller = Controller.PYTHON) -> Session:
     return session_for(open_world(events=events), controller=controller)
 
 
-@pytest.mark.parametrize("controller", [Controller.PYTHON, Controller.RULES])
+@pytest.mark.parametrize("controller", [ControllerKind.PYTHON, ControllerKind.RULES])
 def test_viewer_plays_events_and_shows_them_on_the_body_timeline(controller):
     """The viewer applies a world's events on their ticks, and the body's timeline names them."""
     s = _scripted(controller)
@@ -255,7 +259,7 @@ def test_viewer_plays_events_and_shows_them_on_the_body_timeline(controller):
     assert named == {25: "add_wall barrier", 40: "remove_wall barrier"}
 
 
-@pytest.mark.parametrize("controller", [Controller.PYTHON, Controller.RULES])
+@pytest.mark.parametrize("controller", [ControllerKind.PYTHON, ControllerKind.RULES])
 def test_viewer_edits_on_top_of_events_and_reset_replays_them(controller):
     """A page's edit that takes away what an event needs skips that event; reset undoes the events only."""
     s = _scripted(controller)
@@ -268,3 +272,66 @@ def test_viewer_edits_on_top_of_events_and_reset_replays_them(controller):
     assert "barrier" not in s.world.walls and s.world.locations["home"].x == 5
     s.advance(24)
     assert "barrier" in s.world.walls
+
+
+PLAN_KEYS = ("goal", "plan", "plan_length", "plan_started")
+DEFAULT_LOCATIONS = sorted(load_scenario("default").world.locations)
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.lists(st.sampled_from(DEFAULT_LOCATIONS), max_size=4), st.lists(st.integers(1, 60), max_size=4))
+def test_both_controllers_show_the_same_plan_and_goal_in_their_frames(plan, steps):
+    """Python and rule top layers on the same plan give frames with the same goal and plan, step by step."""
+    sessions = [session_for(plan=plan, controller=kind) for kind in ControllerKind]
+    for ticks in [0, *steps]:
+        frames = []
+        for s in sessions:
+            s.advance(ticks)
+            frame = s.frame(s.attach())
+            frames.append({k: frame[k] for k in PLAN_KEYS})
+        assert frames[0] == frames[1]
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.lists(st.sampled_from(DEFAULT_LOCATIONS), min_size=1, max_size=4))
+def test_a_plan_edit_is_carried_out_or_refused_as_the_hello_says(names):
+    """The hello says if the plan may be edited; a plan insert then takes, or fails with that reason."""
+    editable = {}
+    for kind in ControllerKind:
+        s = session_for(controller=kind)
+        s.advance(5)
+        hello = s.hello()
+        editable[kind] = hello["plan_editable"]
+        before = s.plan_list()
+        edit = s.parse(f'{{"type": "plan_insert", "name": "{names[0]}", "index": 1}}')
+        if hello["plan_editable"]:
+            s.handle(edit)
+            assert s.plan_list() == [before[0], names[0], *before[1:]]
+        else:
+            with pytest.raises(SituatedError) as refused:
+                s.handle(edit)
+            assert str(refused.value) == hello["plan_readonly_reason"]
+            assert s.plan_list() == before
+    assert editable == {ControllerKind.PYTHON: True, ControllerKind.RULES: False}
+
+
+def test_a_robot_whose_top_layer_cannot_describe_its_plan_is_refused_in_one_line():
+    """A robot builder whose top layer lacks the PlanLayer methods is refused, naming what it lacks."""
+
+    def bare_robot(world, plan, *, body=None, middle=None):
+        return MiddleLayer(DeliveryBody(world, body), middle)
+
+    with pytest.raises(SituatedError, match=r"no plan_view, plan_editing, set_plan, describe_state") as err:
+        Session(load_scenario("default"), robot=bare_robot)
+    assert "\n" not in str(err.value)
+
+
+def test_a_robot_on_another_body_is_refused_in_one_line():
+    """The map draws a delivery robot: a top layer standing on another kind of body is refused, saying so."""
+
+    def counting_robot(world, plan, *, body=None, middle=None):
+        return TopLayer(Counter(), plan, world.locations)
+
+    with pytest.raises(SituatedError, match="DeliveryBody") as err:
+        Session(load_scenario("default"), robot=counting_robot)
+    assert "\n" not in str(err.value)

@@ -9,6 +9,7 @@ from situated.world_script import WorldScript
 
 from .body import BodyConfig, BodyPercept, DeliveryBody, Steer
 from .middle import MiddleConfig, MiddleLayer, MiddleState, Progress
+from .plan import PlanEditing, PlanLayer, PlanView, as_plan_layer, check_plan_layer
 from .scripted import ScriptedBody, body_in
 from .top import PlanReport, TopLayer, TopState, plan_finished
 
@@ -19,13 +20,18 @@ __all__ = [
     "MiddleConfig",
     "MiddleLayer",
     "MiddleState",
+    "PlanEditing",
+    "PlanLayer",
     "PlanReport",
+    "PlanView",
     "Progress",
     "ScriptedBody",
     "Steer",
     "TopLayer",
     "TopState",
+    "as_plan_layer",
     "body_in",
+    "check_plan_layer",
     "delivery_robot",
     "plan_finished",
 ]

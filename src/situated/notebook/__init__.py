@@ -25,7 +25,7 @@ from situated.layer import Layer
 from situated.notebook._session import IN_PYTHON, RobotSession
 from situated.notebook._widget import RobotWidget as RobotWidget
 from situated.scenario import Scenario, load_scenario
-from situated.web import Controller, Session
+from situated.web import ControllerKind, Session
 from situated.web.session import NORMAL_SPEED
 from situated.world import World
 
@@ -63,7 +63,7 @@ def show(  # noqa: PLR0913 - the robot, its plan, and keyword-only settings
     else:
         scenario = _scenario(robot_or_world, plan)
         try:
-            kind = Controller(controller)
+            kind = ControllerKind(controller)
         except ValueError:
             raise SituatedError(f"controller: expected 'python' or 'rules', got {controller!r}") from None
         session = Session(scenario, plan, controller=kind, **settings)

@@ -8,18 +8,25 @@ never copied or built again: what the notebook's cells do to them is what the wi
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
-from situated.delivery import DeliveryBody, MiddleConfig, MiddleLayer, TopLayer
-from situated.delivery.rules import TopRules
+from situated.delivery import (
+    DeliveryBody,
+    MiddleConfig,
+    MiddleLayer,
+    PlanEditing,
+    PlanLayer,
+    PlanView,
+    as_plan_layer,
+)
 from situated.errors import SituatedError
 from situated.layer import Layer
 from situated.runner import Runner, StopReason
 from situated.scenario import Scenario
-from situated.web import Session, Status
+from situated.web import Session, Status, timelines
 from situated.web.describe import format_value
-from situated.web.session import LevelView
+from situated.world_script import scripted_column
 
 __all__ = ["RobotSession", "scenario_of"]
 
@@ -35,7 +42,7 @@ def scenario_of(robot: Layer[Any, Any, Any, Any, Any]) -> Scenario:
             f"the widget draws a delivery robot's body (a DeliveryBody), not {type(body).__name__}"
         )
     middle = next((level for level in _levels(robot) if isinstance(level, MiddleLayer)), None)
-    plan = robot.plan if isinstance(robot, TopLayer) else ()
+    plan = _plan_layer(robot).plan_view().entries
     return Scenario(
         body.world,
         tuple(plan),
@@ -54,6 +61,30 @@ def _levels(robot: Layer[Any, Any, Any, Any, Any]) -> list[object]:
     return out
 
 
+class _NoPlan:
+    """The plan panel's view of a top layer that follows no plan of locations (the README's Shuttle)."""
+
+    def plan_view(self) -> PlanView:
+        return PlanView(None, None, ())
+
+    def plan_editing(self) -> PlanEditing:
+        return PlanEditing(editable=False, reason="this top layer follows no plan of locations")
+
+    def set_plan(self, names: Sequence[str]) -> None:
+        raise SituatedError(f"cannot follow {list(names)}: {self.plan_editing().reason}")
+
+    def describe_state(self, state: Any) -> Mapping[str, object]:
+        return {"state": state}
+
+
+def _plan_layer(robot: object) -> PlanLayer:
+    """``robot`` as the viewer's plan panel sees it; one with no plan methods shows an empty plan."""
+    try:
+        return as_plan_layer(robot)
+    except SituatedError:
+        return _NoPlan()
+
+
 class RobotSession(Session):
     """A session whose robot is the one given, kept as it is: reset resets it, never builds another.
 
@@ -68,49 +99,40 @@ class RobotSession(Session):
         super().__init__(scenario_of(robot), **settings)
 
     def _build(self, plan: Sequence[str]) -> None:
-        """Take the robot as it is the first time; after that, reset it (Reset calls this for rules)."""
+        """Take the robot as it is the first time; after that, reset it (Reset calls this)."""
+        del plan  # the robot's plan is its own
         if self._runner is not None:
             self._runner.reset()
             self._cache.clear()
             return
-        robot = self.robot
-        self.top = robot  # type: ignore[assignment]  # any layer: the overrides below handle the others
-        self._runner = self.runner = Runner(robot)
-        self._cache.clear()
+        self.top = _plan_layer(self.robot)
+        self._runner = self.runner = Runner(self.robot)
         body = self.runner.body
-        names = [body.name, *(layer.name for layer in self.runner.layers)]
-        levels = (body, *self.runner.layers)
-        self.levels = tuple(
-            LevelView(name, level, None if i == 0 else i - 1, i)
-            for i, (name, level) in enumerate(zip(names, levels, strict=True))
-        )
-        del plan  # the robot's plan is its own
+        assert isinstance(body, DeliveryBody)  # noqa: S101 - checked by scenario_of
+        self._body = body
+        self._events = scripted_column(body)
+        self._cache.clear()
+        self.levels = timelines.levels_of(self.runner)
 
     @property
     def plans(self) -> bool:
         """Whether the robot's top layer follows a plan of locations (the delivery robot's does)."""
-        return isinstance(self.robot, TopLayer | TopRules)
-
-    def _goal_and_to_do(self) -> tuple[str | None, Sequence[str]]:
-        if self.plans:
-            return super()._goal_and_to_do()
-        return None, ()
+        return not isinstance(self.top, _NoPlan)
 
     def advance(self, ticks: int) -> int:
         """Run up to ``ticks`` ticks; a robot without a plan stops only when its body crashes."""
         if self.plans:
             return super().advance(ticks)
         runner = self.runner
-        body = runner.body
-        assert isinstance(body, DeliveryBody)  # noqa: S101 - checked when the session was made
+        body = self._body
         try:
             result = runner.run(ticks, lambda _: body.crashed)
         except SituatedError as err:
             self._stop(Status.FAILED, str(err))
             self._broadcast({"type": "error", "message": f"tick {runner.tick + 1}: {err}"})
             return 0
-        self._ticks_run += result.ticks
+        self.pacer.ticks_run += result.ticks
         if result.reason is StopReason.UNTIL:
             self._stop(Status.CRASHED, f"crashed at tick {runner.tick}: {format_value(result.report)}")
-        self._forget_old_ticks()
+        timelines.forget_old_ticks(runner, self.history)
         return result.ticks
