@@ -99,7 +99,8 @@ async def widget_window(seconds: float) -> dict[str, float]:
     keeper = asyncio.get_running_loop().create_task(keep_going())
     widget.play()
     await asyncio.sleep(1.0)  # warm up: the full-speed slices size themselves to the machine
-    ticks0, frames0, wall0, cpu0 = session.pacer.ticks_run, comm.frames, time.perf_counter(), time.process_time()
+    ticks0, frames0 = session.pacer.ticks_run, comm.frames
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     build, comm.encode_seconds = 0.0, 0.0
     await asyncio.sleep(seconds)
     ticks, frames = session.pacer.ticks_run - ticks0, comm.frames - frames0

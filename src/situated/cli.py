@@ -337,7 +337,9 @@ def run(
             top_period=top_period * middle_period,
             script=scenario.script,
         )
-    # The plan as the top layer holds it before the first tick (a --top-rules program may assign its own).
+    # The plan as the top layer holds it before the first tick (a --top-rules program may assign
+    # its own): a layer's state is made at reset, which the runner does again before it runs.
+    top.reset()
     names = top.plan_view().entries
     # A run keeps only what its outputs need: its events, the path for the plot, the trace written
     # as it goes. The animation draws the middle layer's goal too, so it keeps the traces.

@@ -101,14 +101,18 @@ def as_plan_layer(layer: object) -> PlanLayer:
     return cast("PlanLayer", layer)
 
 
-def check_plan_layer(layer: PlanLayer, names: Sequence[str]) -> None:
+def check_plan_layer(layer: PlanLayer, names: Sequence[str]) -> None:  # noqa: C901 - one check per promise
     """Check that ``layer`` answers as the viewer expects, by editing its plan to ``names``.
 
     Asking for the view or the editing has no side effects; a layer that
     may be edited then lists exactly ``names``; one that may not gives a
     reason, refuses :meth:`~PlanLayer.set_plan` with it, and keeps its plan.
-    The edit is real: check a layer built for the purpose.
+    The layer is reset first (a layer's state is made at reset, as a
+    Gymnasium env's is), and the edit is real: check a layer built for the purpose.
     """
+    reset = getattr(layer, "reset", None)
+    if callable(reset):
+        reset()
     view = layer.plan_view()
     if not isinstance(view, PlanView) or layer.plan_view() != view:
         raise CheckError(f"{layer!r}: plan_view() must return the same PlanView each time it is asked")

@@ -42,6 +42,7 @@ def scenario_of(robot: Layer[Any, Any, Any, Any, Any]) -> Scenario:
             f"the widget draws a delivery robot's body (a DeliveryBody), not {type(body).__name__}"
         )
     middle = next((level for level in _levels(robot) if isinstance(level, MiddleLayer)), None)
+    robot.reset()  # its state is made at reset (the session's runner resets it again: the same state)
     plan = _plan_layer(robot).plan_view().entries
     return Scenario(
         body.world,

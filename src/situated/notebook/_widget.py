@@ -85,7 +85,7 @@ class RobotWidget(anywidget.AnyWidget):
     @property
     def robot(self) -> Any:
         """The robot's top layer."""
-        return self.session.top
+        return self.session.robot
 
     @property
     def traces(self) -> tuple[Boundary, ...]:

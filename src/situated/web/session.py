@@ -161,6 +161,7 @@ class Session:
         body = runner.body
         if not isinstance(body, DeliveryBody):  # the map draws a delivery robot's pose and whisker
             raise SituatedError(f"{robot!r}: the viewer shows a robot whose body is a DeliveryBody")
+        self.robot: VirtualBody[PlanReport, None] = robot
         self.top: PlanLayer = top
         self.runner = runner
         self._body = body
@@ -330,7 +331,7 @@ class Session:
         return {
             "type": "hello",
             "source": self.scenario.source,
-            "hierarchy": repr(self.top),
+            "hierarchy": repr(self.robot),
             "controller": self.controller.value,
             "plan_editable": editing.editable,
             "plan_readonly_reason": None if editing.editable else editing.reason,
