@@ -37,8 +37,8 @@ import numpy as np
 
 from situated.batch import Batch, RobotSpec
 from situated.batch.worlds import office_floor
+from situated.delivery.scenario import load_scenario
 from situated.geometry import Point
-from situated.scenario import load_scenario
 from situated.world import Pose, World
 from situated.world_script import MoveWall, ScriptEvent, WorldScript
 

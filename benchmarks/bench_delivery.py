@@ -23,7 +23,7 @@ from collections.abc import Callable
 import reference_plain
 from situated import Runner
 from situated.delivery import DeliveryBody, delivery_robot, plan_finished
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 
 
 def rate(job: Callable[[], int], runs: int) -> float:

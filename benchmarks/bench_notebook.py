@@ -42,9 +42,9 @@ from typing import Any
 from comm import DummyComm
 
 from situated.delivery import delivery_robot, plan_finished
+from situated.delivery.scenario import Scenario, load_scenario
 from situated.notebook import show
 from situated.runner import Runner, StopReason
-from situated.scenario import Scenario, load_scenario
 
 
 def long_plan() -> Scenario:
@@ -153,7 +153,7 @@ def jupyterlab_window(seconds: float) -> dict[str, float]:
     viewer = "document.querySelector('.situated.widget').situated"
     code = (
         "import dataclasses\nfrom situated.notebook import show\n"
-        "from situated.scenario import load_scenario\n"
+        "from situated.delivery.scenario import load_scenario\n"
         "s = load_scenario('default')\n"
         "widget = show(dataclasses.replace(s, plan=s.plan * 1000), speed=None)\nwidget"
     )

@@ -27,8 +27,8 @@ from pathlib import Path
 
 from situated import Runner
 from situated.delivery import BodyPercept, delivery_robot, plan_finished
-from situated.plot import RunPath, Visit, drawn_vertices, path_figure, plot_path
-from situated.scenario import load_scenario
+from situated.delivery.plot import RunPath, Visit, drawn_vertices, path_figure, plot_path
+from situated.delivery.scenario import load_scenario
 from situated.world import World
 
 

@@ -34,7 +34,7 @@ from collections.abc import Callable, Sequence
 from situated import Runner, VirtualBody
 from situated.delivery import DeliveryBody, PlanReport, delivery_robot, plan_finished
 from situated.delivery.rules import rule_robot
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 
 
 def per_tick(job: Callable[[], int], repeats: int) -> float:

@@ -47,8 +47,8 @@ from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
 from situated.delivery import delivery_robot, plan_finished
+from situated.delivery.scenario import load_scenario
 from situated.runner import Runner, StopReason
-from situated.scenario import load_scenario
 from situated.web.protocol import MAX_TIMELINE_ROWS
 
 CHROMIUM = "/usr/bin/chromium"
@@ -66,7 +66,7 @@ SERVE = "import sys; from situated.web.cli import serve; serve.main(sys.argv[1:]
 
 def world_file(folder: Path) -> Path:
     """The default world with its plan repeated, so that a run lasts a while between resets."""
-    text = (Path(__file__).parent.parent / "src/situated/worlds/default.yaml").read_text()
+    text = (Path(__file__).parent.parent / "src/situated/delivery/worlds/default.yaml").read_text()
     data = yaml.safe_load(text)
     data["plan"] = ["o109", "storage", "o109", "o103"] * 1000
     path = folder / "long.yaml"

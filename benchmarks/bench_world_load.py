@@ -28,7 +28,7 @@ from pathlib import Path
 
 from situated.batch._engine import wall_index
 from situated.delivery import DeliveryBody
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 from situated.world import World
 
 

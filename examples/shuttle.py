@@ -8,7 +8,7 @@ and how many ticks the four trips took::
 
 from situated import Layer, Point, Runner
 from situated.delivery import DeliveryBody, MiddleLayer, Progress
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 
 class Shuttle(Layer[int, Progress, Point, int, None]):
     """Shuttle between two points; report how many trips are done."""

@@ -2,7 +2,7 @@
 # and three named places. Load it with
 #   situated run examples/world.yaml              # its own plan; writes path.png
 #   situated serve examples/world.yaml            # watch and edit it live (extra: web)
-# or, in Python, situated.scenario.load_scenario("examples/world.yaml").
+# or, in Python, situated.delivery.scenario.load_scenario("examples/world.yaml").
 # Every key is optional (docs/worlds.md lists them); units are the robot's
 # own: it moves one unit a tick, and angles are degrees.
 

@@ -15,13 +15,13 @@ from matplotlib import rcParams
 from PIL import Image
 
 from situated import Runner
-from situated.animate import AUTO_FRAMES, MAX_FRAMES, _Frames, frame_indices, goals_at
 from situated.cli import main
 from situated.delivery import BodyConfig, delivery_robot, plan_finished
+from situated.delivery.animate import AUTO_FRAMES, MAX_FRAMES, _Frames, frame_indices, goals_at
+from situated.delivery.plot import RunPath
+from situated.delivery.scenario import load_scenario
 from situated.errors import SituatedError
 from situated.geometry import Point
-from situated.plot import RunPath
-from situated.scenario import load_scenario
 from situated.trace import Trace
 
 LONG_PLAN = ",".join(["o109", "storage", "o109", "o103"] * 30)

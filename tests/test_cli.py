@@ -19,10 +19,10 @@ import pandas as pd
 import pytest
 
 import situated.cli
-import situated.worlds
+import situated.delivery.worlds
 from situated.cli import cli, main
 
-WHOLE_SYSTEM = Path(situated.cli.__file__).parent / "rules" / "programs" / "whole_system.pl"
+WHOLE_SYSTEM = Path(situated.cli.__file__).parent / "delivery" / "programs" / "whole_system.pl"
 
 
 def run_cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
@@ -141,7 +141,7 @@ def test_output_into_missing_folder_is_an_error(capsys, tmp_path: Path):
 def test_each_ending_is_named_in_text_and_json(capsys, tmp_path: Path):
     """The last line and --json's outcome say plan finished, crashed, gave up or tick limit reached."""
     gives_up = tmp_path / "gives_up.yaml"
-    trap = (Path(situated.worlds.__file__).parent / "trap.yaml").read_text(encoding="utf-8")
+    trap = (Path(situated.delivery.worlds.__file__).parent / "trap.yaml").read_text(encoding="utf-8")
     gives_up.write_text(trap + "controller: {give_up_after: 50}\n", encoding="utf-8")
     cases = [
         (["default"], "plan finished", "finished", 281),
@@ -161,7 +161,7 @@ def test_each_ending_is_named_in_text_and_json(capsys, tmp_path: Path):
 
 def test_the_trap_world_does_what_its_description_says(capsys):
     """`situated run trap`: the seed's robot never arrives; it crashes into the east wall at tick 101."""
-    header = (Path(situated.worlds.__file__).parent / "trap.yaml").read_text(encoding="utf-8")
+    header = (Path(situated.delivery.worlds.__file__).parent / "trap.yaml").read_text(encoding="utf-8")
     assert "crashes, at\n# tick 101" in header
     code, out, _ = run_cli(capsys, "run", "trap", "--no-plot", "--json")
     result = json.loads(out)

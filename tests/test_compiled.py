@@ -19,8 +19,8 @@ from situated import Runner
 from situated._pure import is_pure
 from situated.delivery import MiddleConfig, PlanReport, Progress, TopState, delivery_robot, plan_finished
 from situated.delivery.body import BodyConfig
+from situated.delivery.scenario import load_scenario
 from situated.geometry import Point, Segment, SegmentGrid, SegmentTable
-from situated.scenario import load_scenario
 from situated.world import Pose
 from toys import Counter, Threshold
 

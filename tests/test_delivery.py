@@ -19,8 +19,8 @@ from situated.delivery import (
     delivery_robot,
     plan_finished,
 )
+from situated.delivery.scenario import load_scenario
 from situated.delivery.steering import heading_difference
-from situated.scenario import load_scenario
 from strategies import location_maps, wall_lists
 
 PLAN = ("o109", "storage", "o109", "o103")

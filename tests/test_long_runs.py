@@ -16,9 +16,9 @@ import situated.cli
 from situated import Runner
 from situated.cli import PlanEvents, main
 from situated.delivery import delivery_robot, plan_finished
-from situated.plot import PathRecorder, RunPath
+from situated.delivery.plot import PathRecorder, RunPath
+from situated.delivery.scenario import load_scenario, parse_scenario
 from situated.runner import CHUNK_TICKS
-from situated.scenario import load_scenario, parse_scenario
 from situated.tables import table_columns, write_table
 from strategies import location_maps, wall_lists
 

@@ -15,10 +15,19 @@ from hypothesis import strategies as st
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-import situated.plot
+import situated.delivery.plot
 from situated.cli import main
+from situated.delivery.plot import (
+    PATH_GIDS,
+    RunPath,
+    Visit,
+    colour_runs,
+    drawn_vertices,
+    path_figure,
+    plot_path,
+    thin,
+)
 from situated.geometry import Point, Segment
-from situated.plot import PATH_GIDS, RunPath, Visit, colour_runs, drawn_vertices, path_figure, plot_path, thin
 from situated.world import Pose, World
 
 # --- thinning -----------------------------------------------------------------------------------
@@ -176,14 +185,14 @@ def by_gid(fig: Figure, gid: str) -> Any:
 def figures(monkeypatch: pytest.MonkeyPatch) -> list[Figure]:
     """The figures `situated run` draws in this test, as it saves them."""
     drawn: list[Figure] = []
-    build = situated.plot.path_figure
+    build = situated.delivery.plot.path_figure
 
     def keep(*args: Any, **kwargs: Any) -> Figure:
         fig = build(*args, **kwargs)
         drawn.append(fig)
         return fig
 
-    monkeypatch.setattr(situated.plot, "path_figure", keep)
+    monkeypatch.setattr(situated.delivery.plot, "path_figure", keep)
     return drawn
 
 

@@ -21,9 +21,9 @@ from situated.delivery import (
     delivery_robot,
     plan_finished,
 )
+from situated.delivery.programs import program_path
 from situated.delivery.rules import MiddleRules, TopRules, rule_robot
-from situated.rules import program_path
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 from strategies import location_maps, wall_lists
 
 

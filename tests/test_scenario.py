@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from situated import Point, SituatedError
 from situated._yaml import MAX_VALUES, load_yaml
-from situated.scenario import MAX_WORLD_FILE_BYTES, load_scenario
+from situated.delivery.scenario import MAX_WORLD_FILE_BYTES, load_scenario
 
 
 def test_default_world_is_the_books_layout():

@@ -15,11 +15,11 @@ from situated.batch import COMMANDS, Batch, EventKind, RobotSpec
 from situated.cli import main
 from situated.delivery import delivery_robot, plan_finished
 from situated.delivery.rules import rule_robot
+from situated.delivery.scenario import Scenario, load_scenario, parse_scenario
 from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.gym import DeliveryEnv, DeliveryParallelEnv, DeliveryVectorEnv
 from situated.gym._env import ACTIONS
-from situated.scenario import Scenario, load_scenario, parse_scenario
 from situated.world_script import FollowPath, ScriptPlayer
 from strategies import scripted_world_files
 

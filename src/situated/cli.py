@@ -20,13 +20,13 @@ import click
 from situated._files import check_output
 from situated.body import VirtualBody
 from situated.delivery import BodyPercept, PlanReport, delivery_robot, plan_finished
+from situated.delivery.scenario import Scenario, load_scenario
 from situated.errors import SituatedError
 from situated.runner import Boundary, Recorder, Runner, RunResult
-from situated.scenario import Scenario, load_scenario
 from situated.trace import Trace
 
 if TYPE_CHECKING:
-    from situated.plot import PathRecorder, RunPath
+    from situated.delivery.plot import PathRecorder, RunPath
 
 __all__ = ["Ending", "main"]
 
@@ -342,7 +342,7 @@ def run(
     recorders: list[Recorder] = [events]
     path = None
     if not no_plot and animate_path is None:
-        from situated.plot import PathRecorder
+        from situated.delivery.plot import PathRecorder
 
         path = PathRecorder()
         recorders.append(path)
@@ -375,7 +375,7 @@ def _check_outputs(plot: Path | None, trace: Path | None, animation: Path | None
         if out is not None:
             check_output(out)
     if animation is not None:
-        from situated.animate import check_animation
+        from situated.delivery.animate import check_animation
 
         check_animation(animation)
 
@@ -390,11 +390,11 @@ def _draw(
 ) -> None:
     """Write the plot and the animation that were asked for."""
     if plot is not None:
-        from situated.plot import plot_path
+        from situated.delivery.plot import plot_path
 
         plot_path(scenario.world, drawn, plot)
     if animation is not None:
-        from situated.animate import write_animation
+        from situated.delivery.animate import write_animation
 
         write_animation(scenario.world, drawn, animation, fps=fps, stride=stride, body=scenario.body)
 
@@ -413,7 +413,7 @@ def _run_path(
     With ``goals`` (the runner kept its traces), also the heading and the middle
     layer's goal at each tick: what the top layer told it.
     """
-    from situated.plot import PathRecorder, RunPath, Visit
+    from situated.delivery.plot import PathRecorder, RunPath, Visit
     from situated.trace import FIRST_TICK
 
     if path is None:  # the runner kept its traces
@@ -427,7 +427,7 @@ def _run_path(
         why = f"gave up on {summary.gave_up[-1][0]}"
     fields: dict[str, Any] = {}
     if goals:
-        from situated.animate import goals_at
+        from situated.delivery.animate import goals_at
 
         trace = runner.boundaries[0].percepts
         fields["heading"] = RunPath.from_percepts(trace.data).heading

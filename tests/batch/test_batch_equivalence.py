@@ -13,7 +13,7 @@ from situated import Point, Runner, Segment, World
 from situated.batch import COMMANDS, Batch, EventKind, Outcome, RobotSpec, TieKind
 from situated.batch.worlds import maze, office_floor
 from situated.delivery import BodyConfig, MiddleConfig, delivery_robot, plan_finished
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 from situated.world import Pose
 from strategies import location_maps, wall_lists
 

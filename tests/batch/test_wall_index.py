@@ -15,7 +15,7 @@ from situated.batch import _kernel as k
 from situated.batch._engine import wall_index
 from situated.batch.worlds import maze, office_floor, random_world
 from situated.delivery import delivery_robot, plan_finished
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 from strategies import index_walls
 
 coord = st.floats(-60, 60, allow_nan=False)

@@ -27,7 +27,7 @@ from situated.delivery.agents import (
 )
 from situated.delivery.noise import Contact, NoiseConfig, NoisyBody
 from situated.delivery.pipeline import LatentTopLayer, PipelineAgent
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 
 PERCEPTS = [
     BodyPercept(0.0, 0.0, 90.0, False, False),

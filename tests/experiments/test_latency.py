@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from situated import Body, Layer, Runner, VirtualBody
 from situated.delivery import delivery_robot, plan_finished
 from situated.delivery.pipeline import hierarchy_robot, pipeline_robot
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 
 NOT_YET = -1
 

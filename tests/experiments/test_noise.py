@@ -10,7 +10,7 @@ from situated import Point, Pose, Runner, Segment, SituatedError, World, check_b
 from situated.delivery import BodyPercept, DeliveryBody, Steer, TopLayer, plan_finished
 from situated.delivery.middle import MiddleLayer
 from situated.delivery.noise import Contact, NoiseConfig, NoisyBody
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 
 ALL_NOISE = NoiseConfig(
     slip=3.0, speed=0.1, position=1.0, compass=5.0, whisker_miss=0.1, whisker_ghost=0.05, seed=11

@@ -21,10 +21,10 @@ from nbtools import from_front_end, messages, until, wire
 from situated import Layer, Point
 from situated.delivery import BodyConfig, DeliveryBody, MiddleLayer, Progress, TopLayer
 from situated.delivery.noise import NoiseConfig, NoisyBody
+from situated.delivery.scenario import load_scenario, parse_scenario
 from situated.errors import SituatedError
 from situated.notebook import RobotWidget, show
 from situated.notebook._bundle import esm
-from situated.scenario import load_scenario, parse_scenario
 from situated.web.export import animation_job
 
 

@@ -32,7 +32,7 @@ def one_error(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[str, str]
 
 def shipped_middle() -> list[str]:
     """``--middle-rules`` options naming the shipped middle layer's files."""
-    programs = resources.files("situated.rules").joinpath("programs")
+    programs = resources.files("situated.delivery.programs")
     return [arg for name in MIDDLE_PROGRAMS for arg in ("--middle-rules", str(programs.joinpath(name)))]
 
 

@@ -8,9 +8,9 @@ import pytest
 
 from situated import Runner
 from situated.delivery import delivery_robot, plan_finished
-from situated.rules import Engine, check_program, companions, load_program, program_path
-from situated.rules.programs import PROGRAMS
-from situated.scenario import load_scenario
+from situated.delivery.programs import PROGRAMS, program_path
+from situated.delivery.scenario import load_scenario
+from situated.rules import Engine, check_program, companions, load_program
 
 LOCATIONS = {"mail": (-5.0, 10.0), "o103": (50.0, 10.0), "o109": (100.0, 10.0), "storage": (101.0, 51.0)}
 WALLS = (((20.0, 0.0), (30.0, 20.0)), ((70.0, -5.0), (70.0, 25.0)))

@@ -10,7 +10,7 @@ import pytest
 from livetools import CHROMIUM, CHROMIUM_ARGS, live_server
 from webtools import endless_world, open_world, session_for
 
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 from situated.web import Controller, Session
 from situated.web.limits import Limits
 

@@ -9,7 +9,7 @@ import pytest
 from webtools import frame_where, local_client, open_world, receive, request, session_for
 
 from situated.cli import main
-from situated.scenario import load_scenario
+from situated.delivery.scenario import load_scenario
 from situated.web import Controller, Session, create_app
 from situated.web.protocol import MAX_MESSAGE_BYTES
 

@@ -9,9 +9,9 @@ from typing import NamedTuple
 import pytest
 from webtools import endless_world, open_world, session_for
 
+from situated.delivery.scenario import load_scenario
 from situated.errors import SituatedError
 from situated.rules.layer import RuleBelief
-from situated.scenario import load_scenario
 from situated.web import Controller, Session
 from situated.web.describe import describe_state, format_value
 from situated.web.session import MAX_FRAME_POINTS_FULL_SPEED, OUTBOX_SIZE, Status

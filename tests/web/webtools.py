@@ -8,7 +8,7 @@ from typing import Any
 import anyio
 from starlette.testclient import TestClient
 
-from situated.scenario import load_scenario, parse_scenario
+from situated.delivery.scenario import load_scenario, parse_scenario
 from situated.web import Session
 
 #: Where the tests' clients say they are connecting to, as a browser on this machine would.

@@ -3,7 +3,7 @@
 It needs the ``fast`` extra (numpy and numba)::
 
     from situated.batch import Batch
-    from situated.scenario import load_scenario
+    from situated.delivery.scenario import load_scenario
 
     world = load_scenario("default").world
     batch = Batch.replicate(world, ["o109", "storage", "o109", "o103"], 4096)

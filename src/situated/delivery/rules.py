@@ -1,6 +1,6 @@
 """The delivery robot's middle and top layers run from the seed's own rules.
 
-The shipped programs (``situated/rules/programs``) are the seed's code as the
+The shipped programs (``situated/delivery/programs``) are the seed's code as the
 seed writes it, plus clearly marked files: the predicates the seed leaves
 out, and situated's extensions (giving up, and the top layer's report).
 The world's controller numbers (``straight_within``, ``arrive_within``,
@@ -14,12 +14,12 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 
 from situated.body import VirtualBody
+from situated.delivery.programs import load_shipped
 from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.rules import Engine, Program, RuleError
 from situated.rules.engine import External
 from situated.rules.layer import RuleIO, RuleLayer
-from situated.rules.programs import load_shipped
 from situated.rules.terms import (
     NIL,
     Atom,

@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING
 
 from situated.delivery import MiddleConfig
 from situated.delivery.agents import Agent, agent_robot
+from situated.delivery.scenario import load_scenario
 from situated.runner import Runner
-from situated.scenario import load_scenario
 from situated.tables import Scalar
 
 from ._episodes import GENERATED_PLAN, generated_world, mean, outcome_of, run_all, run_until_done

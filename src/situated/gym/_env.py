@@ -77,7 +77,7 @@ def resolve_scenario(
     """The world, as :func:`resolve_world`, and its events: ``script``, else a world file's own."""
     if world is None or isinstance(world, World):
         return world, script if script is not None else WorldScript()
-    from situated.scenario import load_scenario
+    from situated.delivery.scenario import load_scenario
 
     sc = load_scenario(world)
     return sc.world, script if script is not None else sc.script

@@ -21,10 +21,10 @@ except ImportError as err:  # pragma: no cover - the extra is installed wherever
     raise ImportError("situated.notebook needs anywidget: pip install 'situated[notebook]'") from err
 
 from situated.delivery import BodyConfig, MiddleConfig
+from situated.delivery.scenario import Scenario, load_scenario
 from situated.layer import Layer
 from situated.notebook._session import IN_PYTHON, RobotSession
 from situated.notebook._widget import RobotWidget as RobotWidget
-from situated.scenario import Scenario, load_scenario
 from situated.web import Controller, Session
 from situated.web.session import NORMAL_SPEED
 from situated.world import World
@@ -43,7 +43,7 @@ def show(  # noqa: PLR0913 - the robot, its plan, and keyword-only settings
 ) -> RobotWidget:
     """A widget showing a robot, live: a world, a world file (or ``"default"``, ``"trap"``) or a robot.
 
-    * A world (a :class:`~situated.World`, a :class:`~situated.scenario.Scenario` or a file):
+    * A world (a :class:`~situated.World`, a :class:`~situated.delivery.scenario.Scenario` or a file):
       the delivery robot follows ``plan`` (the file's plan, or for a bare world every location
       in turn), its layers in Python or, with ``controller="rules"``, the seed's rules.
     * A robot: its top layer, built in Python on a :class:`~situated.delivery.DeliveryBody` (or a

@@ -13,10 +13,10 @@ from typing import Any
 
 from situated.delivery import DeliveryBody, MiddleConfig, MiddleLayer, TopLayer
 from situated.delivery.rules import TopRules
+from situated.delivery.scenario import Scenario
 from situated.errors import SituatedError
 from situated.layer import Layer
 from situated.runner import Runner, StopReason
-from situated.scenario import Scenario
 from situated.web import Session, Status
 from situated.web.describe import format_value
 from situated.web.session import LevelView

@@ -36,7 +36,6 @@ from situated.rules.errors import RuleRuntimeError as RuleRuntimeError
 from situated.rules.errors import RuleSyntaxError as RuleSyntaxError
 from situated.rules.errors import UndefinedPredicateError as UndefinedPredicateError
 from situated.rules.fluents import FluentStore as FluentStore
-from situated.rules.programs import program_path as program_path
 from situated.rules.terms import Atom as Atom
 from situated.rules.terms import Clause as Clause
 from situated.rules.terms import Compound as Compound
@@ -90,6 +89,5 @@ __all__ = [
     "parse_program",
     "parse_query",
     "parse_term",
-    "program_path",
     "to_term",
 ]

@@ -45,7 +45,7 @@ def load_world(key: str) -> tuple[World, tuple[str, ...], WorldScript | None]:
         else:
             world = worlds.maze(int(size), int(size), seed=int(seed))
         return world, tuple(sorted(world.locations)), None
-    from situated.scenario import load_scenario
+    from situated.delivery.scenario import load_scenario
 
     scenario = load_scenario(key)
     return scenario.world, scenario.plan or tuple(sorted(scenario.world.locations)), scenario.script

@@ -10,8 +10,8 @@ import socket
 
 import click
 
+from situated.delivery.scenario import load_scenario
 from situated.errors import SituatedError
-from situated.scenario import load_scenario
 
 __all__ = ["serve"]
 

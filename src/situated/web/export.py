@@ -85,7 +85,7 @@ def png_job(session: Session) -> Callable[[], bytes]:
     title = f"{session.scenario.source}, tick {session.runner.tick}"
 
     def job() -> bytes:
-        from situated.plot import plot_path
+        from situated.delivery.plot import plot_path
 
         with tempfile.TemporaryDirectory(prefix="situated-export-") as folder:
             path = Path(folder) / "snapshot.png"
@@ -119,7 +119,7 @@ def animation_job(session: Session) -> Callable[[], bytes]:
     Call the function in a thread: drawing the frames takes seconds. It raises
     :class:`SituatedError` when the run has no ticks yet.
     """
-    from situated.plot import RunPath, Visit
+    from situated.delivery.plot import RunPath, Visit
 
     runner = session.runner
     bs = runner.boundaries
@@ -147,7 +147,7 @@ def animation_job(session: Session) -> Callable[[], bytes]:
         outcome = f"{status.value} at tick {tick}"
 
     def job() -> bytes:
-        from situated.animate import goals_at, write_animation
+        from situated.delivery.animate import goals_at, write_animation
 
         if not percepts:
             raise SituatedError("the run has no ticks to animate yet: play or step it first")

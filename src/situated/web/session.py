@@ -36,10 +36,10 @@ from situated.delivery import (
     plan_finished,
 )
 from situated.delivery.rules import TopRules, rule_robot
+from situated.delivery.scenario import Scenario
 from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.runner import Runner, StopReason
-from situated.scenario import Scenario
 from situated.trace import Trace
 from situated.web import protocol as msg
 from situated.web.describe import describe_body, describe_state, format_value

@@ -3,7 +3,7 @@
 ``situated run --animate run.gif`` (or ``run.mp4``) writes one. A GIF is
 made with Pillow (which comes with matplotlib); an MP4 needs the ``ffmpeg``
 program, which matplotlib's FFMpegWriter drives. Each frame is drawn from
-the same pieces as the PNG of :mod:`situated.plot`.
+the same pieces as the PNG of :mod:`situated.delivery.plot`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,7 @@ import numpy as np
 
 from situated._files import atomic_write, check_output
 from situated.delivery import BodyConfig
-from situated.errors import SituatedError
-from situated.plot import (
+from situated.delivery.plot import (
     ARRIVED,
     COLOURS,
     CRASH,
@@ -40,6 +39,7 @@ from situated.plot import (
     colour_runs,
     thin,
 )
+from situated.errors import SituatedError
 from situated.trace import Trace
 from situated.world import World
 

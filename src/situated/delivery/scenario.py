@@ -337,7 +337,7 @@ def _read(path: Path) -> str:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load a shipped world by name (see :data:`SHIPPED_WORLDS`) or a YAML world file by path."""
     if isinstance(name_or_path, str) and name_or_path in SHIPPED_WORLDS:
-        text = resources.files("situated.worlds").joinpath(f"{name_or_path}.yaml").read_text("utf-8")
+        text = resources.files("situated.delivery.worlds").joinpath(f"{name_or_path}.yaml").read_text("utf-8")
         source = f"{name_or_path} (shipped)"
     else:
         path = Path(name_or_path)
