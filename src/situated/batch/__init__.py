@@ -11,6 +11,7 @@ It needs the ``fast`` extra (numpy and numba)::
 
 See ``docs/batch.md``. :mod:`situated.batch.worlds` (generated worlds) needs
 neither numpy nor numba, so the engine is imported only when first used.
+:mod:`situated.batch.envs` steps many Gymnasium sub-environments (``situated.gym``'s vector env).
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ if TYPE_CHECKING:
     from ._engine import Outcome as Outcome
     from ._engine import RobotSpec as RobotSpec
     from ._engine import TieKind as TieKind
+    from .envs import EnvWorld as EnvWorld
 
-__all__ = ["COMMANDS", "Batch", "Event", "EventKind", "Events", "Outcome", "RobotSpec", "TieKind"]
+__all__ = ["COMMANDS", "Batch", "EnvWorld", "Event", "EventKind", "Events", "Outcome", "RobotSpec", "TieKind"]
 
 
 def __getattr__(name: str) -> object:
@@ -35,9 +37,9 @@ def __getattr__(name: str) -> object:
     if name not in __all__:
         raise AttributeError(name)
     try:
-        from . import _engine
+        from . import _engine, envs
     except ModuleNotFoundError as err:  # pragma: no cover - depends on the installation
         from situated.errors import SituatedError
 
         raise SituatedError(f"situated.batch needs {err.name}: pip install 'situated[fast]'") from None
-    return getattr(_engine, name)
+    return getattr(envs if name == "EnvWorld" else _engine, name)

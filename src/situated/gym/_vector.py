@@ -11,8 +11,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from situated.batch import _kernel as k
-from situated.batch._engine import wall_index
+from situated.batch.envs import EnvWorld
 from situated.delivery import BodyConfig
 from situated.errors import SituatedError
 from situated.world import World
@@ -104,12 +103,7 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
                 CRASH_REWARD,
             ]
         )
-        grid, cells, walls = wall_index(resolved, cfg.speed, cfg.whisker_length)
-        self._table = k.vector_table(np.array([[cfg.speed, cfg.whisker_angle, cfg.whisker_length]]))
-        self._gf = np.array([grid[:3]])
-        self._gi = np.array([(*grid[3:], 0)], dtype=np.int64)
-        self._cells = cells
-        self._walls = walls if walls.shape[0] else np.zeros((1, k.N_WALL))
+        self._index = EnvWorld.of(resolved, cfg)
         names = sorted(resolved.locations)
         self._goals = np.array([[resolved.locations[n].x, resolved.locations[n].y] for n in names])
         self.single_observation_space = observation_space()
@@ -147,31 +141,12 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         reward = np.empty(n)
         terminated = np.empty(n, dtype=np.bool_)
         truncated = np.empty(n, dtype=np.bool_)
-        step_arrays = (
-            actions,
-            self._restart,
-            self._pose,
-            self._state,
-            self._goal,
-            self._dist,
-            self._cfg,
-            self._table,
-            self._gf,
-            self._gi,
-            self._cells,
-            self._walls,
-            obs,
-            reward,
-            terminated,
-            truncated,
+        self._pick_at = self._index.step(
+            (actions, self._restart, self._pose, self._state, self._goal, self._dist, self._cfg),
+            (obs, reward, terminated, truncated),
+            (self._goals, self._start, self._picks, self._pick_at),
+            parallel=n >= PARALLEL_ENVS,
         )
-        restart_from = (self._goals, self._start, self._picks, self._pick_at)
-        if n >= PARALLEL_ENVS:
-            self._pick_at = k.start_envs(self._restart, self._pose, self._state, self._goal, *restart_from)
-            k.prefer_workqueue()
-            k.step_envs_parallel(*step_arrays)
-        else:
-            self._pick_at = k.step_envs(*step_arrays, *restart_from)
         return obs, reward, terminated, truncated, {}
 
     def reset(
