@@ -199,6 +199,36 @@ def test_checker_catches_a_state_mutating_layer():
         check_layer(Mutating(Counter()), [1, 2], [None])
 
 
+def test_a_layer_that_declares_mutable_state_is_checked_by_behaviour():
+    """check_layer reads the class's ``mutable_state``: declared True, a store kept in place passes."""
+
+    class Store(Threshold):
+        mutable_state = True
+
+        def initial_state(self):  # type: ignore[override]
+            return []
+
+        def perceive(self, state, percept):  # type: ignore[override]
+            return percept in state
+
+        def step(self, state, percept, command):  # type: ignore[override]
+            state.append(percept)
+            return 1, state
+
+        def command(self, state, percept, command):  # type: ignore[override]
+            return 1
+
+        def transition(self, state, percept, command):  # type: ignore[override]
+            state.append(percept)
+            return state
+
+    assert Layer.mutable_state is False
+    check_layer(Store(Counter()), [1, 2], [None])
+    Store.mutable_state = False
+    with pytest.raises(CheckError, match="changed the state"):
+        check_layer(Store(Counter()), [1, 2], [None])
+
+
 class _Offset(Threshold):
     """A Threshold whose initial total is set after ``super().__init__``, as Gymnasium's envs set theirs."""
 
