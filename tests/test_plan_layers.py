@@ -18,8 +18,8 @@ from situated.delivery import (
     plan_finished,
 )
 from situated.delivery.rules import rule_robot
+from situated.delivery.scenario import load_scenario
 from situated.errors import SituatedError
-from situated.scenario import load_scenario
 from strategies import location_maps, wall_lists
 
 BUILDERS = {"python": delivery_robot, "rules": rule_robot}

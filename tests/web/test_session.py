@@ -12,9 +12,9 @@ from hypothesis import strategies as st
 from webtools import endless_world, open_world, session_for
 
 from situated.delivery import DeliveryBody, MiddleLayer, TopLayer
+from situated.delivery.scenario import load_scenario
 from situated.errors import SituatedError
 from situated.rules.layer import RuleBelief
-from situated.scenario import load_scenario
 from situated.web import ControllerKind, Session
 from situated.web.describe import describe_state, format_value
 from situated.web.session import MAX_FRAME_POINTS_FULL_SPEED, OUTBOX_SIZE, Status

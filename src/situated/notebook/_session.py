@@ -20,10 +20,10 @@ from situated.delivery import (
     PlanView,
     as_plan_layer,
 )
+from situated.delivery.scenario import Scenario
 from situated.errors import SituatedError
 from situated.layer import Layer
 from situated.runner import Runner, StopReason
-from situated.scenario import Scenario
 from situated.web import Session, Status, timelines
 from situated.web.describe import format_value
 from situated.world_script import scripted_column

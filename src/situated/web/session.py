@@ -30,9 +30,9 @@ from situated.delivery import (
     plan_finished,
 )
 from situated.delivery.rules import rule_robot
+from situated.delivery.scenario import Scenario
 from situated.errors import SituatedError
 from situated.runner import Runner, StopReason
-from situated.scenario import Scenario
 from situated.trace import Trace
 from situated.web import dispatch, frames, pacing, planedit, timelines
 from situated.web import protocol as msg
