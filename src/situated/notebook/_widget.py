@@ -24,7 +24,6 @@ from situated.notebook._bundle import css, esm
 from situated.runner import Boundary, Runner
 from situated.web import Session
 from situated.web import export as exports
-from situated.web.protocol import ProtocolError, ref_of
 from situated.web.session import MAX_FPS, Watcher
 from situated.world import World
 
@@ -212,21 +211,8 @@ class RobotWidget(anywidget.AnyWidget):
             self._carry_out(content)
 
     def _carry_out(self, content: object) -> None:
-        """Parse and handle one message, as the server does; the viewer gets the reply, or an error."""
-        session, watcher = self.session, self._watcher
-        text = json.dumps(content, allow_nan=False)
-        ref = None
-        try:
-            message = session.parse(text)
-            ref = message.ref
-            reply = session.handle(message)
-        except ProtocolError as err:
-            watcher.post({"type": "error", "message": str(err), "ref": ref_of(text)})
-        except SituatedError as err:
-            watcher.post({"type": "error", "message": str(err), "ref": ref})
-        else:
-            if reply is not None:
-                watcher.post(reply)
+        """Handle one message, as the server does; the viewer gets the reply, or an error."""
+        self.session.carry_out(json.dumps(content, allow_nan=False), self._watcher)
 
     def _spawn(self, work: Coroutine[Any, Any, None]) -> None:
         task = asyncio.get_running_loop().create_task(work)

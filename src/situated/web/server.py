@@ -35,7 +35,7 @@ from situated.errors import SituatedError
 from situated.web import export
 from situated.web.frames import MAX_FPS, MAX_FPS_FULL_SPEED, Watcher
 from situated.web.limits import Allowance
-from situated.web.protocol import MAX_MESSAGE_BYTES, ProtocolError, ref_of
+from situated.web.protocol import MAX_MESSAGE_BYTES
 from situated.web.session import Session
 
 __all__ = ["LOCAL_HOSTS", "UVICORN_SETTINGS", "create_app", "host_patterns"]
@@ -307,25 +307,9 @@ async def _receive_messages(
             held = 0.0
         allowance.admit()
         try:
-            _carry_out(text, session, watcher)
+            session.carry_out(text, watcher)
         finally:
             allowance.done()
-
-
-def _carry_out(text: str | bytes, session: Session, watcher: Watcher) -> None:
-    """Parse and handle one message; the page gets the reply, or an error."""
-    ref = None
-    try:
-        message = session.parse(text)
-        ref = message.ref
-        reply = session.handle(message)
-    except ProtocolError as err:
-        watcher.post({"type": "error", "message": str(err), "ref": ref_of(text)})
-    except SituatedError as err:
-        watcher.post({"type": "error", "message": str(err), "ref": ref})
-    else:
-        if reply is not None:
-            watcher.post(reply)
 
 
 async def _send_frames(websocket: WebSocket, session: Session, watcher: Watcher) -> None:

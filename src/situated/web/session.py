@@ -288,6 +288,21 @@ class Session:
         """
         return dispatch.handle(self, m)
 
+    def carry_out(self, text: str | bytes, watcher: Watcher) -> None:
+        """Parse and handle one message from ``watcher``'s page; it gets the reply, or a one-line error."""
+        ref = None
+        try:
+            message = self.parse(text)
+            ref = message.ref
+            reply = self.handle(message)
+        except msg.ProtocolError as err:
+            watcher.post({"type": "error", "message": str(err), "ref": msg.ref_of(text)})
+        except SituatedError as err:
+            watcher.post({"type": "error", "message": str(err), "ref": ref})
+        else:
+            if reply is not None:
+                watcher.post(reply)
+
     # -- the plan: the top layer's belief state ----------------------------------
 
     @property
