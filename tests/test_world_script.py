@@ -149,6 +149,30 @@ def test_many_robots_in_one_scripted_batch_match_one_each(data):
         )
 
 
+@_slow
+@given(data=scripted_world_files(), call=st.sampled_from([1, 7, 60]))
+def test_one_call_through_the_edits_equals_calls_split_at_them(data, call):
+    """One call through scripted wall edits ends as a run in short calls does, events and all."""
+    from situated.batch import _kernel as k
+    from situated.world import Pose
+
+    starts = [(0, 0, 90), (40, 10, 0), (90, 30, 200), (10, 60, 300), (-30, -20, 45)]
+    batches = []
+    for _ in range(2):
+        sc = parse_scenario(data, "drawn")
+        specs = [RobotSpec(sc.plan, start=Pose(*s), max_ticks=TICKS) for s in starts]
+        batches.append(Batch(sc.world, specs, sc.script))
+    whole, split = batches
+    one = list(whole.run(TICKS))
+    parts = []
+    while split.tick < TICKS and split.active.any():
+        parts.extend(split.run(min(call, TICKS - split.tick)))
+    stop = max(int(split.end_tick.max()), 1) if not split.active.any() else TICKS
+    assert [e for e in one if e.tick <= stop] == [e for e in parts if e.tick <= stop]
+    assert np.array_equal(whole._fst, split._fst)
+    assert np.array_equal(whole._ist[:, : k.STOP_TICK], split._ist[:, : k.STOP_TICK])
+
+
 def test_batch_reports_scripted_edits_on_their_ticks():
     """Each tick with scripted events is a WORLD_EDITED event of the batch, at that tick."""
     data = {
@@ -393,7 +417,7 @@ def test_patched_wall_index_equals_a_fresh_one(data, ticks):
     )
     cells, walls = batch._cells, batch._walls
     for c in range(nx * ny + 1):
-        lo, near, hi = cells[c]
+        lo, near, hi = cells[c, :3]
         flo, fnear, fhi = fresh[c]
         assert sorted(map(tuple, walls[lo:near, :4].tolist())) == sorted(
             map(tuple, rows[flo:fnear, :4].tolist())

@@ -16,7 +16,15 @@ from situated.delivery import BodyConfig, MiddleConfig, Steer
 from situated.errors import SituatedError
 from situated.geometry import Segment
 from situated.world import Pose, World
-from situated.world_script import Changes, ScriptPlayer, WorldScript
+from situated.world_script import (
+    AddLocation,
+    Changes,
+    FollowPath,
+    MoveLocation,
+    RemoveLocation,
+    ScriptPlayer,
+    WorldScript,
+)
 
 from . import _kernel as k
 
@@ -39,6 +47,10 @@ _CELL_PER_REACH = 0.5  # cells half the whisker's reach: fewer candidates a quer
 _SPARE_SHARE = 4
 _SPARE_FROM = 4096
 _RESORT_TICKS = 500  # ticks an order of the robots by cell is kept for (see Batch._order)
+# Cell versions one call may hold (see Batch._fold): a call whose edits would rewrite more cells ends sooner.
+_MAX_VERSIONS = 1 << 20
+_LAST_TICK = np.iinfo(np.int64).max  # the first tick of the version that ends a cell's list
+_LOCATION_EDITS = (AddLocation, MoveLocation, RemoveLocation, FollowPath)
 
 
 class EventKind(IntFlag):
@@ -274,6 +286,13 @@ class Batch:
         ]
         self._used = 0
         self._garbage = 0
+        # While a call runs through scripted wall edits (see _fold): the cells each edit rewrote,
+        # as (cell, first tick, first row, end of near rows, end of rows), and those cells' rows before.
+        self._recording: tuple[list[I64], list[I64]] | None = None
+        self._recorded = 0
+        self._vers = np.zeros((1, 4), dtype=np.int64)
+        # The cells _versions marked for the kernel, and their first rows (put back after the call).
+        self._flagged = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
         self._sorted: tuple[I64 | None, int] = (None, 0)
         self._names: list[str] = []
         self._loc_xy = np.zeros((0, 2))
@@ -456,7 +475,7 @@ class Batch:
         heapq.heappush(self._schedule, (tick, self._seq, edit))
         self._seq += 1
 
-    def run(self, ticks: int, *, stop_on: EventKind = _NOTHING, record_commands: bool = False) -> Events:  # noqa: C901 - the loop over chunks, read top to bottom
+    def run(self, ticks: int, *, stop_on: EventKind = _NOTHING, record_commands: bool = False) -> Events:  # noqa: C901, PLR0912 - the loop over chunks, read top to bottom
         """Run up to ``ticks`` ticks; return their events.
 
         The call returns early after a tick with an event in ``stop_on`` (every
@@ -478,13 +497,21 @@ class Batch:
             limit = remaining
             if self._schedule:
                 limit = min(limit, self._schedule[0][0] - 1 - self.tick)
-            for idx in self._index:
-                if idx.player is not None:
-                    due = idx.player.script.next_after(self.tick + 1)
-                    if due is not None:
-                        limit = min(limit, due - 1 - self.tick)
-            ran, events, log = self._run_chunk(limit, int(stop_on), record=record_commands)
+            failed: SituatedError | None = None
+            folded: list[int] = []
+            if stop_on:
+                limit = min(limit, self._next_script_tick(self.tick + 1) - 1 - self.tick)
+            else:
+                limit, folded, failed = self._fold(limit)
+            try:
+                ran, events, log = self._run_chunk(limit, int(stop_on), record=record_commands)
+            finally:
+                self._unfold()
+            if folded:
+                events = self._with_edits(events, folded)
             parts.append(events)
+            if failed is not None:  # an event the kernel was to run past could not be made
+                raise failed
             if record_commands:
                 logs.append(log)
             remaining -= ran
@@ -504,23 +531,122 @@ class Batch:
                 break
         return Events.concat(parts, tuple(self._names))
 
-    def _play_scripts(self) -> bool:
-        """Apply the next tick's scripted events, patching the kernel's copy of each world; whether any."""
+    def _play_scripts(self, tick: int) -> bool:
+        """Apply the scripted events up to ``tick``, patching the kernel's copy of each world; whether any."""
         played = False
         for w, idx in enumerate(self._index):
             player = idx.player
             if player is None:
                 continue
             stale = idx.version != idx.world.version
-            changes = player.advance(self.tick + 1)
+            changes = player.advance(tick)
             if not (changes.walls or changes.locations):
                 continue
             played = True
             if not stale:
-                self._patch(w, idx, changes)
+                self._patch(w, idx, changes, tick)
         return played
 
-    def _patch(self, w: int, idx: _WorldIndex, changes: Changes) -> None:
+    def _next_script_tick(self, tick: int) -> int:
+        """The first tick after ``tick`` with scripted events (a tick beyond every run if none)."""
+        due = [idx.player.script.next_after(tick) for idx in self._index if idx.player is not None]
+        return min((d for d in due if d is not None), default=_LAST_TICK)
+
+    def _foldable(self, tick: int) -> bool:
+        """Whether a call can run through tick ``tick``'s scripted events (walls only, in gridded worlds)."""
+        for idx in self._index:
+            player = idx.player
+            if player is None or not player.script.events:
+                continue
+            due = player.due(tick)
+            if not due:
+                continue
+            if idx.version != idx.world.version or not idx.grid[3]:
+                return False
+            if any(isinstance(player.script.events[i].edit, _LOCATION_EDITS) for i in due):
+                return False
+        return True
+
+    def _fold(self, limit: int) -> tuple[int, list[int], SituatedError | None]:
+        """Apply the scripted wall edits of the next ``limit`` ticks ahead, for one call to run through.
+
+        Splitting a call at every event made each robot's walls come into the
+        cache again at every call (a fifth of the time in a 10,000-wall world
+        with an event every 100 ticks). Instead each edit rewrites its cells as
+        usual, keeping the old rows, and the rewritten cells get versions by
+        tick that the kernel reads (see :func:`_kernel.run_robots`). A tick
+        whose events move a location, or that an event of fails, ends the call
+        before it. Returns the call's length, the ticks with edits, and the
+        error of the event that failed, if one did.
+        """
+        end = self.tick + limit
+        tick = self.tick + 1
+        folded: list[int] = []
+        if not any(idx.player is not None for idx in self._index):
+            return limit, folded, None
+        self._recording = ([], [])
+        self._recorded = 0
+        while True:
+            due = self._next_script_tick(tick)
+            if due > end:
+                break
+            if not self._foldable(due) or self._recorded > _MAX_VERSIONS:
+                end = due - 1
+                break
+            try:
+                played = self._play_scripts(due)
+            except SituatedError as err:
+                return due - 1 - self.tick, folded, err
+            if played:
+                folded.append(due)
+            tick = due
+        return end - self.tick, folded, None
+
+    def _unfold(self) -> None:
+        """After a call: the rewritten cells keep their latest rows, and rows left behind may be collected."""
+        self._recording = None
+        flagged, first = self._flagged
+        if len(flagged):
+            self._cells[flagged, 0] = first
+            self._flagged = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+        self._collect()
+
+    def _versions(self) -> None:
+        """The cell versions of the recorded edits, in the kernel's form, for the call about to run."""
+        if self._recording is None or not self._recording[0]:
+            return
+        after = np.concatenate(self._recording[0])
+        before = np.concatenate(self._recording[1])
+        cells, first = np.unique(before[:, 0], return_index=True)  # each cell's rows before its first edit
+        base = np.column_stack([cells, np.full(len(cells), -1), before[first, 1:]])
+        rec = np.concatenate([base, after])
+        rec = rec[np.lexsort((rec[:, 1], rec[:, 0]))]  # by cell, then tick; stable, so edits stay in order
+        _, start, count = np.unique(rec[:, 0], return_index=True, return_counts=True)
+        group = np.repeat(np.arange(len(cells)), count)
+        vers = np.zeros((len(rec) + len(cells), 4), dtype=np.int64)
+        vers[np.arange(len(rec)) + group] = rec[:, 1:]
+        vers[start + count + np.arange(len(cells)), 0] = _LAST_TICK
+        self._vers = vers
+        if not len(self._flagged[0]):
+            self._flagged = (cells, self._cells[cells, 0].copy())
+        self._cells[cells, 0] = -1 - (start + np.arange(len(cells)))
+
+    def _with_edits(self, events: Events, ticks: list[int]) -> Events:
+        """``events`` with a ``WORLD_EDITED`` event at each of ``ticks``, before the robots' of that tick."""
+        t = np.asarray(ticks, dtype=np.int64)
+        minus = np.full(len(ticks), -1, dtype=np.int64)
+        kinds = np.full(len(ticks), k.EV_WORLD_EDITED, dtype=np.int64)
+        tick = np.concatenate([t, events.tick])
+        order = np.argsort(tick, kind="stable")
+        return Events(
+            tick[order],
+            np.concatenate([minus, events.robot])[order],
+            np.concatenate([kinds, events.kind])[order],
+            np.concatenate([minus, events.code])[order],
+            events.names,
+        )
+
+    def _patch(self, w: int, idx: _WorldIndex, changes: Changes, tick: int) -> None:
         """Bring world ``w``'s cells and locations up to date with ``changes``, touching only theirs."""
         world = idx.world
         if changes.walls:
@@ -528,7 +654,7 @@ class Batch:
             old = [idx.segs.pop(i) for i in changes.walls if i in idx.segs]
             new = [now[i] for i in changes.walls if i in now]
             idx.segs.update((i, now[i]) for i in changes.walls if i in now)
-            self._patch_walls(w, idx, old, new)
+            self._patch_walls(w, idx, old, new, tick)
         if changes.locations:
             grow = [n for n in changes.locations if n not in idx.names and n in world.locations]
             for name in grow:
@@ -554,7 +680,9 @@ class Batch:
                 self._check_plans()
         idx.version = world.version
 
-    def _patch_walls(self, w: int, idx: _WorldIndex, old: list[Segment], new: list[Segment]) -> None:
+    def _patch_walls(
+        self, w: int, idx: _WorldIndex, old: list[Segment], new: list[Segment], tick: int
+    ) -> None:
         def rows(segs: list[Segment]) -> F64:
             return np.asarray(
                 [(s.start.x, s.start.y, s.end.x, s.end.y) for s in segs], dtype=np.float64
@@ -569,15 +697,25 @@ class Batch:
         reach = max(idx.move, idx.whisker) * 1.01 + 1e-6
         goff = int(self._gi[w, k.G_OFF])
         args = (rows(old), rows(new), reach, near, cell, ox, oy, nx, ny, goff)
-        used, garbage = k.patch_grid(self._cells, self._walls, self._used, *args)
-        if used < 0:  # out of room: make more, keeping the rows in use where they are
+        used, garbage, touched, before = k.patch_grid(self._cells, self._walls, self._used, *args)
+        if used < 0:  # out of room: make more, keeping the rows in use (and those left behind) where they are
             more = np.zeros((2 * self._walls.shape[0] + _SPARE_FROM, k.N_WALL))
             more[: self._used] = self._walls[: self._used]
             self._walls = more
-            used, garbage = k.patch_grid(self._cells, self._walls, self._used, *args)
+            used, garbage, touched, before = k.patch_grid(self._cells, self._walls, self._used, *args)
         self._used = used
         self._garbage += garbage
-        if self._garbage > max(self._used - self._garbage, _SPARE_FROM):
+        if self._recording is not None:
+            g = touched.astype(np.int64) + goff
+            ticks = np.full(len(g), tick, dtype=np.int64)
+            self._recording[0].append(np.column_stack([g, ticks, self._cells[g, :3]]))
+            self._recording[1].append(np.column_stack([g, before]))
+            self._recorded += 2 * len(g)
+        self._collect()
+
+    def _collect(self) -> None:
+        """Build the grids afresh once rows left behind outnumber live ones (not while a call needs them)."""
+        if self._recording is None and self._garbage > max(self._used - self._garbage, _SPARE_FROM):
             # Mostly rows left behind: build every scripted world's grid afresh.
             for v, other in enumerate(self._index):
                 if other.player is not None:
@@ -586,7 +724,7 @@ class Batch:
 
     def _apply_edits(self) -> Events | None:
         ticks: list[int] = []
-        if self._play_scripts():
+        if self._play_scripts(self.tick + 1):
             ticks.append(self.tick + 1)
         while self._schedule and self._schedule[0][0] == self.tick + 1:
             _, _, edit = heapq.heappop(self._schedule)
@@ -604,6 +742,7 @@ class Batch:
         # fault in its pages again at every call (calls come every few ticks in a scripted world).
         ev = self._ev
         ev_count = np.zeros(self.n, dtype=np.int64)
+        self._versions()
         log = np.full((self.n, t_end - self.tick if record else 0), k.CMD_NONE, dtype=np.int8)
         k.run_robots(
             self.tick,
@@ -619,6 +758,7 @@ class Batch:
             self._gi,
             self._cells,
             self._walls,
+            self._vers,
             self._table,
             ev,
             ev_count,

@@ -312,6 +312,7 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     table: np.ndarray,
     ev: np.ndarray,
     ev_count: np.ndarray,
@@ -380,6 +381,13 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
         lo = cells[c, 0]
         near = cells[c, 1]
         hi = cells[c, 2]
+        if lo < 0:  # a cell that scripted edits within this call rewrite: its rows as at tick t
+            v = -1 - lo
+            while vers[v + 1, 0] <= t:
+                v += 1
+            lo = vers[v, 1]
+            near = vers[v, 2]
+            hi = vers[v, 3]
         whisker = False
         if hi > lo:
             whisker, weak = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
@@ -564,6 +572,7 @@ def run_robots(  # noqa: PLR0913, PLR0917 - plain arrays in
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     table: np.ndarray,
     ev: np.ndarray,
     ev_count: np.ndarray,
@@ -578,6 +587,14 @@ def run_robots(  # noqa: PLR0913, PLR0917 - plain arrays in
     receives every command. Robots are stepped in ``order`` (any permutation:
     they do not see each other); robots near each other in it share the walls
     in the cache.
+
+    ``cells`` rows are (first wall row, end of the near rows, end of the
+    rows), except that a cell whose first row is ``-1 - v`` (negative) is one
+    that world edits due within the call rewrite: at tick ``t`` it has the
+    rows of the last of ``vers[v], vers[v + 1], ...`` (rows: first tick,
+    first row, end of the near rows, end of the rows) whose first tick is at
+    most ``t``; a row whose first tick is beyond every tick ends the list.
+    The edits leave their old rows in ``walls``, so one call runs through them.
     """
     for q in numba.prange(order.shape[0]):
         i = order[q]
@@ -597,6 +614,7 @@ def run_robots(  # noqa: PLR0913, PLR0917 - plain arrays in
                 gi,
                 cells,
                 walls,
+                vers,
                 table,
                 ev,
                 ev_count,
@@ -1058,7 +1076,7 @@ def _same_wall(rows: np.ndarray, r: int, segs: np.ndarray, k: int) -> bool:
 
 
 @_jit
-def patch_grid(  # noqa: C901, PLR0913, PLR0917 - plain arrays in, plain arrays out
+def patch_grid(  # noqa: C901, PLR0912, PLR0913, PLR0917 - plain arrays in, plain arrays out
     cells: np.ndarray,
     rows: np.ndarray,
     used: int,
@@ -1072,14 +1090,15 @@ def patch_grid(  # noqa: C901, PLR0913, PLR0917 - plain arrays in, plain arrays 
     nx: int,
     ny: int,
     goff: int,
-) -> tuple[int, int]:
+) -> tuple[int, int, np.ndarray, np.ndarray]:
     """Take walls ``old`` out of a world's cells and put ``new`` in, rewriting only the cells they touch.
 
     ``cells[goff:goff + nx * ny + 1]`` are the world's (see :func:`build_grid`);
     each touched cell's rows are written afresh after row ``used`` of ``rows``,
-    and its old rows are left as garbage. Returns the new end of the used rows
-    and how many rows became garbage, or (-1, 0), changing nothing, when
-    ``rows`` has too little room.
+    and its old rows are left as garbage. Returns the new end of the used rows,
+    how many rows became garbage, the touched cells (world-local indices) and
+    their (first row, end of near rows, end of rows) before; or (-1, 0, ...),
+    changing nothing, when ``rows`` has too little room.
     """
     n = nx * ny + 1
     none = np.empty((0, N_WALL))
@@ -1104,8 +1123,12 @@ def patch_grid(  # noqa: C901, PLR0913, PLR0917 - plain arrays in, plain arrays 
                     keep[starts[m] + r - lo] = False
                     break
         total += int(keep[starts[m] : starts[m + 1]].sum()) + added[cs[m], 0] + added[cs[m], 1]
+    before = np.empty((len(cs), 3), dtype=np.int64)
+    for m in range(len(cs)):
+        for j in range(3):
+            before[m, j] = cells[goff + cs[m], j]
     if used + total > rows.shape[0]:
-        return -1, 0
+        return -1, 0, cs, before
     fill = np.zeros((n, 2), dtype=np.int64)
     garbage = 0
     for m in range(len(cs)):
@@ -1131,4 +1154,4 @@ def patch_grid(  # noqa: C901, PLR0913, PLR0917 - plain arrays in, plain arrays 
         cells[c, 2] = used
     if new.shape[0]:
         _grid_pass(new, reach, near, cell, ox, oy, ny, nx, fill, rows)
-    return used, garbage
+    return used, garbage, cs, before
