@@ -15,7 +15,6 @@ from situated.batch import COMMANDS, Batch, EventKind, RobotSpec
 from situated.cli import main
 from situated.delivery import delivery_robot, plan_finished
 from situated.delivery.rules import rule_robot
-from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.gym import DeliveryEnv, DeliveryParallelEnv, DeliveryVectorEnv
 from situated.gym._env import ACTIONS
@@ -210,17 +209,59 @@ def test_grid_patches_survive_rebuilds():
     assert got[1:] == [(x, y) for x, y, _ in poses[1:]]
 
 
-def test_vector_env_refuses_events_in_one_line(tmp_path):
-    """The native vector env says in one line that it does not play events, and what to use instead."""
-    path = tmp_path / "w.yaml"
-    path.write_text(
-        yaml.safe_dump(
-            {"locations": {"a": [5, 5]}, "events": [{"at": 3, "move_location": {"name": "a", "to": [1, 1]}}]}
-        )
-    )
-    with pytest.raises(SituatedError, match="SyncVectorEnv") as err:
-        DeliveryVectorEnv(2, str(path))
-    assert "\n" not in str(err.value)
+@_slow
+@given(
+    data=scripted_world_files(),
+    seed=st.integers(0, 2**16),
+    max_steps=st.integers(3, 80),
+    n=st.integers(1, 4),
+)
+def test_vector_env_matches_single_envs(data, seed, max_steps, n):
+    """Each native vector sub-env, reset at its own ticks, steps as a single env in its own scripted world."""
+    from situated.gym._env import observe
+
+    sc = parse_scenario(data, "drawn")
+    vec = DeliveryVectorEnv(n, sc.world, script=sc.script, body=sc.body, max_steps=max_steps)
+    names = vec._timeline.names if vec._timeline is not None else tuple(sorted(sc.world.locations))
+    singles = []
+    for _ in range(n):
+        own = parse_scenario(data, "drawn")
+        singles.append(DeliveryEnv(own.world, script=own.script, body=own.body, max_steps=max_steps))
+
+    def restart(i):
+        env = singles[i]
+        env.reset(seed=0)
+        if vec._timeline is not None:
+            env._goal_name = names[int(vec._goal_of[i])]
+        else:  # no events: the goal the vector env drew, by its position
+            at = tuple(vec._goal[i].tolist())
+            places = env.world.locations
+            env._goal_name = next(m for m in names if (places[m].x, places[m].y) == at)
+        env.goal = env.world.locations[env._goal_name]
+        p = env.body.sense()
+        env._dist = math.hypot(env.goal.x - p.x, env.goal.y - p.y)
+        return observe(p, env.goal)
+
+    obs, _ = vec.reset(seed=seed)
+    assert all(np.array_equal(obs[i, :4], restart(i)[:4]) for i in range(n))
+    rng = np.random.default_rng(seed)
+    ended = np.zeros(n, dtype=bool)
+    for _ in range(TICKS):
+        actions = rng.integers(0, 3, n)
+        obs, reward, terminated, truncated, _ = vec.step(actions)
+        for i in range(n):
+            if ended[i]:
+                first = restart(i)
+                assert np.array_equal(obs[i, :4], first[:4]) and reward[i] == 0
+                assert np.allclose(obs[i, 4:], first[4:], rtol=1e-6, atol=1e-5)
+                continue
+            o, r, term, trunc, _ = singles[i].step(np.int64(actions[i]))
+            # The pose exactly; the goal's bearing and distance, and the reward, to within the rounding
+            # of the C library's hypot and atan2 (numba's) against CPython's own.
+            assert np.array_equal(obs[i, :4], o[:4])
+            assert np.allclose(obs[i, 4:], o[4:], rtol=1e-6, atol=1e-5) and abs(reward[i] - r) < 1e-9
+            assert (bool(terminated[i]), bool(terminated[i] or truncated[i])) == (term, term or trunc)
+        ended = terminated | truncated
 
 
 def test_shipped_scenarios_run_as_documented():

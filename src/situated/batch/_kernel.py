@@ -801,6 +801,14 @@ def build_grid(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     return cells, rows, int(examined)
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _version(vers: np.ndarray, v: int, t: int) -> tuple[int, int, int]:
+    """A versioned cell's rows at tick ``t``, from its first version ``vers[v]`` (see :func:`run_robots`)."""
+    while vers[v + 1, 0] <= t:
+        v += 1
+    return vers[v, 1], vers[v, 2], vers[v, 3]
+
+
 # Inlined into both loops, and inlining in turn the wall index lookup and the wall tests (as the robot
 # loop does): calls passed the arrays field by field, with reference counts, and cost four fifths of a step.
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -818,6 +826,7 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     obs: np.ndarray,
     reward: np.ndarray,
     terminated: np.ndarray,
@@ -861,6 +870,8 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
             c = goff + int(fi) * gny + int(fj)
         lo = cells[c, 0]
         near = cells[c, 1]
+        if lo < 0:  # a scripted world's cell with versions (see run_robots): its rows at this tick
+            lo, near, _ = _version(vers, -1 - lo, state[i, 2] + 1)
         hit = False
         if near > lo:
             hit, _ = _hits_inline(x, y, nx, ny, speed, walls, lo, near)
@@ -881,10 +892,12 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
         c = goff + int(fi) * gny + int(fj)
     lo = cells[c, 0]
     hi = cells[c, 2]
+    steps = state[i, 2] if fresh else state[i, 2] + 1
+    if lo < 0:
+        lo, _, hi = _version(vers, -1 - lo, steps + 1)
     on = False
     if hi > lo:
         on, _ = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
-    steps = state[i, 2] if fresh else state[i, 2] + 1
     state[i, 0] = crashed
     state[i, 1] = on
     state[i, 2] = steps
@@ -972,6 +985,7 @@ def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     obs: np.ndarray,
     reward: np.ndarray,
     terminated: np.ndarray,
@@ -988,7 +1002,9 @@ def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     steps taken; ``cfg`` is speed, turn, whisker angle, whisker length,
     arrival distance, step limit, and the rewards per tick, per unit gained,
     for arriving and for crashing; ``table`` is :func:`vector_table` for
-    them; ``gf``, ``gi``, ``cells`` and ``walls`` are the wall index. A
+    them; ``gf``, ``gi``, ``cells``, ``walls`` and ``vers`` are the wall index
+    (a scripted world's cells have versions, as in :func:`run_robots`, by the
+    sub-environment's tick: its steps taken plus one). A
     sub-environment with ``restart`` set is first reset as
     :func:`start_envs` does (``goals``, ``start``, ``picks``, ``at``; the
     return value is the first pick not taken): it stands still, and gets its
@@ -1014,6 +1030,7 @@ def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
             gi,
             cells,
             walls,
+            vers,
             obs,
             reward,
             terminated,
@@ -1036,6 +1053,7 @@ def step_envs_parallel(  # noqa: PLR0913, PLR0917 - plain arrays in, plain array
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     obs: np.ndarray,
     reward: np.ndarray,
     terminated: np.ndarray,
@@ -1057,6 +1075,51 @@ def step_envs_parallel(  # noqa: PLR0913, PLR0917 - plain arrays in, plain array
             gi,
             cells,
             walls,
+            vers,
+            obs,
+            reward,
+            terminated,
+            truncated,
+        )
+
+
+@_jit_uncounted
+def step_envs_started(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
+    actions: np.ndarray,
+    restart: np.ndarray,
+    pose: np.ndarray,
+    state: np.ndarray,
+    goal: np.ndarray,
+    dist: np.ndarray,
+    cfg: np.ndarray,
+    table: np.ndarray,
+    gf: np.ndarray,
+    gi: np.ndarray,
+    cells: np.ndarray,
+    walls: np.ndarray,
+    vers: np.ndarray,
+    obs: np.ndarray,
+    reward: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+) -> None:
+    """:func:`step_envs` without its :func:`start_envs` part, on one thread (restarts done by the caller)."""
+    for i in range(pose.shape[0]):
+        _env_step(
+            i,
+            actions,
+            restart,
+            pose,
+            state,
+            goal,
+            dist,
+            cfg,
+            table,
+            gf,
+            gi,
+            cells,
+            walls,
+            vers,
             obs,
             reward,
             terminated,

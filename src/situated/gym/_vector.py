@@ -16,6 +16,7 @@ from situated.batch._engine import wall_index
 from situated.delivery import BodyConfig
 from situated.errors import SituatedError
 from situated.world import World
+from situated.world_script import WorldScript
 
 from ._env import (
     ARRIVE_REWARD,
@@ -26,6 +27,7 @@ from ._env import (
     resolve_scenario,
 )
 from ._render import bounds_of, draw
+from ._timeline import Timeline
 
 __all__ = ["DeliveryVectorEnv"]
 
@@ -45,6 +47,10 @@ PICK_BLOCK = 65536
 
 class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDArray[Any]]):
     """``num_envs`` copies of ``DeliveryEnv(world)`` in one world, as arrays, stepped in one compiled call.
+
+    In a world with ``events:``, each sub-environment's world is the one
+    ``DeliveryEnv`` would have at that sub-environment's step (its own clock,
+    from its last reset), its goal included.
 
     Observations, actions, rewards, termination and truncation are those of
     :class:`DeliveryEnv` with a fixed world (start at its start pose, a random
@@ -71,16 +77,13 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         body: BodyConfig | None = None,
         arrive_within: float = 3.0,
         render_mode: str | None = None,
+        script: WorldScript | None = None,
     ) -> None:
-        """``num_envs`` robots in ``world`` (a World, a shipped name or a file)."""
-        resolved, script = resolve_scenario(world, None)
-        if script:
-            # Each sub-environment is at its own tick after its first reset, so each would need a
-            # world of its own; the native kernel steps them all in one.
-            raise SituatedError(
-                "DeliveryVectorEnv does not play a world's events: use gymnasium.vector.SyncVectorEnv"
-                " over situated/Delivery-v0 (each sub-environment gets its own world)"
-            )
+        """``num_envs`` robots in ``world`` (a World, a shipped name or a file), changed by ``script``.
+
+        ``script`` defaults to a world file's ``events:``.
+        """
+        resolved, script = resolve_scenario(world, script)
         if resolved is None or not resolved.locations:
             raise SituatedError("DeliveryVectorEnv needs a world with at least one location")
         self.world = resolved
@@ -104,14 +107,23 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
                 CRASH_REWARD,
             ]
         )
-        grid, cells, walls = wall_index(resolved, cfg.speed, cfg.whisker_length)
         self._table = k.vector_table(np.array([[cfg.speed, cfg.whisker_angle, cfg.whisker_length]]))
+        self._vers = np.zeros((1, 4), dtype=np.int64)
+        # A scripted world: each sub-environment is at its own tick, in the world as the script has it
+        # then, and the timeline keeps every tick's walls and goals for one compiled call to step them all.
+        self._timeline = Timeline(resolved, script, cfg.speed, cfg.whisker_length) if script else None
+        if self._timeline is not None:
+            grid = self._timeline.grid
+            self._goals = self._timeline.goals
+            self._cells, self._walls = self._timeline.cells, self._timeline.walls  # replaced at each step
+        else:
+            grid, cells, walls = wall_index(resolved, cfg.speed, cfg.whisker_length)
+            self._cells = cells
+            self._walls = walls if walls.shape[0] else np.zeros((1, k.N_WALL))
+            names = sorted(resolved.locations)
+            self._goals = np.array([[resolved.locations[n].x, resolved.locations[n].y] for n in names])
         self._gf = np.array([grid[:3]])
         self._gi = np.array([(*grid[3:], 0)], dtype=np.int64)
-        self._cells = cells
-        self._walls = walls if walls.shape[0] else np.zeros((1, k.N_WALL))
-        names = sorted(resolved.locations)
-        self._goals = np.array([[resolved.locations[n].x, resolved.locations[n].y] for n in names])
         self.single_observation_space = observation_space()
         self.single_action_space = spaces.Discrete(3)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -121,6 +133,7 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
         self._goal = np.zeros((num_envs, 2))
         self._dist = np.zeros(num_envs)
         self._restart = np.zeros(num_envs, dtype=np.bool_)
+        self._goal_of = np.zeros(num_envs, dtype=np.int64)  # in a scripted world: each goal's index
         self._picks = np.zeros(0, dtype=np.int64)  # goal indices drawn ahead (see _step)
         self._pick_at = 0
         self._start_pose = resolved.start
@@ -160,18 +173,38 @@ class DeliveryVectorEnv(gym.vector.VectorEnv[F32, npt.NDArray[np.int64], npt.NDA
             self._gi,
             self._cells,
             self._walls,
+            self._vers,
             obs,
             reward,
             terminated,
             truncated,
         )
         restart_from = (self._goals, self._start, self._picks, self._pick_at)
-        if n >= PARALLEL_ENVS:
+        if self._timeline is not None:
+            self._step_scripted(step_arrays, restart_from)
+        elif n >= PARALLEL_ENVS:
             self._pick_at = k.start_envs(self._restart, self._pose, self._state, self._goal, *restart_from)
             k.step_envs_parallel(*step_arrays)
         else:
             self._pick_at = k.step_envs(*step_arrays, *restart_from)
         return obs, reward, terminated, truncated, {}
+
+    def _step_scripted(self, step_arrays: tuple[Any, ...], restart_from: tuple[Any, ...]) -> None:
+        """:meth:`_step` in a scripted world: restarts, goals and walls at each one's tick, the step."""
+        timeline = self._timeline
+        assert timeline is not None  # noqa: S101 - only called with one
+        restarting = self._restart.copy()
+        at = self._pick_at
+        self._pick_at = k.start_envs(self._restart, self._pose, self._state, self._goal, *restart_from)
+        self._goal_of[restarting] = self._picks[at : self._pick_at]
+        # A step acts at tick steps + 1 and observes at steps + 2 (a restart observes at tick 1).
+        ticks = self._state[:, 2] + 2 - restarting
+        timeline.extend(int(ticks.max()))
+        if timeline.moving:
+            self._goal[:] = timeline.goals_at(ticks, self._goal_of)
+        arrays = list(step_arrays)
+        arrays[10:13] = (timeline.cells, timeline.walls, timeline.vers)
+        k.step_envs_started(*arrays)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
