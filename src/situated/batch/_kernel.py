@@ -370,6 +370,8 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
     hd = int(h) if 0.0 <= h < 360.0 and int(h) == h else -1
     whole = td >= 0 and hd >= 0
     ist[i, STOP_TICK] = 0
+    vcell = -1  # the last versioned cell the robot was in, and its version then
+    vlast = 0
     for t in range(t0 + 1, t_end + 1):
         kinds = 0
         # (1) The body senses: the whisker, at the current pose, in the cell cell_range finds.
@@ -383,11 +385,15 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
         hi = cells[c, 2]
         if lo < 0:  # a cell that scripted edits within this call rewrite: its rows as at tick t
             v = -1 - lo
+            if c == vcell:  # ticks only go forward: on from the version of the tick before
+                v = vlast
             while vers[v + 1, 0] <= t:
                 v += 1
             lo = vers[v, 1]
             near = vers[v, 2]
             hi = vers[v, 3]
+            vcell = c
+            vlast = v
         whisker = False
         if hi > lo:
             whisker, weak = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
