@@ -1,6 +1,6 @@
 """Robot-ticks per second of the batched engine: N robots in the default world, and 2 against 10,000 walls.
 
-Run: ``python benchmarks/bench_batch.py [--repeats 5]``.
+Run: ``python benchmarks/bench_batch.py [--repeats 5] [--events-only]``.
 
 * The kernel is compiled (or loaded from numba's cache) and every batch is
   built before its clock starts: the figures are stepping only.
@@ -142,18 +142,28 @@ def main() -> None:
     """Print the figures."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--events-only", action="store_true", help="only the figures with events")
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.2f}")
     default_batch(4).run(10)  # compile or load the kernels outside the timings
     default_batch(4, events=True).run(110)
-    for n in (1, 64, 4096, 65536):
-        repeats = args.repeats if n < 65536 else max(1, args.repeats // 2)
-        r, c = median_rate(lambda n=n: default_batch(n), repeats)
-        print(f"default world (2 walls), N = {n:>6,}: {r:>13,.0f} robot-ticks/s ({c:,.0f} per CPU-s)")
     floor = office_floor(ROOMS, ROOMS, door=14.0)
+    if not args.events_only:
+        without_events(floor, args.repeats)
+    with_events("default world", lambda *, events: default_batch(4096, events=events), args.repeats)
+    with_events("office floor", lambda *, events: office_batch(floor, 4096, events=events), args.repeats)
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
+
+
+def without_events(floor: World, repeats: int) -> None:
+    """Print the rates in the default world at each N, and against the office floor's 10,000 walls."""
+    for n in (1, 64, 4096, 65536):
+        reps = repeats if n < 65536 else max(1, repeats // 2)
+        r, c = median_rate(lambda n=n: default_batch(n), reps)
+        print(f"default world (2 walls), N = {n:>6,}: {r:>13,.0f} robot-ticks/s ({c:,.0f} per CPU-s)")
     two: list[tuple[float, float]] = []
     many: list[tuple[float, float]] = []
-    for _ in range(args.repeats):
+    for _ in range(repeats):
         two.append(rate(default_batch(4096)))
         many.append(rate(office_batch(floor, 4096)))
     ratio = statistics.median(m[0] / t[0] for m, t in zip(many, two, strict=True))
@@ -163,9 +173,6 @@ def main() -> None:
     label = f"{len(floor.walls):,} walls (office floor), N = 4,096:"
     print(f"{label} {rm:>11,.0f} robot-ticks/s ({cm:,.0f} per CPU-s)")
     print(f"10,000 walls / 2 walls: {ratio:.2f} (per CPU-s: {cpu_ratio:.2f})")
-    with_events("default world", lambda *, events: default_batch(4096, events=events), args.repeats)
-    with_events("office floor", lambda *, events: office_batch(floor, 4096, events=events), args.repeats)
-    print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":
