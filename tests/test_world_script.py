@@ -16,7 +16,6 @@ from situated.cli import main
 from situated.delivery import delivery_robot, plan_finished
 from situated.delivery.rules import rule_robot
 from situated.delivery.scenario import Scenario, load_scenario, parse_scenario
-from situated.errors import SituatedError
 from situated.geometry import Point
 from situated.gym import DeliveryEnv, DeliveryParallelEnv, DeliveryVectorEnv
 from situated.gym._env import ACTIONS
@@ -149,6 +148,30 @@ def test_many_robots_in_one_scripted_batch_match_one_each(data):
         )
 
 
+@_slow
+@given(data=scripted_world_files(), call=st.sampled_from([1, 7, 60]))
+def test_one_call_through_the_edits_equals_calls_split_at_them(data, call):
+    """One call through scripted wall edits ends as a run in short calls does, events and all."""
+    from situated.batch import _kernel as k
+    from situated.world import Pose
+
+    starts = [(0, 0, 90), (40, 10, 0), (90, 30, 200), (10, 60, 300), (-30, -20, 45)]
+    batches = []
+    for _ in range(2):
+        sc = parse_scenario(data, "drawn")
+        specs = [RobotSpec(sc.plan, start=Pose(*s), max_ticks=TICKS) for s in starts]
+        batches.append(Batch(sc.world, specs, sc.script))
+    whole, split = batches
+    one = list(whole.run(TICKS))
+    parts = []
+    while split.tick < TICKS and split.active.any():
+        parts.extend(split.run(min(call, TICKS - split.tick)))
+    stop = max(int(split.end_tick.max()), 1) if not split.active.any() else TICKS
+    assert [e for e in one if e.tick <= stop] == [e for e in parts if e.tick <= stop]
+    assert np.array_equal(whole._fst, split._fst)
+    assert np.array_equal(whole._ist[:, : k.STOP_TICK], split._ist[:, : k.STOP_TICK])
+
+
 def test_batch_reports_scripted_edits_on_their_ticks():
     """Each tick with scripted events is a WORLD_EDITED event of the batch, at that tick."""
     data = {
@@ -186,17 +209,59 @@ def test_grid_patches_survive_rebuilds():
     assert got[1:] == [(x, y) for x, y, _ in poses[1:]]
 
 
-def test_vector_env_refuses_events_in_one_line(tmp_path):
-    """The native vector env says in one line that it does not play events, and what to use instead."""
-    path = tmp_path / "w.yaml"
-    path.write_text(
-        yaml.safe_dump(
-            {"locations": {"a": [5, 5]}, "events": [{"at": 3, "move_location": {"name": "a", "to": [1, 1]}}]}
-        )
-    )
-    with pytest.raises(SituatedError, match="SyncVectorEnv") as err:
-        DeliveryVectorEnv(2, str(path))
-    assert "\n" not in str(err.value)
+@_slow
+@given(
+    data=scripted_world_files(),
+    seed=st.integers(0, 2**16),
+    max_steps=st.integers(3, 80),
+    n=st.integers(1, 4),
+)
+def test_vector_env_matches_single_envs(data, seed, max_steps, n):
+    """Each native vector sub-env, reset at its own ticks, steps as a single env in its own scripted world."""
+    from situated.gym._env import observe
+
+    sc = parse_scenario(data, "drawn")
+    vec = DeliveryVectorEnv(n, sc.world, script=sc.script, body=sc.body, max_steps=max_steps)
+    names = vec._timeline.names if vec._timeline is not None else tuple(sorted(sc.world.locations))
+    singles = []
+    for _ in range(n):
+        own = parse_scenario(data, "drawn")
+        singles.append(DeliveryEnv(own.world, script=own.script, body=own.body, max_steps=max_steps))
+
+    def restart(i):
+        env = singles[i]
+        env.reset(seed=0)
+        if vec._timeline is not None:
+            env._goal_name = names[int(vec._goal_of[i])]
+        else:  # no events: the goal the vector env drew, by its position
+            at = tuple(vec._goal[i].tolist())
+            places = env.world.locations
+            env._goal_name = next(m for m in names if (places[m].x, places[m].y) == at)
+        env.goal = env.world.locations[env._goal_name]
+        p = env.body.sense()
+        env._dist = math.hypot(env.goal.x - p.x, env.goal.y - p.y)
+        return observe(p, env.goal)
+
+    obs, _ = vec.reset(seed=seed)
+    assert all(np.array_equal(obs[i, :4], restart(i)[:4]) for i in range(n))
+    rng = np.random.default_rng(seed)
+    ended = np.zeros(n, dtype=bool)
+    for _ in range(TICKS):
+        actions = rng.integers(0, 3, n)
+        obs, reward, terminated, truncated, _ = vec.step(actions)
+        for i in range(n):
+            if ended[i]:
+                first = restart(i)
+                assert np.array_equal(obs[i, :4], first[:4]) and reward[i] == 0
+                assert np.allclose(obs[i, 4:], first[4:], rtol=1e-6, atol=1e-5)
+                continue
+            o, r, term, trunc, _ = singles[i].step(np.int64(actions[i]))
+            # The pose exactly; the goal's bearing and distance, and the reward, to within the rounding
+            # of the C library's hypot and atan2 (numba's) against CPython's own.
+            assert np.array_equal(obs[i, :4], o[:4])
+            assert np.allclose(obs[i, 4:], o[4:], rtol=1e-6, atol=1e-5) and abs(reward[i] - r) < 1e-9
+            assert (bool(terminated[i]), bool(terminated[i] or truncated[i])) == (term, term or trunc)
+        ended = terminated | truncated
 
 
 def test_shipped_scenarios_run_as_documented():
@@ -393,7 +458,7 @@ def test_patched_wall_index_equals_a_fresh_one(data, ticks):
     )
     cells, walls = batch._cells, batch._walls
     for c in range(nx * ny + 1):
-        lo, near, hi = cells[c]
+        lo, near, hi = cells[c, :3]
         flo, fnear, fhi = fresh[c]
         assert sorted(map(tuple, walls[lo:near, :4].tolist())) == sorted(
             map(tuple, rows[flo:fnear, :4].tolist())

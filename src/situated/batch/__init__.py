@@ -27,9 +27,8 @@ if TYPE_CHECKING:
     from ._engine import Outcome as Outcome
     from ._engine import RobotSpec as RobotSpec
     from ._engine import TieKind as TieKind
-    from .envs import EnvWorld as EnvWorld
 
-__all__ = ["COMMANDS", "Batch", "EnvWorld", "Event", "EventKind", "Events", "Outcome", "RobotSpec", "TieKind"]
+__all__ = ["COMMANDS", "Batch", "Event", "EventKind", "Events", "Outcome", "RobotSpec", "TieKind"]
 
 
 def __getattr__(name: str) -> object:
@@ -37,9 +36,9 @@ def __getattr__(name: str) -> object:
     if name not in __all__:
         raise AttributeError(name)
     try:
-        from . import _engine, envs
+        from . import _engine
     except ModuleNotFoundError as err:  # pragma: no cover - depends on the installation
         from situated.errors import SituatedError
 
         raise SituatedError(f"situated.batch needs {err.name}: pip install 'situated[fast]'") from None
-    return getattr(envs if name == "EnvWorld" else _engine, name)
+    return getattr(_engine, name)

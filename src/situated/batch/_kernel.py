@@ -327,6 +327,7 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     table: np.ndarray,
     ev: np.ndarray,
     ev_count: np.ndarray,
@@ -384,6 +385,8 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
     hd = int(h) if 0.0 <= h < 360.0 and int(h) == h else -1
     whole = td >= 0 and hd >= 0
     ist[i, STOP_TICK] = 0
+    vcell = -1  # the last versioned cell the robot was in, and its version then
+    vlast = 0
     for t in range(t0 + 1, t_end + 1):
         kinds = 0
         # (1) The body senses: the whisker, at the current pose, in the cell cell_range finds.
@@ -395,6 +398,17 @@ def _run_one(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - the hot loop o
         lo = cells[c, 0]
         near = cells[c, 1]
         hi = cells[c, 2]
+        if lo < 0:  # a cell that scripted edits within this call rewrite: its rows as at tick t
+            v = -1 - lo
+            if c == vcell:  # ticks only go forward: on from the version of the tick before
+                v = vlast
+            while vers[v + 1, 0] <= t:
+                v += 1
+            lo = vers[v, 1]
+            near = vers[v, 2]
+            hi = vers[v, 3]
+            vcell = c
+            vlast = v
         whisker = False
         if hi > lo:
             whisker, weak = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
@@ -579,6 +593,7 @@ def run_robots(  # noqa: PLR0913, PLR0917 - plain arrays in
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     table: np.ndarray,
     ev: np.ndarray,
     ev_count: np.ndarray,
@@ -593,6 +608,14 @@ def run_robots(  # noqa: PLR0913, PLR0917 - plain arrays in
     receives every command. Robots are stepped in ``order`` (any permutation:
     they do not see each other); robots near each other in it share the walls
     in the cache.
+
+    ``cells`` rows are (first wall row, end of the near rows, end of the
+    rows), except that a cell whose first row is ``-1 - v`` (negative) is one
+    that world edits due within the call rewrite: at tick ``t`` it has the
+    rows of the last of ``vers[v], vers[v + 1], ...`` (rows: first tick,
+    first row, end of the near rows, end of the rows) whose first tick is at
+    most ``t``; a row whose first tick is beyond every tick ends the list.
+    The edits leave their old rows in ``walls``, so one call runs through them.
     """
     for q in numba.prange(order.shape[0]):
         i = order[q]
@@ -612,6 +635,7 @@ def run_robots(  # noqa: PLR0913, PLR0917 - plain arrays in
                 gi,
                 cells,
                 walls,
+                vers,
                 table,
                 ev,
                 ev_count,
@@ -798,6 +822,14 @@ def build_grid(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     return cells, rows, int(examined)
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _version(vers: np.ndarray, v: int, t: int) -> tuple[int, int, int]:
+    """A versioned cell's rows at tick ``t``, from its first version ``vers[v]`` (see :func:`run_robots`)."""
+    while vers[v + 1, 0] <= t:
+        v += 1
+    return vers[v, 1], vers[v, 2], vers[v, 3]
+
+
 # Inlined into both loops, and inlining in turn the wall index lookup and the wall tests (as the robot
 # loop does): calls passed the arrays field by field, with reference counts, and cost four fifths of a step.
 @numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -815,6 +847,7 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     obs: np.ndarray,
     reward: np.ndarray,
     terminated: np.ndarray,
@@ -858,6 +891,8 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
             c = goff + int(fi) * gny + int(fj)
         lo = cells[c, 0]
         near = cells[c, 1]
+        if lo < 0:  # a scripted world's cell with versions (see run_robots): its rows at this tick
+            lo, near, _ = _version(vers, -1 - lo, state[i, 2] + 1)
         hit = False
         if near > lo:
             hit, _ = _hits_inline(x, y, nx, ny, speed, walls, lo, near)
@@ -878,10 +913,12 @@ def _env_step(  # noqa: C901, PLR0912, PLR0913, PLR0915, PLR0917 - one sub-envir
         c = goff + int(fi) * gny + int(fj)
     lo = cells[c, 0]
     hi = cells[c, 2]
+    steps = state[i, 2] if fresh else state[i, 2] + 1
+    if lo < 0:
+        lo, _, hi = _version(vers, -1 - lo, steps + 1)
     on = False
     if hi > lo:
         on, _ = _hits_inline(x, y, x + wvx, y + wvy, wlen, walls, lo, hi)
-    steps = state[i, 2] if fresh else state[i, 2] + 1
     state[i, 0] = crashed
     state[i, 1] = on
     state[i, 2] = steps
@@ -969,6 +1006,7 @@ def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     obs: np.ndarray,
     reward: np.ndarray,
     terminated: np.ndarray,
@@ -985,7 +1023,9 @@ def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
     steps taken; ``cfg`` is speed, turn, whisker angle, whisker length,
     arrival distance, step limit, and the rewards per tick, per unit gained,
     for arriving and for crashing; ``table`` is :func:`vector_table` for
-    them; ``gf``, ``gi``, ``cells`` and ``walls`` are the wall index. A
+    them; ``gf``, ``gi``, ``cells``, ``walls`` and ``vers`` are the wall index
+    (a scripted world's cells have versions, as in :func:`run_robots`, by the
+    sub-environment's tick: its steps taken plus one). A
     sub-environment with ``restart`` set is first reset as
     :func:`start_envs` does (``goals``, ``start``, ``picks``, ``at``; the
     return value is the first pick not taken): it stands still, and gets its
@@ -1011,6 +1051,7 @@ def step_envs(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
             gi,
             cells,
             walls,
+            vers,
             obs,
             reward,
             terminated,
@@ -1033,6 +1074,7 @@ def step_envs_parallel(  # noqa: PLR0913, PLR0917 - plain arrays in, plain array
     gi: np.ndarray,
     cells: np.ndarray,
     walls: np.ndarray,
+    vers: np.ndarray,
     obs: np.ndarray,
     reward: np.ndarray,
     terminated: np.ndarray,
@@ -1054,6 +1096,51 @@ def step_envs_parallel(  # noqa: PLR0913, PLR0917 - plain arrays in, plain array
             gi,
             cells,
             walls,
+            vers,
+            obs,
+            reward,
+            terminated,
+            truncated,
+        )
+
+
+@_jit_uncounted
+def step_envs_started(  # noqa: PLR0913, PLR0917 - plain arrays in, plain arrays out
+    actions: np.ndarray,
+    restart: np.ndarray,
+    pose: np.ndarray,
+    state: np.ndarray,
+    goal: np.ndarray,
+    dist: np.ndarray,
+    cfg: np.ndarray,
+    table: np.ndarray,
+    gf: np.ndarray,
+    gi: np.ndarray,
+    cells: np.ndarray,
+    walls: np.ndarray,
+    vers: np.ndarray,
+    obs: np.ndarray,
+    reward: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+) -> None:
+    """:func:`step_envs` without its :func:`start_envs` part, on one thread (restarts done by the caller)."""
+    for i in range(pose.shape[0]):
+        _env_step(
+            i,
+            actions,
+            restart,
+            pose,
+            state,
+            goal,
+            dist,
+            cfg,
+            table,
+            gf,
+            gi,
+            cells,
+            walls,
+            vers,
             obs,
             reward,
             terminated,
@@ -1073,7 +1160,7 @@ def _same_wall(rows: np.ndarray, r: int, segs: np.ndarray, k: int) -> bool:
 
 
 @_jit
-def patch_grid(  # noqa: C901, PLR0913, PLR0917 - plain arrays in, plain arrays out
+def patch_grid(  # noqa: C901, PLR0912, PLR0913, PLR0917 - plain arrays in, plain arrays out
     cells: np.ndarray,
     rows: np.ndarray,
     used: int,
@@ -1087,14 +1174,15 @@ def patch_grid(  # noqa: C901, PLR0913, PLR0917 - plain arrays in, plain arrays 
     nx: int,
     ny: int,
     goff: int,
-) -> tuple[int, int]:
+) -> tuple[int, int, np.ndarray, np.ndarray]:
     """Take walls ``old`` out of a world's cells and put ``new`` in, rewriting only the cells they touch.
 
     ``cells[goff:goff + nx * ny + 1]`` are the world's (see :func:`build_grid`);
     each touched cell's rows are written afresh after row ``used`` of ``rows``,
-    and its old rows are left as garbage. Returns the new end of the used rows
-    and how many rows became garbage, or (-1, 0), changing nothing, when
-    ``rows`` has too little room.
+    and its old rows are left as garbage. Returns the new end of the used rows,
+    how many rows became garbage, the touched cells (world-local indices) and
+    their (first row, end of near rows, end of rows) before; or (-1, 0, ...),
+    changing nothing, when ``rows`` has too little room.
     """
     n = nx * ny + 1
     none = np.empty((0, N_WALL))
@@ -1119,8 +1207,12 @@ def patch_grid(  # noqa: C901, PLR0913, PLR0917 - plain arrays in, plain arrays 
                     keep[starts[m] + r - lo] = False
                     break
         total += int(keep[starts[m] : starts[m + 1]].sum()) + added[cs[m], 0] + added[cs[m], 1]
+    before = np.empty((len(cs), 3), dtype=np.int64)
+    for m in range(len(cs)):
+        for j in range(3):
+            before[m, j] = cells[goff + cs[m], j]
     if used + total > rows.shape[0]:
-        return -1, 0
+        return -1, 0, cs, before
     fill = np.zeros((n, 2), dtype=np.int64)
     garbage = 0
     for m in range(len(cs)):
@@ -1146,4 +1238,4 @@ def patch_grid(  # noqa: C901, PLR0913, PLR0917 - plain arrays in, plain arrays 
         cells[c, 2] = used
     if new.shape[0]:
         _grid_pass(new, reach, near, cell, ox, oy, ny, nx, fill, rows)
-    return used, garbage
+    return used, garbage, cs, before
