@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from situated import Boundary, SituatedError, Trace
@@ -237,8 +237,19 @@ def arrow_or_error(columns: dict[str, list[Any]]) -> Any:
         return None
 
 
+# A column of floats whose later chunk holds only a boolean: Arrow makes the whole column doubles.
+BOOL_AFTER_FLOAT = (
+    [
+        Boundary("body", "top", Trace([None, None]), Trace([None, None])),
+        Boundary("top", "runner", Trace([Box(x=[None, 0.0], tag="t"), Box(x=[None, False], tag="t")]), None),
+    ],
+    2,
+)
+
+
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(two_levels(), st.integers(1, 500))
+@example(BOOL_AFTER_FLOAT, 1)
 def test_a_streamed_parquet_file_equals_the_whole_table(tmp_path_factory, levels, size):
     """Written a chunk at a time, the Parquet file holds the table Arrow makes of the whole run, types too."""
     boundaries, last = levels

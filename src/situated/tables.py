@@ -275,12 +275,27 @@ def write_table(path: Path, columns: dict[str, list[Scalar]]) -> None:
     atomic_write(path, lambda tmp: _write_csv(tmp, columns))
 
 
-def _arrow_column(pa: Any, column: Column) -> Any:
+def _arrow_array(pa: Any, cells: Sequence[Any], like: Any) -> Any:
+    """``cells`` as Arrow, as inferring the whole column would make them.
+
+    Inference takes a column's first value's type: after floats, whole numbers
+    and booleans become floats (``[0.0, False]`` is a column of doubles), so a
+    chunk of a column already of doubles is converted to doubles when it can be.
+    """
+    if like is not None and like == pa.float64():
+        try:
+            return pa.array(cells, type=like)
+        except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError):
+            pass
+    return pa.array(cells)
+
+
+def _arrow_column(pa: Any, column: Column, like: Any = None) -> Any:
     """A column as an Arrow array, a cell per value; a gathered one is converted an object at a time."""
     cells = column[2]
     if isinstance(cells, Gathered):
-        return cells.runs.take(pa, pa.array(cells.cells))
-    return pa.array(cells)
+        return cells.runs.take(pa, _arrow_array(pa, cells.cells, like))
+    return _arrow_array(pa, cells, like)
 
 
 class TableWriter:
@@ -376,20 +391,24 @@ class TableWriter:
     def _record_parquet(self, ticks: range, traces: list[_TraceRows]) -> None:
         pa = self._pa
         rows = len(ticks)
+        schema = self._schema
+
+        def like(name: str) -> Any:
+            return schema.field(name).type if schema is not None and name in schema.names else None
+
         try:
             if self._shared_names():
                 columns = _table_columns_of(traces, ticks)
-                arrays = {name: pa.array(cells) for name, cells in columns.items()}
+                arrays = {name: _arrow_array(pa, cells, like(name)) for name, cells in columns.items()}
             else:
                 arrays = {"tick": pa.array(ticks, pa.int64())}
                 for trace in traces:
                     for name, column in trace.columns.items():
-                        arrays[name] = trace.take(pa, _arrow_column(pa, column))
+                        arrays[name] = trace.take(pa, _arrow_column(pa, column, like(name)))
         except (pa.ArrowInvalid, pa.ArrowTypeError, OverflowError) as err:
             raise SituatedError(f"{self.path}: a trace column does not fit one Parquet type: {err}") from None
         names = self.columns
         table = pa.Table.from_arrays([arrays.get(n, pa.nulls(rows)) for n in names], names=names)
-        schema = self._schema
         if schema is not None and table.schema.names == schema.names:
             # What inferring the type of the whole column would give: an empty chunk takes the
             # column's type, and whole numbers join a column of floats as floats.
