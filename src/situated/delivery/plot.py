@@ -576,9 +576,14 @@ def plot_path(
         run = RunPath.from_percepts(run, crashed=crashed)
     if not path.parent.is_dir():
         raise SituatedError(f"{path}: folder {str(path.parent)!r} does not exist")
+    from matplotlib import rc_context
+
     fig = path_figure(world, run, title=title)
     # Light compression: the default (level 6) takes longer than drawing, for a file 1.5x smaller.
-    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1}))
+    # Glyphs unhinted (a text is a pixel or two narrower): hinting them is a third of the cost of
+    # the text, the plot's largest part.
+    with rc_context({"text.hinting": "no_hinting"}):
+        atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1}))
 
 
 def drawn_vertices(fig: Figure) -> int:
