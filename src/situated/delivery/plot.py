@@ -581,8 +581,10 @@ def plot_path(
     fig = path_figure(world, run, title=title)
     # Light compression: the default (level 6) takes longer than drawing, for a file 1.5x smaller.
     # Glyphs unhinted (a text is a pixel or two narrower): hinting them is a third of the cost of
-    # the text, the plot's largest part.
-    with rc_context({"text.hinting": "no_hinting"}):
+    # the text, the plot's largest part. A long path is rasterized 1,000 vertices at a time: a
+    # fifth faster for a path whose laps overlap (Agg sorts fewer cells at once); at the joins of
+    # the chunks a few pixels differ by a shade.
+    with rc_context({"text.hinting": "no_hinting", "agg.path.chunksize": 1000}):
         atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", pil_kwargs={"compress_level": 1}))
 
 
