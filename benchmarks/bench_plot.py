@@ -9,7 +9,10 @@ of the path's points were drawn after thinning.
 
 For scale, the plot as it was drawn before (every tick's segment in a
 LineCollection, no labels: ``reference_plot`` below) is measured in the same
-repeats, taking turns, and the ratio of the two is printed. The first plot of
+repeats, taking turns, and the ratio of the two is printed; so is the same
+picture written with matplotlib's default rendering settings (hinted glyphs,
+the path rasterized in one piece: ``default_rendering`` below), which
+``plot_path`` changes. The first plot of
 each, which imports matplotlib and loads its fonts, is not counted.
 
 Usage: python benchmarks/bench_plot.py [--repeats 7] [--loops 250]
@@ -61,6 +64,12 @@ def reference_plot(world: World, percepts: Sequence[BodyPercept], path: Path) ->
     fig.savefig(path, format="png")
 
 
+def default_rendering(world: World, run: RunPath, path: Path) -> None:
+    """``plot_path`` without its rendering settings: the same figure, saved as matplotlib would."""
+    fig = path_figure(world, run)
+    fig.savefig(path, format="png", pil_kwargs={"compress_level": 1})
+
+
 def timed(job: object) -> tuple[float, float]:
     """Wall and CPU seconds of ``job()``."""
     c0, t0 = time.process_time(), time.perf_counter()
@@ -100,17 +109,20 @@ def main() -> None:
     cpus: list[float] = []
     figures: list[float] = []
     before: list[float] = []
+    defaults: list[float] = []
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "path.png"
         for repeat in range(args.repeats + 1):
             wall, cpu = timed(lambda: plot_path(sc.world, run_path(), out))
             figure, _ = timed(lambda: path_figure(sc.world, run_path()))
             _, reference = timed(lambda: reference_plot(sc.world, percepts, out))
+            _, default = timed(lambda: default_rendering(sc.world, run_path(), out))
             if repeat:  # the first of each imports matplotlib and loads its fonts
                 walls.append(wall)
                 cpus.append(cpu)
                 figures.append(figure)
                 before.append(reference)
+                defaults.append(default)
     drawn = drawn_vertices(path_figure(sc.world, run_path()))
     print(
         f"default plan x {args.loops}: {runner.tick:,} ticks (simulated in {simulated:.2f} s),"
@@ -122,6 +134,9 @@ def main() -> None:
     print(f"  reference plot, CPU  {statistics.median(before):6.3f} s (the plot as it was before)")
     ratio = statistics.median(c / b for c, b in zip(cpus, before, strict=True))
     print(f"  plot / reference     {ratio:6.2f}x CPU (median of the repeats' ratios)")
+    print(f"  default rendering    {statistics.median(defaults):6.3f} s CPU (matplotlib's settings)")
+    ratio = statistics.median(c / d for c, d in zip(cpus, defaults, strict=True))
+    print(f"  plot / default       {ratio:6.2f}x CPU (median of the repeats' ratios)")
     print(f"  points drawn: {drawn:,} for {len(percepts):,} ticks ({drawn / max(1, len(percepts)):.1%})")
 
 
