@@ -14,7 +14,6 @@ from typing import Any
 from situated.delivery import (
     DeliveryBody,
     MiddleConfig,
-    MiddleLayer,
     PlanEditing,
     PlanLayer,
     PlanView,
@@ -41,14 +40,22 @@ def scenario_of(robot: Layer[Any, Any, Any, Any, Any]) -> Scenario:
         raise SituatedError(
             f"the widget draws a delivery robot's body (a DeliveryBody), not {type(body).__name__}"
         )
-    middle = next((level for level in _levels(robot) if isinstance(level, MiddleLayer)), None)
+    # The arrive-within circle and the panels read the middle layer's numbers, wherever they sit.
+    middle = next(
+        (
+            c
+            for c in (getattr(level, "config", None) for level in _levels(robot))
+            if isinstance(c, MiddleConfig)
+        ),
+        None,
+    )
     robot.reset()  # its state is made at reset (the session's runner resets it again: the same state)
     plan = _plan_layer(robot).plan_view().entries
     return Scenario(
         body.world,
         tuple(plan),
         body.config,
-        middle.config if middle is not None else MiddleConfig(),
+        middle if middle is not None else MiddleConfig(),
         f"{type(robot).__name__} {IN_PYTHON}",
     )
 
