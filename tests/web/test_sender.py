@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import gc
 import json
+import weakref
 from typing import Any
 
 import pytest
@@ -106,3 +109,76 @@ def test_a_frame_held_back_for_the_rate_still_goes_out_when_nothing_else_happens
         sender.cancel()
 
     asyncio.run(watch())
+
+
+class Cycle:
+    """An object in a reference cycle: only the cyclic collector frees it."""
+
+    def __init__(self) -> None:
+        self.me = self
+
+
+def test_at_full_speed_the_collector_is_spared_the_traces_and_sees_everything_again_after():
+    """Full speed freezes what survives each slice; pausing thaws it, and cycles are still freed."""
+    s = endless(None)
+
+    async def play_then_pause() -> tuple[int, int, bool]:
+        loop = asyncio.create_task(s.run())
+        s.play()
+        s.wake()
+        await until(lambda: s.runner.tick > 2000 and gc.get_freeze_count() > 0)
+        frozen_while_playing = gc.get_freeze_count()
+        ticks = s.runner.tick
+        # A cycle that becomes garbage while frozen is not lost: it is freed once full speed ends.
+        garbage = Cycle()
+        gone = weakref.ref(garbage)
+        await until(lambda: gc.get_freeze_count() > frozen_while_playing)
+        del garbage
+        s.pause()
+        s.wake()
+        await until(lambda: gc.get_freeze_count() == 0)
+        gc.collect()
+        loop.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await loop
+        return ticks, frozen_while_playing, gone() is None
+
+    ticks, frozen, freed = asyncio.run(play_then_pause())
+    assert ticks > 2000
+    assert frozen > 0
+    assert freed
+
+
+def test_at_a_set_speed_nothing_is_frozen():
+    """Only full speed spares the collector; at a set speed the loop leaves it alone."""
+    s = endless(10_000.0)
+
+    async def play() -> int:
+        loop = asyncio.create_task(s.run())
+        s.play()
+        s.wake()
+        await until(lambda: s.runner.tick > 200)
+        frozen = gc.get_freeze_count()
+        loop.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await loop
+        return frozen
+
+    assert asyncio.run(play()) == 0
+
+
+def test_a_cancelled_loop_leaves_nothing_frozen():
+    """The server stopping mid full speed gives the collector everything back."""
+    s = endless(None)
+
+    async def play() -> int:
+        loop = asyncio.create_task(s.run())
+        s.play()
+        s.wake()
+        await until(lambda: gc.get_freeze_count() > 0)
+        loop.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await loop
+        return gc.get_freeze_count()
+
+    assert asyncio.run(play()) == 0

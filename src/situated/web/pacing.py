@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -26,6 +27,25 @@ MAX_BATCH_TICKS = 20_000
 FIRST_GUESS_TPS = 5000.0
 
 
+def _spare_the_collector() -> bool:
+    """Collect the young generations, then freeze what survived (the traces' new ticks); whether it did.
+
+    At full speed a tick keeps a new object (its percept, a NamedTuple, which
+    the collector tracks for life), and Python's full collections, due each
+    time a quarter more objects survive, walk every tick the traces keep:
+    slices of 25 ms stretched to 60-120 ms and a quarter of the ticks were
+    lost (docs/notebook.md, Speed). Frozen objects are never walked; they are still freed
+    by their reference counts, as a trace's old ticks are. Young garbage cycles
+    are collected first, so only a cycle among objects already frozen waits
+    for :func:`gc.unfreeze`, which the loop calls when full speed ends.
+    """
+    if not gc.isenabled():
+        return False
+    gc.collect(1)
+    gc.freeze()
+    return True
+
+
 class Pacer:
     """The speed, the rate ticks run at, and the loop that runs them when they are due."""
 
@@ -38,6 +58,7 @@ class Pacer:
         self._tps = 0.0  # ticks per second measured over the last second
         self._tps_mark = (time.perf_counter(), 0)
         self._rate = FIRST_GUESS_TPS  # ticks per second at full speed, measured as it runs
+        self._frozen = False  # whether the collector was spared since full speed began
 
     def ticks_per_second(self) -> float:
         """Ticks run per second, measured over about the last second."""
@@ -81,18 +102,39 @@ class Pacer:
         ``advance(k)`` runs up to ``k`` ticks, ``full_speed_slice()`` a slice
         of them, and ``notify()`` marks every page's next frame as due.
         """
+        try:
+            await self._loop(playing, advance, full_speed_slice, notify)
+        finally:
+            self._thaw()
+
+    def _thaw(self) -> None:
+        """Full speed ended: the collector walks everything again (see :func:`_spare_the_collector`)."""
+        if self._frozen:
+            gc.unfreeze()
+            self._frozen = False
+
+    async def _loop(
+        self,
+        playing: Callable[[], bool],
+        advance: Callable[[int], int],
+        full_speed_slice: Callable[[], None],
+        notify: Callable[[], None],
+    ) -> None:
         loop = asyncio.get_running_loop()
         owed = 0.0
         last = loop.time()
         while True:
+            speed = self.speed
+            if speed is not None or not playing():
+                self._thaw()
             if not playing():
                 self.changed.clear()
                 await self.changed.wait()
                 owed, last = 0.0, loop.time()
                 continue
-            speed = self.speed
             if speed is None:
                 full_speed_slice()
+                self._frozen = _spare_the_collector()
                 notify()
                 await asyncio.sleep(0)
                 last = loop.time()
