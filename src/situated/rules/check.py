@@ -248,44 +248,82 @@ def _has_vars(term: Term) -> bool:
 # does. A predicate is followed with what is known of each argument's time.
 
 _NOW, _BEFORE = "now", "before"
-Reads = dict[str, tuple[str, ...]]  # fluent -> the predicates on the way to it
+#: A predicate called with what is known of its arguments' times.
+_Key = tuple[str, tuple[str | None, ...]]
+#: How a fluent is reached from a call: not through a predicate (None), or through the call of
+#: ``functor`` to the key whose reads hold the rest of the way.
+_Via = tuple[str, _Key] | None
+#: What a clause body reads at "now", in its order: a fluent read directly, or a predicate called.
+_Read = tuple[str, _Key | None]
 
 
 class _Times:
-    """Which fluents each predicate reads at "now", given what its arguments' times are."""
+    """Which fluents each predicate reads at "now", given what its arguments' times are.
+
+    The predicates are a graph (a call is an edge), worked out without
+    recursion: first every call reachable from the assignments, then what
+    each reads, passed back to its callers until nothing changes. Each fluent
+    a predicate reads remembers the call it came through, so a path is put
+    together only for a cycle reported.
+    """
 
     def __init__(self, program: Program) -> None:
         self.groups: dict[str, list[Clause]] = {}
         for c in program.clauses:
             self.groups.setdefault(c.indicator, []).append(c)
-        # What each predicate was found to read, given its arguments' times; worked out again
-        # on each pass (``fresh``) until nothing changes, since a recursive call reads
-        # what the last pass found.
-        self.memo: dict[tuple[str, tuple[str | None, ...]], Reads] = {}
-        self.fresh: set[tuple[str, tuple[str | None, ...]]] = set()
-        self.changed = False
+        self.reads: dict[_Key, dict[str, _Via]] = {}
 
-    def pred(self, indicator: str, times: tuple[str | None, ...]) -> Reads:
-        key = (indicator, times)
-        if key in self.fresh:
-            return self.memo.get(key, {})
-        self.fresh.add(key)
-        self.memo.setdefault(key, {})
-        out: Reads = {}
-        for c in self.groups.get(indicator, []):
-            env: dict[str, str] = {}
-            for a, t in zip(c.head.args if isinstance(c.head, Compound) else (), times, strict=True):
-                if isinstance(a, Var) and t is not None:
-                    env.setdefault(a.name, t)
-            for fluent, path in self.clause(c.body, env).items():
-                out.setdefault(fluent, path)
-        if out.keys() != self.memo[key].keys():
-            self.changed = True
-        self.memo[key] = out
-        return out
+    def solve(self, roots: Iterable[_Key]) -> None:
+        """Work out :attr:`reads` for ``roots`` and every predicate they call."""
+        callers = self._discover(roots)
+        work = [k for k, r in self.reads.items() if r]
+        while work:  # each fluent a predicate reads, passed to its callers
+            key = work.pop()
+            found = self.reads[key]
+            for functor, caller in callers.get(key, ()):
+                theirs = self.reads[caller]
+                fresh = [fluent for fluent in found if fluent not in theirs]
+                for fluent in fresh:
+                    theirs[fluent] = (functor, key)
+                if fresh:
+                    work.append(caller)
 
-    def clause(self, goal: Goal, env: dict[str, str]) -> Reads:
-        out: Reads = {}
+    def _discover(self, roots: Iterable[_Key]) -> dict[_Key, list[tuple[str, _Key]]]:
+        """Every call reachable from ``roots``, with the fluents each reads directly; who calls each."""
+        callers: dict[_Key, list[tuple[str, _Key]]] = {}
+        todo = list(roots)
+        while todo:
+            key = todo.pop()
+            if key in self.reads:
+                continue
+            own: dict[str, _Via] = {}
+            self.reads[key] = own
+            indicator, times = key
+            for c in self.groups.get(indicator, []):
+                env: dict[str, str] = {}
+                for arg, t in zip(c.head.args if isinstance(c.head, Compound) else (), times, strict=True):
+                    if isinstance(arg, Var) and t is not None:
+                        env.setdefault(arg.name, t)
+                for name, callee in self.body(c.body, env):
+                    if callee is None:
+                        own.setdefault(name, None)
+                    else:
+                        callers.setdefault(callee, []).append((name, key))
+                        todo.append(callee)
+        return callers
+
+    def path(self, via: _Via, fluent: str) -> tuple[str, ...]:
+        """The predicates on the way to ``fluent`` from a read that came ``via`` a call."""
+        out: list[str] = []
+        while via is not None:
+            functor, key = via
+            out.append(functor)
+            via = self.reads[key][fluent]
+        return tuple(out)
+
+    def body(self, goal: Goal, env: dict[str, str]) -> list[_Read]:
+        """What ``goal`` reads at "now" (``env``: the times known of its variables), in its order."""
+        out: list[_Read] = []
         stack: list[tuple[Goal, dict[str, str]]] = [(goal, env)]
         while stack:
             g, e = stack.pop()
@@ -294,11 +332,13 @@ class _Times:
             elif isinstance(g, Disj | Not):
                 stack.extend((sub, dict(e)) for sub in (g.goals if isinstance(g, Disj) else (g.goal,)))
             elif isinstance(g.term, Compound):
-                for fluent, path in self.call(g.term, e).items():
-                    out.setdefault(fluent, path)
+                read = self.call(g.term, e)
+                if read is not None:
+                    out.append(read)
         return out
 
-    def call(self, term: Compound, env: dict[str, str]) -> Reads:  # noqa: C901 - one case per kind of goal
+    def call(self, term: Compound, env: dict[str, str]) -> _Read | None:  # noqa: C901 - one case per kind of goal
+        """What one call reads at "now", if anything; a time it binds goes into ``env``."""
         ind, args = f"{term.functor}/{len(term.args)}", term.args
 
         def time(t: Term) -> str | None:
@@ -326,66 +366,140 @@ class _Times:
                 env.setdefault(args[2].name, _BEFORE)
         elif ind in {"val/3", "assign/3"}:
             if time(args[-1]) == _NOW and not _has_vars(args[0]):
-                return {str(args[0]): ()}
+                return (str(args[0]), None)
         elif ind in self.groups:
             times = tuple(time(a) for a in args)
             if _NOW in times:
-                name = term.functor
-                return {f: (name, *path) for f, path in self.pred(ind, times).items()}
-        return {}
+                return (term.functor, (ind, times))
+        return None
+
+
+_Edges = dict[str, list[tuple[str, _Via, Clause]]]
+
+
+def _fluent_edges(program: Program, times: _Times) -> _Edges:
+    """For each assigned fluent, the fluents its clauses read at the same tick."""
+    bodies: list[tuple[str, Clause, list[_Read]]] = []
+    for c in program.clauses:
+        head = c.head
+        if c.indicator != "assign/3" or not isinstance(head, Compound) or _has_vars(head.args[0]):
+            continue
+        reads = times.body(c.body, {head.args[2].name: _NOW}) if isinstance(head.args[2], Var) else []
+        bodies.append((str(head.args[0]), c, reads))
+    times.solve(callee for _, _, reads in bodies for _, callee in reads if callee is not None)
+    edges: _Edges = {}
+    for fluent, c, reads in bodies:
+        found: dict[str, _Via] = {}
+        for name, callee in reads:
+            if callee is None:
+                found.setdefault(name, None)
+            else:
+                for target in times.reads[callee]:
+                    found.setdefault(target, (name, callee))
+        edges.setdefault(fluent, []).extend((target, via, c) for target, via in found.items())
+    return edges
 
 
 def _fluent_cycles(program: Program) -> list[Diagnostic]:
     """A cycle of fluents that need each other's assignments at the same tick, reported once."""
-    edges: dict[str, list[tuple[str, tuple[str, ...], Clause]]] = {}
     times = _Times(program)
-    for _ in range(len(times.groups) + 2):  # until what predicates read is worked out
-        times.changed = False
-        times.fresh = set()
-        edges = {}
-        for c in program.clauses:
-            head = c.head
-            if c.indicator != "assign/3" or not isinstance(head, Compound) or _has_vars(head.args[0]):
-                continue
-            fluent = str(head.args[0])
-            found = edges.setdefault(fluent, [])
-            if isinstance(head.args[2], Var):
-                reads = times.clause(c.body, {head.args[2].name: _NOW})
-                found.extend((g, path, c) for g, path in reads.items())
-        if not times.changed:
-            break
+    edges = _fluent_edges(program, times)
     out = []
-    reported: set[frozenset[str]] = set()
-    for start in edges:
-        cycle = _cycle_from(start, edges)
-        if cycle is None or frozenset(f for f, _, _ in cycle) in reported:
+    reported: set[int] = set()
+    component = _components(edges)
+    for start in edges:  # in the program's order, so the first clause of a cycle is the one named
+        group = component[start]
+        if group in reported:
             continue
-        reported.add(frozenset(f for f, _, _ in cycle))
+        cycle = _cycle_from(start, edges, component)
+        if cycle is None:
+            continue
+        reported.add(group)  # one cycle a component: the others show once it is broken
         chain = []
-        for f, path, _ in cycle:
+        for f, via, target, _ in cycle:
             chain.append(f)
-            chain.extend(path)
+            chain.extend(times.path(via, target))
         chain.append(start)
-        clause = cycle[0][2]
+        clause = cycle[0][3]
         message = f"{start} at T depends on itself at T ({' -> '.join(chain)}); read it with was/4"
         out.append(_at(clause, "error", message, "cycle"))
     return out
 
 
+def _components(edges: _Edges) -> dict[str, int]:
+    """Each fluent's strongly connected component, numbered (Tarjan's algorithm, with a stack of its own).
+
+    Linear in the edges: a cycle can only join fluents of one component, so
+    each is searched once (a search from every fluent took minutes on a
+    chain of a few thousand).
+    """
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on_stack: set[str] = set()
+    stack: list[str] = []
+    component: dict[str, int] = {}
+    for root in edges:
+        if root in index:
+            continue
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        work = [(root, iter(edges.get(root, ())))]
+        while work:
+            fluent, todo = work[-1]
+            step = next(todo, None)
+            if step is not None:
+                target = step[0]
+                if target not in index:
+                    index[target] = low[target] = len(index)
+                    stack.append(target)
+                    on_stack.add(target)
+                    work.append((target, iter(edges.get(target, ()))))
+                elif target in on_stack:
+                    low[fluent] = min(low[fluent], index[target])
+                continue
+            work.pop()
+            if work:
+                parent = work[-1][0]
+                low[parent] = min(low[parent], low[fluent])
+            if low[fluent] == index[fluent]:  # fluent is its component's root: the stack above it is the rest
+                _pop_component(fluent, index[fluent], stack, on_stack, component)
+    return component
+
+
+def _pop_component(root: str, number: int, stack: list[str], on_stack: set[str], out: dict[str, int]) -> None:
+    """Number ``root``'s component: the fluents on the stack down to ``root``."""
+    while True:
+        member = stack.pop()
+        on_stack.discard(member)
+        out[member] = number
+        if member == root:
+            return
+
+
 def _cycle_from(
-    start: str, edges: dict[str, list[tuple[str, tuple[str, ...], Clause]]]
-) -> list[tuple[str, tuple[str, ...], Clause]] | None:
-    """The edges of a cycle of fluents through ``start`` (each: fluent, path to the next, clause), if any."""
-    # Depth first, with an explicit stack of (fluent, the edges taken to reach it).
-    stack: list[tuple[str, list[tuple[str, tuple[str, ...], Clause]]]] = [(start, [])]
-    seen: set[str] = set()
-    while stack:
-        fluent, taken = stack.pop()
-        for target, path, clause in edges.get(fluent, []):
-            step = [*taken, (fluent, path, clause)]
-            if target == start:
-                return step
-            if target not in seen:
-                seen.add(target)
-                stack.append((target, step))
+    start: str, edges: _Edges, component: dict[str, int]
+) -> list[tuple[str, _Via, str, Clause]] | None:
+    """A shortest cycle through ``start``, each edge as: fluent, how it reads the next, the next, clause."""
+    # Breadth first inside start's component, each fluent reached remembering the edge it came by.
+    group = component[start]
+    came: dict[str, tuple[str, _Via, str, Clause]] = {}
+    frontier = [start]
+    while frontier:
+        ahead = []
+        for fluent in frontier:
+            for target, via, clause in edges.get(fluent, []):
+                if component.get(target) != group:
+                    continue
+                if target == start:
+                    step = [(fluent, via, target, clause)]
+                    back = fluent
+                    while back != start:
+                        step.append(came[back])
+                        back = came[back][0]
+                    return step[::-1]
+                if target not in came:
+                    came[target] = (fluent, via, target, clause)
+                    ahead.append(target)
+        frontier = ahead
     return None
