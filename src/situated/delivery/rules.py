@@ -72,6 +72,15 @@ def _goal(name: str, *args: Term) -> Call:
     return Call(Compound(name, args))
 
 
+# The queries, built once: a layer's engines (one a reset) then find their code at once.
+_STEER_GOAL = _goal("steer", _D, _T)
+_ARRIVED_GOAL = _goal("arrived", _T)
+_GAVE_UP_GOAL = _goal("gave_up", _T)
+_GOAL_POS_GOAL = _goal("val", Atom("goal_pos"), make_tuple((Var("X"), Var("Y"))), _T)
+_REACHED_GOAL = _goal("reached", _L, _T)
+_GIVEN_UP_GOAL = _goal("given_up", _L, _T)
+_DONE_GOAL = _goal("done", _T)
+
 _PROGRESS = {
     (a, g, c): Progress(a, g, c) for a in (False, True) for g in (False, True) for c in (False, True)
 }
@@ -134,12 +143,10 @@ def startup_plan(program: Program) -> tuple[str, ...] | None:
 class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
     def __init__(self, engine: Engine) -> None:
         super().__init__(engine)
-        self.steer = engine.compile_query(_goal("steer", _D, _T)).first_fn("T")
-        self.arrived = engine.compile_query(_goal("arrived", _T)).holds_fn("T")
+        self.steer = engine.compile_query(_STEER_GOAL).first_fn("T")
+        self.arrived = engine.compile_query(_ARRIVED_GOAL).holds_fn("T")
         self.gave_up = (
-            engine.compile_query(_goal("gave_up", _T)).holds_fn("T")
-            if _defines(engine, "gave_up/1")
-            else None
+            engine.compile_query(_GAVE_UP_GOAL).holds_fn("T") if _defines(engine, "gave_up/1") else None
         )
         self.whisker = engine.fact_adder("whisker_sensor", 2)
         self.position = engine.fact_adder("robot_pos", 2)
@@ -181,14 +188,11 @@ class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
 class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
     def __init__(self, engine: Engine) -> None:
         super().__init__(engine)
-        xy = make_tuple((Var("X"), Var("Y")))
-        self.goal = engine.compile_query(_goal("val", Atom("goal_pos"), xy, _T)).first_fn("T")
-        self.reached = _first(engine, _goal("reached", _L, _T), "reached/2")
-        self.given_up = _first(engine, _goal("given_up", _L, _T), "given_up/2")
-        self.done = (
-            engine.compile_query(_goal("done", _T)).holds_fn("T") if _defines(engine, "done/1") else None
-        )
-        self.takes_gave_up = "gave_up/1" in _inputs(engine)
+        self.goal = engine.compile_query(_GOAL_POS_GOAL).first_fn("T")
+        self.reached = _first(engine, _REACHED_GOAL, "reached/2")
+        self.given_up = _first(engine, _GIVEN_UP_GOAL, "given_up/2")
+        self.done = engine.compile_query(_DONE_GOAL).holds_fn("T") if _defines(engine, "done/1") else None
+        self.takes_gave_up = "gave_up/1" in engine.compiled.info.inputs
         self._last: tuple[object, object] | None = None
         self._point: Point | None = None
 
@@ -237,11 +241,7 @@ def _first(engine: Engine, goal: Call, indicator: str) -> Callable[[int], tuple[
 
 
 def _defines(engine: Engine, indicator: str) -> bool:
-    return any(c.indicator == indicator for c in engine.program.clauses)
-
-
-def _inputs(engine: Engine) -> set[str]:
-    return {d.indicator for d in engine.program.declared(DeclKind.INPUT) if d.arity is not None}
+    return indicator in engine.compiled.defined
 
 
 class MiddleRules(RuleLayer[BodyPercept, Steer, Progress, "Point | None"]):

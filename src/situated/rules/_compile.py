@@ -108,6 +108,7 @@ _DEEP = 60  # an arithmetic expression nested deeper is evaluated at run time, n
 # intermediate one has at most 2 ** 6 times as many bits.
 _INLINE_PRODUCTS = 6
 _PRODUCTS = frozenset({"*", "^", "**"})
+_GOALS_KEPT = 256  # goals whose text is remembered (by identity), at most
 _UNROLL = 4  # a predicate of at most this many facts of the program is matched at compile time
 
 Val: TypeAlias = tuple[Any, ...]
@@ -379,6 +380,8 @@ class Code:
         # Per list of goals split (see _live): the list, where each variable is met last, its clauses.
         self._last_seen: dict[int, tuple[Any, dict[Any, int], set[Any]]] = {}
         self._queries: dict[Any, tuple[str, tuple[str, ...]]] = {}
+        # Per goal, by identity (kept alive here, at most _GOALS_KEPT): its text and variables.
+        self._goals: dict[int, tuple[Goal, str, tuple[str, ...]]] = {}
 
     # -- names and tables ----------------------------------------------------------
 
@@ -422,6 +425,15 @@ class Code:
             self._units.append(compile(source, "<rules>", "exec"))
         return self._units[start:]
 
+    def describe(self, goal: Goal) -> tuple[str, tuple[str, ...]]:
+        """``str(goal)`` (the key of the goal's functions) and its named variables, once per goal."""
+        hit = self._goals.get(id(goal))
+        if hit is None or hit[0] is not goal:
+            if len(self._goals) >= _GOALS_KEPT:
+                self._goals.clear()
+            hit = self._goals[id(goal)] = (goal, str(goal), tuple(goal_variables(goal)))
+        return hit[1], hit[2]
+
     # -- entry points --------------------------------------------------------------
 
     def query(self, goal: Goal, bound: dict[str, str]) -> tuple[str, tuple[str, ...]]:
@@ -433,7 +445,7 @@ class Code:
         in order (a tuple of them when there are several). Also returned: their names.
         """
         names = goal_variables(goal)
-        key = ("all", str(goal), tuple(sorted(bound.items())))
+        key = ("all", self.describe(goal)[0], tuple(sorted(bound.items())))
         hit = self._queries.get(key)
         if hit is None:
             modes = tuple(bound.get(n, "f") for n in names)
@@ -449,7 +461,7 @@ class Code:
         named variables not starting with ``_``, in order, or ``None``. The
         function sets the step budget, and undoes its bindings, itself.
         """
-        key = ("first" if first else "holds", str(goal), params, kinds)
+        key = ("first" if first else "holds", self.describe(goal)[0], params, kinds)
         hit = self._queries.get(key)
         if hit is not None:
             return hit[0]

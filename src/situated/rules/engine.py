@@ -47,7 +47,6 @@ from situated.rules._compile import (
     ProgramInfo,
     arithmetic_functions,
     calls_of,
-    goal_variables,
 )
 from situated.rules._runtime import (
     CyclicTermError,
@@ -107,6 +106,8 @@ class CompiledProgram:
             raise cls(diagnostics)
         self.diagnostics: tuple[Diagnostic, ...] = tuple(diagnostics)
         self.info = ProgramInfo(program, self.externals)
+        #: The predicates (``name/arity``) some clause of the program defines.
+        self.defined = frozenset(c.indicator for c in program.clauses)
         self.code = Code(self.info)
         self._goals: dict[str, Goal] = {}
 
@@ -166,6 +167,8 @@ class Engine:
         self._info = info = compiled.info
         self._max_steps = max_steps
         self._m = m = _Machine()
+        #: The current tick (the generated code reads it as ``M.tick``).
+        self.tick = 0
         self._trail: list[Ref] = []
         self._done: dict[Any, bool] = {}  # fluents derived at this tick (False: being derived)
         self._derived: dict[Any, list[Any]] = {}  # this tick's derived values, per fluent
@@ -177,8 +180,7 @@ class Engine:
         self._plain: list[Any] = []
         self._external: dict[int, Callable[[], Iterable[Sequence[object]]]] = {}
         ns: dict[str, Any] = {
-            **arithmetic_functions(),
-            **_HELPERS,
+            **_BASE,
             "M": m,
             "MD": max_depth,
             "TR": self._trail,
@@ -228,11 +230,6 @@ class Engine:
 
     # -- ticks and inputs ----------------------------------------------------
 
-    @property
-    def tick(self) -> int:
-        """The current tick."""
-        return self._m.tick
-
     def begin_tick(self, tick: int) -> None:
         """Start tick ``tick`` (later than the current one): the last tick is completed, its inputs go."""
         m, done = self._m, self._done
@@ -248,7 +245,7 @@ class Engine:
             if len(table[0]) != len(static):
                 table[0][:] = static
                 _index(table)
-        m.tick = tick
+        m.tick = self.tick = tick
         done.clear()
         if self._derived:
             self._derived = {}
@@ -684,9 +681,6 @@ class Query:
         """Check ``goal`` against ``engine``'s predicates."""
         self.engine = engine
         self.goal = goal
-        self.text = str(goal)
-        self.variables: tuple[str, ...] = tuple(goal_variables(goal))
-        self._shown_names = tuple(n for n in self.variables if not n.startswith("_"))
         for call in calls_of(goal):
             if isinstance(call.term, Var):
                 continue
@@ -695,6 +689,13 @@ class Query:
                 message = f"undefined predicate {ind} in the query"
                 diag = Diagnostic("error", "<query>", call.line, call.column, message, "undefined-predicate")
                 raise UndefinedPredicateError([diag])
+        self.variables: tuple[str, ...] = engine._code.describe(goal)[1]  # noqa: SLF001
+        self._shown_names = tuple(n for n in self.variables if not n.startswith("_"))
+
+    @property
+    def text(self) -> str:
+        """The goal as source text."""
+        return self.engine._code.describe(self.goal)[0]  # noqa: SLF001
 
     def __repr__(self) -> str:
         """The goal."""
@@ -888,3 +889,4 @@ _HELPERS: dict[str, Any] = {
     "_AE": (_arith.ArithError, ArithmeticError, ValueError),
     "_ABAD": _arith.bad_result,
 }
+_BASE = {**arithmetic_functions(), **_HELPERS}  # what every engine's generated code shares

@@ -76,6 +76,7 @@ class RuleBelief:
     io: RuleIO[Any, Any, Any, Any]
     tick: int = 0
     commanded: int = field(default=0, repr=False)
+    due: int = field(default=FIRST_TICK, repr=False)  # the tick the layer runs next
 
     def describe(self) -> dict[str, str]:
         """The latest value of every fluent, for viewers."""
@@ -124,12 +125,9 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         except RuleError as err:
             raise SituatedError(str(err)) from None
 
-    def _tick_of(self, belief: RuleBelief) -> int:
-        return FIRST_TICK if belief.tick == 0 else belief.tick + self.period
-
     def _enter(self, belief: RuleBelief, percept: PB) -> int:
         """Start this run's tick with the percept from below, once; the tick."""
-        t = FIRST_TICK if belief.tick == 0 else belief.tick + self.period
+        t = belief.due
         if belief.engine.tick < t:
             belief.engine.begin_tick(t)
             belief.io.percept_in(percept, t)
@@ -137,7 +135,7 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
 
     def perceive(self, state: RuleBelief, percept: PB) -> PA:
         """Enter the percept for this tick and query what is sent up."""
-        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
+        t = state.due
         try:
             engine = state.engine
             if engine.tick < t:  # _enter, written out: the runner's hot path
@@ -171,11 +169,12 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         except RuleError as err:
             raise SituatedError(str(err)) from None
         state.tick = t
+        state.due = t + self.period
         return state
 
     def step(self, state: RuleBelief, percept: PB, command: CA) -> tuple[CB, RuleBelief]:
         """Both at once: the command down, then the tick becomes history (the runner's hot path)."""
-        t = FIRST_TICK if state.tick == 0 else state.tick + self.period
+        t = state.due
         try:
             engine, io = state.engine, state.io
             if engine.tick < t:  # _enter, written out: the runner's hot path
@@ -189,4 +188,5 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         except RuleError as err:
             raise SituatedError(str(err)) from None
         state.tick = t
+        state.due = t + self.period
         return out, state
