@@ -10,7 +10,7 @@ names, as they reach the Python middle layer through its config.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -305,10 +305,17 @@ class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
         elif plan is not None:
             program = program + plan_program(world.check_plan(plan))
         locations = world.locations
+        rows: dict[str, tuple[Point, tuple[object, ...]]] = {}
 
-        def at() -> Iterator[tuple[object, ...]]:
+        def at() -> list[tuple[object, ...]]:
+            # The same row for a location that has not moved: the engine then keeps its facts.
+            out = []
             for name, p in locations.items():
-                yield (name, (p.x, p.y))
+                row = rows.get(name)
+                if row is None or row[0] is not p:
+                    row = rows[name] = (p, (name, (p.x, p.y)))
+                out.append(row[1])
+            return out
 
         super().__init__(below, program, externals={"at/2": at}, period=period)
 

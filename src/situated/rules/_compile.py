@@ -380,6 +380,7 @@ class Code:
         # Per list of goals split (see _live): the list, where each variable is met last, its clauses.
         self._last_seen: dict[int, tuple[Any, dict[Any, int], set[Any]]] = {}
         self._queries: dict[Any, tuple[str, tuple[str, ...]]] = {}
+        self._literals: dict[str, float] = {}  # the numbers written in expressions, by their text
         # Per goal, by identity (kept alive here, at most _GOALS_KEPT): its text and variables.
         self._goals: dict[int, tuple[Goal, str, tuple[str, ...]]] = {}
 
@@ -497,7 +498,16 @@ class Code:
             if k in "is"
         ]
         head = [f"if {' or '.join(tests)}: return {name}_any({', '.join(given)})"] if tests else []
-        head += ["M.s = S0 - 1", f"if M.s < 0: raise _long({self.pred_id(p)})"]
+        pid = self.pred_id(p)
+        step = re.fullmatch(r" {8}M\.s -= (\d+)", body[0]) if len(body) > 1 else None
+        then = re.fullmatch(r" {8}if M\.s < 0: raise _long\((\d+)\)", body[1]) if step else None
+        if step and then:
+            # The query's own step and the first goal's, charged together: the same error either way.
+            n = int(step[1])
+            head += [f"M.s = S0 - {1 + n}", f"if M.s < 0: raise _long({pid} if M.s < -{n} else {then[1]})"]
+            body = body[2:]
+        else:
+            head += ["M.s = S0 - 1", f"if M.s < 0: raise _long({pid})"]
         if any(_USES_D.search(line) for line in body):
             head.append("d = 0")
         binds = any(_BINDS.search(line) for line in body)
@@ -529,6 +539,8 @@ class Code:
             return expr
         if kind == "s" and expr.isidentifier():
             return f"({expr} if {expr} != '[]' else [])"
+        if expr.isidentifier():
+            return f"({expr} if type({expr}) is float else _py({expr}))"
         return f"_py({expr})"
 
     def ensurer(self, key: Any) -> str:
@@ -1051,10 +1063,10 @@ class Code:
                 sides.append(self._evaluated(t, inst, env, pre))
                 continue
             e = self._expr(t, inst, env, pre)
-            if isinstance(t, Compound):
+            if isinstance(t, Compound) and e not in self._literals:
                 side = self.local("s")
                 pre.append(f"{side} = {e}")
-                bits = _products(t) > 0 or bool(_CALLS.search(e))
+                bits = not _floating(t) and (_products(t) > 0 or bool(_CALLS.search(e)))
                 big = f" or type({side}) is int and {side}.bit_length() > {_arith.MAX_INT_BITS}"
                 size = big if bits else ""
                 checks.append(f"if {side} - {side}{size}: raise _ABAD({side})")
@@ -1075,6 +1087,22 @@ class Code:
         fn.add(ind + 1, f"raise _aerr({w}, e) from None")
         return out
 
+    def _literal(self, value: float) -> str:
+        """A number written in an expression; :meth:`_expr` folds operations on such literals."""
+        if type(value) is float and not math.isfinite(value):
+            return self.const(value)
+        text = f"({value!r})"
+        self._literals[text] = value
+        return text
+
+    def _folded(self, name: str, parts: list[str]) -> str | None:
+        """``name`` applied to ``parts`` as a literal, when they are literals (variables known here)."""
+        known = [self._literals.get(part) for part in parts]
+        if any(k is None for k in known):
+            return None
+        value = _arith._fold(Compound(name, tuple(known)))  # type: ignore[arg-type]  # noqa: SLF001
+        return None if value is None else self._literal(value)
+
     def _evaluated(self, term: Term, inst: Any, env: Env, pre: list[str]) -> str:
         """An expression nested too deep to write out: built as a term, then evaluated at run time."""
         local = self.local("z")
@@ -1083,26 +1111,30 @@ class Code:
         pre.append(f"{local} = _eval({expr})")
         return local
 
-    def _expr(self, term: Term, inst: Any, env: Env, pre: list[str]) -> str:  # noqa: C901, PLR0911 - one case per kind of node
+    def _expr(self, term: Term, inst: Any, env: Env, pre: list[str]) -> str:  # noqa: C901, PLR0911, PLR0912 - one case per kind of node
         """A Python expression for the value of ``term``; statements it needs first go in ``pre``."""
         value = _arith._fold(term)  # noqa: SLF001 - arithmetic's own constant folding
         if value is not None:
-            return f"({value!r})" if type(value) is int or math.isfinite(value) else self.const(value)
+            return self._literal(value)
         if isinstance(term, Var):
             v = self._resolve(("f", (inst[0], term.name)), env) if term.name != "_" else ("f", None)
             if v[0] == "c" and type(v[1]) in {int, float}:
-                return f"({v[1]!r})"
+                return self._literal(v[1])
             if v[0] == "x" and v[2] in "in":
                 return str(v[1])
             if v[0] == "f":
                 return f"_unbound({term.name!r})"
             expr, _ = self._value_pre(v, env, pre)
             num = self.local("u")
-            pre.append(f"{num} = {expr} if type({expr}) is float else _num({expr}, {term.name!r})")
+            number = f"type({expr}) is float or type({expr}) is int"
+            pre.append(f"{num} = {expr} if {number} else _num({expr}, {term.name!r})")
             return num
         if isinstance(term, Compound) and _arith.is_expression_functor(term):
             name, args = term.functor, term.args
             parts = [self._expr(a, inst, env, pre) for a in args]
+            folded = self._folded(name, parts)
+            if folded is not None:
+                return folded
             if len(args) == 1:
                 return (
                     f"(-{parts[0]})"
@@ -1161,7 +1193,9 @@ class Code:
             fn.add(ind + 1, f"for {value} in _at({h}, {t}):")
         else:
             when, values = self.local("t"), self.local("w")
-            fn.add(ind + 1, f"{when}, {values} = ({h}.lt, {h}.lv) if {h}.lt < {t} else _was({h}, {t})")
+            # The latest assignments, or the ones before them when the latest are at t itself.
+            latest = f"({h}.lt, {h}.lv) if {h}.lt < {t} else ({h}.pt, {h}.pv) if {h}.lt == {t}"
+            fn.add(ind + 1, f"{when}, {values} = {latest} else _was({h}, {t})")
             fn.add(ind + 1, f"for {value} in {values}:")
             pairs.append((args[2], ("x", when, "i")))
         self._unify_all(fn, pairs, env, ind + 2, k)
@@ -1341,6 +1375,21 @@ def _products(term: Term) -> int:
             count += t.functor in _PRODUCTS and len(t.args) == 2
             stack.extend(t.args)
     return count
+
+
+_FLOAT_FUNCTIONS = frozenset({"sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "float"})
+
+
+def _floating(term: Term) -> bool:
+    """Whether arithmetic ``term`` always has a float value (never an integer, however large)."""
+    stack = [term]
+    while stack:
+        t = stack.pop()
+        if isinstance(t, float) or (isinstance(t, Compound) and t.functor in _FLOAT_FUNCTIONS):
+            return True
+        if isinstance(t, Compound) and t.functor in {"+", "-", "*", "/"} and len(t.args) <= 2:
+            stack.extend(t.args)  # a float operand makes the result a float
+    return False
 
 
 def _depth(term: Term) -> int:

@@ -178,6 +178,7 @@ class Engine:
         # Input tables with rows of the program's own, reset every tick, and those emptied every tick.
         self._static: list[tuple[Any, list[tuple[Any, ...]]]] = []
         self._plain: list[Any] = []
+        self._touched = False  # whether facts were added to one of the _static tables at this tick
         self._external: dict[int, Callable[[], Iterable[Sequence[object]]]] = {}
         ns: dict[str, Any] = {
             **_BASE,
@@ -223,7 +224,8 @@ class Engine:
         self._ns = ns
         self._units = 0
         self._ensurers: dict[Any, Any] = {}
-        self._derivers: list[tuple[Any, Any]] | None = None  # every fluent's, in program order
+        # Every fluent's deriving function, in program order.
+        self._derivers = [(k, self._function(code.ensurer(k))) for k in info.assigns]
         self._n_assigned = len(info.assigns)
         self._last_rows: dict[int, list[Any]] = {}
         self.derive()
@@ -232,20 +234,22 @@ class Engine:
 
     def begin_tick(self, tick: int) -> None:
         """Start tick ``tick`` (later than the current one): the last tick is completed, its inputs go."""
-        m, done = self._m, self._done
-        if type(tick) is not int or tick <= m.tick:
-            raise ValueError(f"tick {tick!r} must be an integer after the current tick {m.tick}")
+        done = self._done
+        if type(tick) is not int or tick <= self.tick:
+            raise ValueError(f"tick {tick!r} must be an integer after the current tick {self.tick}")
         if len(done) < self._n_assigned:
             self.derive()
         for rows, index in self._plain:
             if rows:  # in place: the generated code holds the list and the index
                 rows.clear()
                 index.clear()
-        for table, static in self._static:
-            if len(table[0]) != len(static):
-                table[0][:] = static
-                _index(table)
-        m.tick = self.tick = tick
+        if self._touched:  # facts were added to a table with rows of the program's own
+            self._touched = False
+            for table, static in self._static:
+                if len(table[0]) != len(static):
+                    table[0][:] = static
+                    _index(table)
+        self._m.tick = self.tick = tick
         done.clear()
         if self._derived:
             self._derived = {}
@@ -275,6 +279,7 @@ class Engine:
         row = tuple(_input_value(a) for a in args)
         if self._done:
             self._input_changed()
+        self._touched = True
         rows.append(row)
         if row:
             index.setdefault(index_key(row[0]), []).append(row)
@@ -287,6 +292,7 @@ class Engine:
         floats given again (the same position) reuses its term.
         """
         rows, index = self._tables[self._table_of(name, arity)]
+        static = any(rows is table[0] for table, _ in self._static)
         done = self._done
         last: list[Any] = [None, None]  # the last non-scalar given, and its term
 
@@ -304,11 +310,12 @@ class Engine:
             row = tuple(a if type(a) is str or type(a) is int or type(a) is float else term(a) for a in args)
             if done:
                 self._input_changed()
+            self._touched = static or self._touched
             rows.append(row)
             if row:
                 index.setdefault(index_key(row[0]), []).append(row)
 
-        if arity != 2:
+        if arity != 2 or static:
             return add
 
         def add2(a0: Any, a1: Any) -> None:  # the usual input, such as robot_pos(P, T): add, written out
@@ -322,17 +329,13 @@ class Engine:
                 a0 = term(a0)
                 key = index_key(a0)
             t1 = type(a1)
-            if t1 is not str and t1 is not int and t1 is not float:
+            if t1 is not int and t1 is not str and t1 is not float:  # a time, usually
                 a1 = term(a1)
             if done:
                 self._input_changed()
             row = (a0, a1)
             rows.append(row)
-            got = index.get(key)
-            if got is None:
-                index[key] = [row]
-            else:
-                got.append(row)
+            index.setdefault(key, []).append(row)
 
         return add2
 
@@ -346,18 +349,20 @@ class Engine:
             self.assign_input(fluent, None)  # raises: not declared
         key, store, m, done = from_python(fluent), self.fluents, self._m, self._done
         table = store.table()
-        last: list[Any] = [None, None]
+        last: Any = None  # the last tuple of floats given, and its term
+        last_term: Any = None
 
         def assign(value: object) -> None:
+            nonlocal last, last_term
             tv = type(value)
             if tv is float or tv is int or tv is str:
                 v: Any = value
-            elif value is last[0]:
-                v = last[1]
+            elif value is last:
+                v = last_term
             else:
                 v = _input_value(value)
                 if tv is tuple and all(type(x) is float for x in value):  # type: ignore[attr-defined]
-                    last[0], last[1] = value, v
+                    last, last_term = value, v
             if done:
                 self._input_changed()
             h = table.get(key)
@@ -406,8 +411,8 @@ class Engine:
         if last is not None and len(last) == len(got) and all(a is b for a, b in zip(got, last, strict=True)):
             return
         self._fill(t, self._info.preds[self._info.tables[t][0]].arity, got)
-        # Only rows of atoms and numbers cannot change inside; others are read again.
-        kept = all(type(r) is tuple and all(type(a) in {str, int, float} for a in r) for r in got)
+        # Only rows of atoms, numbers and tuples of them cannot change inside; others are read again.
+        kept = all(type(r) is tuple and all(_fixed(a) for a in r) for r in got)
         self._last_rows[t] = got if kept else []
 
     # -- deriving: the seed's assign ------------------------------------------
@@ -433,13 +438,9 @@ class Engine:
         if len(done) >= self._n_assigned:
             return
         self._m.s = self._max_steps
-        derivers = self._derivers
-        if derivers is None:
-            code = self._code
-            derivers = self._derivers = [(k, self._function(code.ensurer(k))) for k in self._info.assigns]
         key = None
         try:
-            for key, derive in derivers:
+            for key, derive in self._derivers:
                 if not done.get(key):
                     derive()
         except RecursionError as e:
@@ -644,6 +645,14 @@ def _index(table: tuple[list[tuple[Any, ...]], dict[Any, list[tuple[Any, ...]]]]
     for row in rows:
         if row:
             index.setdefault(index_key(row[0]), []).append(row)
+
+
+def _fixed(value: object) -> bool:
+    """Whether ``value`` cannot change: an atom, a number, or a tuple of them (a position)."""
+    tv = type(value)
+    if tv is tuple:
+        return all(type(a) in {str, int, float} for a in value)  # type: ignore[attr-defined]
+    return tv in {str, int, float}
 
 
 def _input_value(value: object) -> Any:

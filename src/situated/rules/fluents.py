@@ -30,7 +30,7 @@ class _History:
     """One fluent's assignments: times never decrease; values are ground runtime terms.
 
     ``lt`` and ``lv`` are the latest time and the values assigned then;
-    ``pt`` and ``pv`` the time before that and its values (``pv`` is ``None``
+    ``pt`` and ``pv`` the time before that and its values (``-1`` and ``[]``
     when there is no earlier time).
     """
 
@@ -42,7 +42,7 @@ class _History:
         self.lt = -1
         self.lv: list[Any] = []
         self.pt = -1
-        self.pv: list[Any] | None = None
+        self.pv: list[Any] = []
 
     def append(self, time: int, value: Any) -> None:
         if self.times and time == self.lt:
@@ -63,7 +63,7 @@ class _History:
         group = _group_ending(self.times, len(self.times))
         self.lt, self.lv = (group[0], self.values[group[1] : group[2]]) if group else (-1, [])
         before = _group_ending(self.times, group[1]) if group else None
-        self.pt, self.pv = (before[0], self.values[before[1] : before[2]]) if before else (-1, None)
+        self.pt, self.pv = (before[0], self.values[before[1] : before[2]]) if before else (-1, [])
 
 
 def _group_ending(times: list[int], end: int) -> tuple[int, int, int] | None:
@@ -88,7 +88,7 @@ def was(h: _History, time: int) -> tuple[int, list[Any]]:
     if h.lt < time:
         return h.lt, h.lv
     if h.lt == time:
-        return (h.pt, h.pv) if h.pv is not None else (-1, [])
+        return h.pt, h.pv
     group = _group_ending(h.times, bisect_left(h.times, time))
     return (-1, []) if group is None else (group[0], h.values[group[1] : group[2]])
 
