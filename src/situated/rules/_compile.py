@@ -381,6 +381,9 @@ class Code:
         self._last_seen: dict[int, tuple[Any, dict[Any, int], set[Any]]] = {}
         self._queries: dict[Any, tuple[str, tuple[str, ...]]] = {}
         self._literals: dict[str, float] = {}  # the numbers written in expressions, by their text
+        #: The fluents the code reads, each by the global holding its history (see :meth:`history`).
+        self.histories: list[tuple[str, Any]] = []
+        self._history_names: dict[Any, str] = {}
         # Per goal, by identity (kept alive here, at most _GOALS_KEPT): its text and variables.
         self._goals: dict[int, tuple[Goal, str, tuple[str, ...]]] = {}
 
@@ -585,7 +588,7 @@ class Code:
         self._drain()
         written = fn.lines[start:]
         binds = any(_BINDS.search(line) for line in written)
-        head = [f"s = DN.get({k})", "if s is not None:", "    if s: return", f"    raise _cycle({k})"]
+        head = [f"if {k} in DN:", f"    if DN[{k}]: return", f"    raise _cycle({k})"]
         head += [f"DN[{k}] = False", "a1 = M.tick", "V = []"]
         head += ["d = 0"] if any(_USES_D.search(line) for line in written) else []
         head += ["mk = len(TR)"] if binds else []
@@ -600,6 +603,20 @@ class Code:
             fn.add(0, "if len(TR) > mk: _undo(TR, mk)")
         fn.add(0, f"if V: _store({k}, V)")
         fn.add(0, f"DN[{k}] = True")
+        return name
+
+    def deriver(self) -> str:
+        """The function deriving, in program order, every fluent not yet derived at the current tick."""
+        hit = self._queries.get(("derive",))
+        if hit is not None:
+            return hit[0]
+        name = self.local("D")
+        self._queries["derive",] = (name, ())
+        fn = _Fn(f"def {name}():", [], generator=False)
+        self._pending.append(fn)
+        for key in self.info.assigns:
+            fn.add(0, f"if not DN.get({self.const(key)}): {self.ensurer(key)}()")
+        fn.add(0, "return")
         return name
 
     # -- functions ------------------------------------------------------------------
@@ -1183,22 +1200,28 @@ class Code:
             # val and assign at the current tick (was after it) read this tick's own assignments.
             op = ">" if kind == "w" else ">="
             fn.add(ind, f"if {t} {op} M.tick and not DN.get({key_expr}): {self.ensurer(fluent[1])}()")
-        h, value = self.local("h"), self.local("v")
-        fn.add(ind, f"{h} = H.get({key_expr})")
-        fn.add(ind, f"if {h} is not None:")
+        h, value = self.history(fluent[1]), self.local("v")
         pairs = [(args[1], ("x", value, "g"))]
         if kind == "v":
-            fn.add(ind + 1, f"for {value} in ({h}.lv if {h}.lt <= {t} else _vals({h}, {t})):")
+            fn.add(ind, f"for {value} in ({h}.lv if {h}.lt <= {t} else _vals({h}, {t})):")
         elif kind == "a":
-            fn.add(ind + 1, f"for {value} in _at({h}, {t}):")
+            fn.add(ind, f"for {value} in _at({h}, {t}):")
         else:
             when, values = self.local("t"), self.local("w")
             # The latest assignments, or the ones before them when the latest are at t itself.
             latest = f"({h}.lt, {h}.lv) if {h}.lt < {t} else ({h}.pt, {h}.pv) if {h}.lt == {t}"
-            fn.add(ind + 1, f"{when}, {values} = {latest} else _was({h}, {t})")
-            fn.add(ind + 1, f"for {value} in {values}:")
+            fn.add(ind, f"{when}, {values} = {latest} else _was({h}, {t})")
+            fn.add(ind, f"for {value} in {values}:")
             pairs.append((args[2], ("x", when, "i")))
-        self._unify_all(fn, pairs, env, ind + 2, k)
+        self._unify_all(fn, pairs, env, ind + 1, k)
+
+    def history(self, key: Any) -> str:
+        """The name of the global holding fluent ``key``'s history (empty until it is assigned)."""
+        name = self._history_names.get(key)
+        if name is None:
+            name = self._history_names[key] = f"FH{len(self.histories)}"
+            self.histories.append((name, key))
+        return name
 
     # -- terms ------------------------------------------------------------------------
 
@@ -1432,7 +1455,8 @@ def _eq(a: tuple[str, str], b: tuple[str, str]) -> str:
     if ka == "s" or kb == "s":
         return f"({ea} == {eb})"  # only an atom equals an atom
     if ka == "i" or kb == "i":
-        return f"({ea} == {eb} and type({eb if ka == 'i' else ea}) is int)"
+        both = ka == kb  # two integers: equal values are the same term
+        return f"({ea} == {eb})" if both else f"({ea} == {eb} and type({eb if ka == 'i' else ea}) is int)"
     if not (ea.isidentifier() and eb.isidentifier()):
         return f"_same({ea}, {eb})"  # a literal: never the same object
     return f"({ea} is {eb} or _same({ea}, {eb}))"

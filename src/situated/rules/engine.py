@@ -185,7 +185,6 @@ class Engine:
             "M": m,
             "MD": max_depth,
             "TR": self._trail,
-            "H": self.fluents.table(),
             "DN": self._done,
             "_store": self._store,
             "_cycle": self._cycle,
@@ -222,10 +221,10 @@ class Engine:
             elif filled == "external":
                 self._external[t] = compiled.externals[indicator]  # type: ignore[assignment]
         self._ns = ns
-        self._units = 0
+        # The code's units run in the namespace, and its fluent histories bound in it, so far.
+        self._units = self._histories = 0
         self._ensurers: dict[Any, Any] = {}
-        # Every fluent's deriving function, in program order.
-        self._derivers = [(k, self._function(code.ensurer(k))) for k in info.assigns]
+        self._derive_all = self._function(code.deriver())
         self._n_assigned = len(info.assigns)
         self._last_rows: dict[int, list[Any]] = {}
         self.derive()
@@ -348,7 +347,7 @@ class Engine:
         if fluent not in self.input_fluents:
             self.assign_input(fluent, None)  # raises: not declared
         key, store, m, done = from_python(fluent), self.fluents, self._m, self._done
-        table = store.table()
+        h = store.history(key)  # the same object for good
         last: Any = None  # the last tuple of floats given, and its term
         last_term: Any = None
 
@@ -365,9 +364,8 @@ class Engine:
                     last, last_term = value, v
             if done:
                 self._input_changed()
-            h = table.get(key)
             t = m.tick
-            if h is not None and h.lt < t:  # FluentStore.add, the usual case written out
+            if 0 <= h.lt < t:  # FluentStore.add, the usual case (assigned before, not yet at t) written out
                 h.pt = h.lt
                 h.pv = h.lv
                 h.lt = t
@@ -438,14 +436,13 @@ class Engine:
         if len(done) >= self._n_assigned:
             return
         self._m.s = self._max_steps
-        key = None
         try:
-            for key, derive in self._derivers:
-                if not done.get(key):
-                    derive()
+            self._derive_all()
         except RecursionError as e:
             raise self._recursion_error(e) from None
         except CyclicTermError:
+            # The fluent being derived: the first not done (each one failing undoes its mark).
+            key = next(k for k in self._info.assigns if not done.get(k))
             clause = self._info.assigns[key][0]
             fluent = format_term(to_surface(key))
             message = f"assign({fluent}, _, {self._m.tick}): the value is a cyclic term"
@@ -509,7 +506,11 @@ class Engine:
         """The generated function ``name``, in this engine's namespace."""
         fn = self._ns.get(name)
         if fn is None:
-            for unit in self._code.units(self._units):
+            units, histories = self._code.units(self._units), self._code.histories
+            for global_name, key in histories[self._histories :]:  # each fluent's history, read directly
+                self._ns[global_name] = self.fluents.history(key)
+            self._histories = len(histories)
+            for unit in units:
                 exec(unit, self._ns)  # noqa: S102 - code the compiler generated; no program text in it
                 self._units += 1
             fn = self._ns[name]

@@ -112,11 +112,23 @@ class FluentStore:
     :func:`situated.rules.terms.to_term`) and come back as Python values.
     """
 
-    __slots__ = ("_histories",)
+    __slots__ = ("_histories", "_kept")
 
     def __init__(self) -> None:
         """An empty store: no fluent has been assigned."""
-        self._histories: dict[Any, _History] = {}
+        self._histories: dict[Any, _History] = {}  # the fluents assigned
+        self._kept: dict[Any, _History] = {}  # every history handed out, assigned or not
+
+    def history(self, key: Any) -> _History:
+        """Fluent ``key``'s history, for the generated code to read: the same object for good.
+
+        Until the fluent is assigned (or when its assignments are all undone)
+        it is empty, and ``val``, ``was`` and ``assign`` find nothing in it.
+        """
+        h = self._kept.get(key)
+        if h is None:
+            h = self._kept[key] = self._histories.get(key) or _History()
+        return h
 
     # -- the engine's interface, on runtime terms ----------------------------
 
@@ -127,7 +139,7 @@ class FluentStore:
         """
         h = self._histories.get(key)
         if h is None:
-            h = self._histories[key] = _History()
+            h = self._histories[key] = self._kept.get(key) or _History()
         elif h.lt > time:
             raise ValueError(f"fluent {to_python(key)!r}: time {time} is before {h.lt}")
         elif h.lt == time:
@@ -141,7 +153,7 @@ class FluentStore:
         """Remove the fluent's latest assignment (to undo a tick's derived assignments)."""
         h = self._histories[key]
         h.pop()
-        if not h.times:
+        if not h.times:  # it stays empty in _kept, where the generated code reads it
             del self._histories[key]
 
     def table(self) -> dict[Any, _History]:

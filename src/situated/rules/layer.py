@@ -77,6 +77,7 @@ class RuleBelief:
     tick: int = 0
     commanded: int = field(default=0, repr=False)
     due: int = field(default=FIRST_TICK, repr=False)  # the tick the layer runs next
+    period: int = field(default=1, repr=False)  # the layer's, read here quickly
 
     def describe(self) -> dict[str, str]:
         """The latest value of every fluent, for viewers."""
@@ -121,7 +122,7 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         """A fresh engine: the program's time-0 assignments, nothing else."""
         try:
             engine = Engine(self.compiled)
-            return RuleBelief(engine, self.make_io(engine))
+            return RuleBelief(engine, self.make_io(engine), period=self.period)
         except RuleError as err:
             raise SituatedError(str(err)) from None
 
@@ -169,7 +170,7 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         except RuleError as err:
             raise SituatedError(str(err)) from None
         state.tick = t
-        state.due = t + self.period
+        state.due = t + state.period
         return state
 
     def step(self, state: RuleBelief, percept: PB, command: CA) -> tuple[CB, RuleBelief]:
@@ -188,5 +189,5 @@ class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
         except RuleError as err:
             raise SituatedError(str(err)) from None
         state.tick = t
-        state.due = t + self.period
+        state.due = t + state.period
         return out, state
