@@ -76,7 +76,7 @@ def _goal(name: str, *args: Term) -> Call:
 _STEER_GOAL = _goal("steer", _D, _T)
 _ARRIVED_GOAL = _goal("arrived", _T)
 _GAVE_UP_GOAL = _goal("gave_up", _T)
-_GOAL_POS_GOAL = _goal("val", Atom("goal_pos"), make_tuple((Var("X"), Var("Y"))), _T)
+_GOAL_POS_GOAL = _goal("val", Atom("goal_pos"), make_tuple((Var("X"), Var("Y"))), Var("_T"))  # answers (X, Y)
 _REACHED_GOAL = _goal("reached", _L, _T)
 _GIVEN_UP_GOAL = _goal("given_up", _L, _T)
 _DONE_GOAL = _goal("done", _T)
@@ -188,12 +188,12 @@ class _MiddleIO(RuleIO[BodyPercept, Steer, Progress, "Point | None"]):
 class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
     def __init__(self, engine: Engine) -> None:
         super().__init__(engine)
-        self.goal = engine.compile_query(_GOAL_POS_GOAL).first_fn("T")
+        self.goal = engine.compile_query(_GOAL_POS_GOAL).first_fn("_T")
         self.reached = _first(engine, _REACHED_GOAL, "reached/2")
         self.given_up = _first(engine, _GIVEN_UP_GOAL, "given_up/2")
         self.done = engine.compile_query(_DONE_GOAL).holds_fn("T") if _defines(engine, "done/1") else None
         self.takes_gave_up = "gave_up/1" in engine.compiled.info.inputs
-        self._last: tuple[object, object] | None = None
+        self._last: tuple[object, ...] | None = None
         self._point: Point | None = None
 
     def percept_in(self, percept: Progress, tick: int) -> None:
@@ -224,12 +224,11 @@ class _TopIO(RuleIO[Progress, "Point | None", PlanReport, None]):
         answer = self.goal(tick)
         if answer is None:
             return None
-        xy = (answer[0], answer[1])
-        if xy != self._last:  # the same goal tick after tick: keep one Point
-            x, y = xy
+        if answer != self._last:  # the same goal (X, Y) tick after tick: keep one Point
+            x, y = answer
             if not isinstance(x, int | float) or not isinstance(y, int | float):
-                raise SituatedError(f"top layer rules: goal_pos {xy!r} at tick {tick}: expected numbers")
-            self._last, self._point = xy, Point(float(x), float(y))
+                raise SituatedError(f"top layer rules: goal_pos {answer!r} at tick {tick}: expected numbers")
+            self._last, self._point = answer, Point(float(x), float(y))
         return self._point
 
 

@@ -511,6 +511,8 @@ class Code:
             body = body[2:]
         else:
             head += ["M.s = S0 - 1", f"if M.s < 0: raise _long({pid})"]
+        if not any(_CALLS_SOLVER.search(line) for line in body):
+            head, body = _local_steps(head), _local_steps(body)
         if any(_USES_D.search(line) for line in body):
             head.append("d = 0")
         binds = any(_BINDS.search(line) for line in body)
@@ -1364,6 +1366,27 @@ class Code:
         fn.add(ind, f"if {' and '.join(tests)}:")
         k(fn, env, ind + 1)
         fn.add(ind, f"_undo(TR, {mark})")
+
+
+_CALLS_SOLVER = re.compile(r"\b[pc]\d+\(|\b_fg\(")  # a call to code that takes steps, other than E...()
+_ENSURE = re.compile(r"(: )(E\d+\(\))$")
+_NEGATION = re.compile(r"( *)def n\d+\(\):$")
+
+
+def _local_steps(lines: list[str]) -> list[str]:
+    """A query's lines with its step budget in a local, ``s``, handed to the fluents it derives.
+
+    Only for a query that calls no generated function taking steps but those
+    deriving fluents (``E...()``, which take the budget from ``M.s`` and give it back).
+    """
+    out = []
+    for line in lines:
+        line = re.sub(r"\bM\.s\b", "s", line)  # noqa: PLW2901 - the line rewritten
+        out.append(_ENSURE.sub(r"\1M.s = s; \2; s = M.s", line))
+        negation = _NEGATION.fullmatch(line)
+        if negation:  # a negation's local function charges the query's budget
+            out.append(f"{negation[1]}    nonlocal s")
+    return out
 
 
 def _filled(lines: list[str]) -> list[str]:
