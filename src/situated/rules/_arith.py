@@ -89,6 +89,8 @@ def _too_big(n: int) -> ArithError:
 
 
 def _int_power(a: int, b: int) -> int:
+    if b == 0:
+        return 1  # 0 ^ 0 too, as in SWI-Prolog
     if a in {0, 1}:
         return a
     if a == -1:

@@ -511,7 +511,8 @@ class Code:
             body = body[2:]
         else:
             head += ["M.s = S0 - 1", f"if M.s < 0: raise _long({pid})"]
-        if not any(_CALLS_SOLVER.search(line) for line in body):
+        charges = any("M.s -= " in line for line in body)
+        if charges and not any(_CALLS_SOLVER.search(line) for line in body):
             head, body = _local_steps(head), _local_steps(body)
         if any(_USES_D.search(line) for line in body):
             head.append("d = 0")
@@ -1067,7 +1068,7 @@ class Code:
     def _arith(
         self, fn: _Fn, goal: Call, terms: list[Term], inst: Any, env: Env, ind: int, op: str = ""
     ) -> str:
-        """Evaluate ``terms`` (one, or two compared by ``op``) into a new local; its name.
+        """Evaluate ``terms`` (one, or two compared by ``op``) into a local (or a test); its name.
 
         Each computed value is checked as SWI-Prolog checks it: a float that
         overflowed or is not a number, or an integer product too large, is an
@@ -1077,6 +1078,7 @@ class Code:
         pre: list[str] = []
         sides: list[str] = []
         checks: list[str] = []
+        checked: set[str] = set()
         for t in terms:
             if _depth(t) > _DEEP or _products(t) > _INLINE_PRODUCTS:
                 sides.append(self._evaluated(t, inst, env, pre))
@@ -1089,22 +1091,28 @@ class Code:
                 big = f" or type({side}) is int and {side}.bit_length() > {_arith.MAX_INT_BITS}"
                 size = big if bits else ""
                 checks.append(f"if {side} - {side}{size}: raise _ABAD({side})")
+                checked.add(side)
                 e = side
             sides.append(e)
         out = self.local("x")
         value = f"{sides[0]} {op} {sides[1]}" if op else sides[0]
         pre.extend(checks)
         if not pre and not _CALLS.search(value):
+            if op:  # a comparison that cannot fail: tested where it is written
+                return f"({value})"
             fn.add(ind, f"{out} = {value}")
             return out
         w = self.at(inst[1], goal, goal.indicator)
         fn.add(ind, "try:")
         for line in pre:
             fn.add(ind + 1, line)
-        fn.add(ind + 1, f"{out} = {value}")
+        # A comparison of the numbers computed (and checked) here cannot fail: tested where it is written.
+        computed = value in checked or (bool(op) and not _CALLS.search(value))
+        if not computed:
+            fn.add(ind + 1, f"{out} = {value}")
         fn.add(ind, "except _AE as e:")
         fn.add(ind + 1, f"raise _aerr({w}, e) from None")
-        return out
+        return out if not computed else f"({value})" if op else value
 
     def _literal(self, value: float) -> str:
         """A number written in an expression; :meth:`_expr` folds operations on such literals."""
