@@ -108,6 +108,7 @@ _DEEP = 60  # an arithmetic expression nested deeper is evaluated at run time, n
 # intermediate one has at most 2 ** 6 times as many bits.
 _INLINE_PRODUCTS = 6
 _PRODUCTS = frozenset({"*", "^", "**"})
+_GOALS_KEPT = 256  # goals whose text is remembered (by identity), at most
 _UNROLL = 4  # a predicate of at most this many facts of the program is matched at compile time
 
 Val: TypeAlias = tuple[Any, ...]
@@ -379,6 +380,12 @@ class Code:
         # Per list of goals split (see _live): the list, where each variable is met last, its clauses.
         self._last_seen: dict[int, tuple[Any, dict[Any, int], set[Any]]] = {}
         self._queries: dict[Any, tuple[str, tuple[str, ...]]] = {}
+        self._literals: dict[str, float] = {}  # the numbers written in expressions, by their text
+        #: The fluents the code reads, each by the global holding its history (see :meth:`history`).
+        self.histories: list[tuple[str, Any]] = []
+        self._history_names: dict[Any, str] = {}
+        # Per goal, by identity (kept alive here, at most _GOALS_KEPT): its text and variables.
+        self._goals: dict[int, tuple[Goal, str, tuple[str, ...]]] = {}
 
     # -- names and tables ----------------------------------------------------------
 
@@ -422,6 +429,15 @@ class Code:
             self._units.append(compile(source, "<rules>", "exec"))
         return self._units[start:]
 
+    def describe(self, goal: Goal) -> tuple[str, tuple[str, ...]]:
+        """``str(goal)`` (the key of the goal's functions) and its named variables, once per goal."""
+        hit = self._goals.get(id(goal))
+        if hit is None or hit[0] is not goal:
+            if len(self._goals) >= _GOALS_KEPT:
+                self._goals.clear()
+            hit = self._goals[id(goal)] = (goal, str(goal), tuple(goal_variables(goal)))
+        return hit[1], hit[2]
+
     # -- entry points --------------------------------------------------------------
 
     def query(self, goal: Goal, bound: dict[str, str]) -> tuple[str, tuple[str, ...]]:
@@ -433,7 +449,7 @@ class Code:
         in order (a tuple of them when there are several). Also returned: their names.
         """
         names = goal_variables(goal)
-        key = ("all", str(goal), tuple(sorted(bound.items())))
+        key = ("all", self.describe(goal)[0], tuple(sorted(bound.items())))
         hit = self._queries.get(key)
         if hit is None:
             modes = tuple(bound.get(n, "f") for n in names)
@@ -449,7 +465,7 @@ class Code:
         named variables not starting with ``_``, in order, or ``None``. The
         function sets the step budget, and undoes its bindings, itself.
         """
-        key = ("first" if first else "holds", str(goal), params, kinds)
+        key = ("first" if first else "holds", self.describe(goal)[0], params, kinds)
         hit = self._queries.get(key)
         if hit is not None:
             return hit[0]
@@ -485,7 +501,19 @@ class Code:
             if k in "is"
         ]
         head = [f"if {' or '.join(tests)}: return {name}_any({', '.join(given)})"] if tests else []
-        head += ["M.s = S0 - 1", f"if M.s < 0: raise _long({self.pred_id(p)})"]
+        pid = self.pred_id(p)
+        step = re.fullmatch(r" {8}M\.s -= (\d+)", body[0]) if len(body) > 1 else None
+        then = re.fullmatch(r" {8}if M\.s < 0: raise _long\((\d+)\)", body[1]) if step else None
+        if step and then:
+            # The query's own step and the first goal's, charged together: the same error either way.
+            n = int(step[1])
+            head += [f"M.s = S0 - {1 + n}", f"if M.s < 0: raise _long({pid} if M.s < -{n} else {then[1]})"]
+            body = body[2:]
+        else:
+            head += ["M.s = S0 - 1", f"if M.s < 0: raise _long({pid})"]
+        charges = any("M.s -= " in line for line in body)
+        if charges and not any(_CALLS_SOLVER.search(line) for line in body):
+            head, body = _local_steps(head), _local_steps(body)
         if any(_USES_D.search(line) for line in body):
             head.append("d = 0")
         binds = any(_BINDS.search(line) for line in body)
@@ -517,6 +545,8 @@ class Code:
             return expr
         if kind == "s" and expr.isidentifier():
             return f"({expr} if {expr} != '[]' else [])"
+        if expr.isidentifier():
+            return f"({expr} if type({expr}) is float else _py({expr}))"
         return f"_py({expr})"
 
     def ensurer(self, key: Any) -> str:
@@ -561,7 +591,7 @@ class Code:
         self._drain()
         written = fn.lines[start:]
         binds = any(_BINDS.search(line) for line in written)
-        head = [f"s = DN.get({k})", "if s is not None:", "    if s: return", f"    raise _cycle({k})"]
+        head = [f"if {k} in DN:", f"    if DN[{k}]: return", f"    raise _cycle({k})"]
         head += [f"DN[{k}] = False", "a1 = M.tick", "V = []"]
         head += ["d = 0"] if any(_USES_D.search(line) for line in written) else []
         head += ["mk = len(TR)"] if binds else []
@@ -576,6 +606,20 @@ class Code:
             fn.add(0, "if len(TR) > mk: _undo(TR, mk)")
         fn.add(0, f"if V: _store({k}, V)")
         fn.add(0, f"DN[{k}] = True")
+        return name
+
+    def deriver(self) -> str:
+        """The function deriving, in program order, every fluent not yet derived at the current tick."""
+        hit = self._queries.get(("derive",))
+        if hit is not None:
+            return hit[0]
+        name = self.local("D")
+        self._queries["derive",] = (name, ())
+        fn = _Fn(f"def {name}():", [], generator=False)
+        self._pending.append(fn)
+        for key in self.info.assigns:
+            fn.add(0, f"if not DN.get({self.const(key)}): {self.ensurer(key)}()")
+        fn.add(0, "return")
         return name
 
     # -- functions ------------------------------------------------------------------
@@ -1024,7 +1068,7 @@ class Code:
     def _arith(
         self, fn: _Fn, goal: Call, terms: list[Term], inst: Any, env: Env, ind: int, op: str = ""
     ) -> str:
-        """Evaluate ``terms`` (one, or two compared by ``op``) into a new local; its name.
+        """Evaluate ``terms`` (one, or two compared by ``op``) into a local (or a test); its name.
 
         Each computed value is checked as SWI-Prolog checks it: a float that
         overflowed or is not a number, or an integer product too large, is an
@@ -1034,34 +1078,57 @@ class Code:
         pre: list[str] = []
         sides: list[str] = []
         checks: list[str] = []
+        checked: set[str] = set()
         for t in terms:
             if _depth(t) > _DEEP or _products(t) > _INLINE_PRODUCTS:
                 sides.append(self._evaluated(t, inst, env, pre))
                 continue
             e = self._expr(t, inst, env, pre)
-            if isinstance(t, Compound):
+            if isinstance(t, Compound) and e not in self._literals:
                 side = self.local("s")
                 pre.append(f"{side} = {e}")
-                bits = _products(t) > 0 or bool(_CALLS.search(e))
+                bits = not _floating(t) and (_products(t) > 0 or bool(_CALLS.search(e)))
                 big = f" or type({side}) is int and {side}.bit_length() > {_arith.MAX_INT_BITS}"
                 size = big if bits else ""
                 checks.append(f"if {side} - {side}{size}: raise _ABAD({side})")
+                checked.add(side)
                 e = side
             sides.append(e)
         out = self.local("x")
         value = f"{sides[0]} {op} {sides[1]}" if op else sides[0]
         pre.extend(checks)
         if not pre and not _CALLS.search(value):
+            if op:  # a comparison that cannot fail: tested where it is written
+                return f"({value})"
             fn.add(ind, f"{out} = {value}")
             return out
         w = self.at(inst[1], goal, goal.indicator)
         fn.add(ind, "try:")
         for line in pre:
             fn.add(ind + 1, line)
-        fn.add(ind + 1, f"{out} = {value}")
+        # A comparison of the numbers computed (and checked) here cannot fail: tested where it is written.
+        computed = value in checked or (bool(op) and not _CALLS.search(value))
+        if not computed:
+            fn.add(ind + 1, f"{out} = {value}")
         fn.add(ind, "except _AE as e:")
         fn.add(ind + 1, f"raise _aerr({w}, e) from None")
-        return out
+        return out if not computed else f"({value})" if op else value
+
+    def _literal(self, value: float) -> str:
+        """A number written in an expression; :meth:`_expr` folds operations on such literals."""
+        if type(value) is float and not math.isfinite(value):
+            return self.const(value)
+        text = f"({value!r})"
+        self._literals[text] = value
+        return text
+
+    def _folded(self, name: str, parts: list[str]) -> str | None:
+        """``name`` applied to ``parts`` as a literal, when they are literals (variables known here)."""
+        known = [self._literals.get(part) for part in parts]
+        if any(k is None for k in known):
+            return None
+        value = _arith._fold(Compound(name, tuple(known)))  # type: ignore[arg-type]  # noqa: SLF001
+        return None if value is None else self._literal(value)
 
     def _evaluated(self, term: Term, inst: Any, env: Env, pre: list[str]) -> str:
         """An expression nested too deep to write out: built as a term, then evaluated at run time."""
@@ -1071,26 +1138,30 @@ class Code:
         pre.append(f"{local} = _eval({expr})")
         return local
 
-    def _expr(self, term: Term, inst: Any, env: Env, pre: list[str]) -> str:  # noqa: C901, PLR0911 - one case per kind of node
+    def _expr(self, term: Term, inst: Any, env: Env, pre: list[str]) -> str:  # noqa: C901, PLR0911, PLR0912 - one case per kind of node
         """A Python expression for the value of ``term``; statements it needs first go in ``pre``."""
         value = _arith._fold(term)  # noqa: SLF001 - arithmetic's own constant folding
         if value is not None:
-            return f"({value!r})" if type(value) is int or math.isfinite(value) else self.const(value)
+            return self._literal(value)
         if isinstance(term, Var):
             v = self._resolve(("f", (inst[0], term.name)), env) if term.name != "_" else ("f", None)
             if v[0] == "c" and type(v[1]) in {int, float}:
-                return f"({v[1]!r})"
+                return self._literal(v[1])
             if v[0] == "x" and v[2] in "in":
                 return str(v[1])
             if v[0] == "f":
                 return f"_unbound({term.name!r})"
             expr, _ = self._value_pre(v, env, pre)
             num = self.local("u")
-            pre.append(f"{num} = {expr} if type({expr}) is float else _num({expr}, {term.name!r})")
+            number = f"type({expr}) is float or type({expr}) is int"
+            pre.append(f"{num} = {expr} if {number} else _num({expr}, {term.name!r})")
             return num
         if isinstance(term, Compound) and _arith.is_expression_functor(term):
             name, args = term.functor, term.args
             parts = [self._expr(a, inst, env, pre) for a in args]
+            folded = self._folded(name, parts)
+            if folded is not None:
+                return folded
             if len(args) == 1:
                 return (
                     f"(-{parts[0]})"
@@ -1139,20 +1210,28 @@ class Code:
             # val and assign at the current tick (was after it) read this tick's own assignments.
             op = ">" if kind == "w" else ">="
             fn.add(ind, f"if {t} {op} M.tick and not DN.get({key_expr}): {self.ensurer(fluent[1])}()")
-        h, value = self.local("h"), self.local("v")
-        fn.add(ind, f"{h} = H.get({key_expr})")
-        fn.add(ind, f"if {h} is not None:")
+        h, value = self.history(fluent[1]), self.local("v")
         pairs = [(args[1], ("x", value, "g"))]
         if kind == "v":
-            fn.add(ind + 1, f"for {value} in ({h}.lv if {h}.lt <= {t} else _vals({h}, {t})):")
+            fn.add(ind, f"for {value} in ({h}.lv if {h}.lt <= {t} else _vals({h}, {t})):")
         elif kind == "a":
-            fn.add(ind + 1, f"for {value} in _at({h}, {t}):")
+            fn.add(ind, f"for {value} in _at({h}, {t}):")
         else:
             when, values = self.local("t"), self.local("w")
-            fn.add(ind + 1, f"{when}, {values} = ({h}.lt, {h}.lv) if {h}.lt < {t} else _was({h}, {t})")
-            fn.add(ind + 1, f"for {value} in {values}:")
+            # The latest assignments, or the ones before them when the latest are at t itself.
+            latest = f"({h}.lt, {h}.lv) if {h}.lt < {t} else ({h}.pt, {h}.pv) if {h}.lt == {t}"
+            fn.add(ind, f"{when}, {values} = {latest} else _was({h}, {t})")
+            fn.add(ind, f"for {value} in {values}:")
             pairs.append((args[2], ("x", when, "i")))
-        self._unify_all(fn, pairs, env, ind + 2, k)
+        self._unify_all(fn, pairs, env, ind + 1, k)
+
+    def history(self, key: Any) -> str:
+        """The name of the global holding fluent ``key``'s history (empty until it is assigned)."""
+        name = self._history_names.get(key)
+        if name is None:
+            name = self._history_names[key] = f"FH{len(self.histories)}"
+            self.histories.append((name, key))
+        return name
 
     # -- terms ------------------------------------------------------------------------
 
@@ -1297,6 +1376,27 @@ class Code:
         fn.add(ind, f"_undo(TR, {mark})")
 
 
+_CALLS_SOLVER = re.compile(r"\b[pc]\d+\(|\b_fg\(")  # a call to code that takes steps, other than E...()
+_ENSURE = re.compile(r"(: )(E\d+\(\))$")
+_NEGATION = re.compile(r"( *)def n\d+\(\):$")
+
+
+def _local_steps(lines: list[str]) -> list[str]:
+    """A query's lines with its step budget in a local, ``s``, handed to the fluents it derives.
+
+    Only for a query that calls no generated function taking steps but those
+    deriving fluents (``E...()``, which take the budget from ``M.s`` and give it back).
+    """
+    out = []
+    for line in lines:
+        line = re.sub(r"\bM\.s\b", "s", line)  # noqa: PLW2901 - the line rewritten
+        out.append(_ENSURE.sub(r"\1M.s = s; \2; s = M.s", line))
+        negation = _NEGATION.fullmatch(line)
+        if negation:  # a negation's local function charges the query's budget
+            out.append(f"{negation[1]}    nonlocal s")
+    return out
+
+
 def _filled(lines: list[str]) -> list[str]:
     """``lines`` with ``pass`` in each block that nothing was written in (its goals cannot succeed)."""
     out = []
@@ -1329,6 +1429,21 @@ def _products(term: Term) -> int:
             count += t.functor in _PRODUCTS and len(t.args) == 2
             stack.extend(t.args)
     return count
+
+
+_FLOAT_FUNCTIONS = frozenset({"sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "float"})
+
+
+def _floating(term: Term) -> bool:
+    """Whether arithmetic ``term`` always has a float value (never an integer, however large)."""
+    stack = [term]
+    while stack:
+        t = stack.pop()
+        if isinstance(t, float) or (isinstance(t, Compound) and t.functor in _FLOAT_FUNCTIONS):
+            return True
+        if isinstance(t, Compound) and t.functor in {"+", "-", "*", "/"} and len(t.args) <= 2:
+            stack.extend(t.args)  # a float operand makes the result a float
+    return False
 
 
 def _depth(term: Term) -> int:
@@ -1371,7 +1486,8 @@ def _eq(a: tuple[str, str], b: tuple[str, str]) -> str:
     if ka == "s" or kb == "s":
         return f"({ea} == {eb})"  # only an atom equals an atom
     if ka == "i" or kb == "i":
-        return f"({ea} == {eb} and type({eb if ka == 'i' else ea}) is int)"
+        both = ka == kb  # two integers: equal values are the same term
+        return f"({ea} == {eb})" if both else f"({ea} == {eb} and type({eb if ka == 'i' else ea}) is int)"
     if not (ea.isidentifier() and eb.isidentifier()):
         return f"_same({ea}, {eb})"  # a literal: never the same object
     return f"({ea} is {eb} or _same({ea}, {eb}))"

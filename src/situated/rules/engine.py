@@ -47,7 +47,6 @@ from situated.rules._compile import (
     ProgramInfo,
     arithmetic_functions,
     calls_of,
-    goal_variables,
 )
 from situated.rules._runtime import (
     CyclicTermError,
@@ -107,6 +106,8 @@ class CompiledProgram:
             raise cls(diagnostics)
         self.diagnostics: tuple[Diagnostic, ...] = tuple(diagnostics)
         self.info = ProgramInfo(program, self.externals)
+        #: The predicates (``name/arity``) some clause of the program defines.
+        self.defined = frozenset(c.indicator for c in program.clauses)
         self.code = Code(self.info)
         self._goals: dict[str, Goal] = {}
 
@@ -166,6 +167,8 @@ class Engine:
         self._info = info = compiled.info
         self._max_steps = max_steps
         self._m = m = _Machine()
+        #: The current tick (the generated code reads it as ``M.tick``).
+        self.tick = 0
         self._trail: list[Ref] = []
         self._done: dict[Any, bool] = {}  # fluents derived at this tick (False: being derived)
         self._derived: dict[Any, list[Any]] = {}  # this tick's derived values, per fluent
@@ -175,14 +178,13 @@ class Engine:
         # Input tables with rows of the program's own, reset every tick, and those emptied every tick.
         self._static: list[tuple[Any, list[tuple[Any, ...]]]] = []
         self._plain: list[Any] = []
+        self._touched = False  # whether facts were added to one of the _static tables at this tick
         self._external: dict[int, Callable[[], Iterable[Sequence[object]]]] = {}
         ns: dict[str, Any] = {
-            **arithmetic_functions(),
-            **_HELPERS,
+            **_BASE,
             "M": m,
             "MD": max_depth,
             "TR": self._trail,
-            "H": self.fluents.table(),
             "DN": self._done,
             "_store": self._store,
             "_cycle": self._cycle,
@@ -219,36 +221,34 @@ class Engine:
             elif filled == "external":
                 self._external[t] = compiled.externals[indicator]  # type: ignore[assignment]
         self._ns = ns
-        self._units = 0
+        # The code's units run in the namespace, and its fluent histories bound in it, so far.
+        self._units = self._histories = 0
         self._ensurers: dict[Any, Any] = {}
-        self._derivers: list[tuple[Any, Any]] | None = None  # every fluent's, in program order
+        self._derive_all = self._function(code.deriver())
         self._n_assigned = len(info.assigns)
         self._last_rows: dict[int, list[Any]] = {}
         self.derive()
 
     # -- ticks and inputs ----------------------------------------------------
 
-    @property
-    def tick(self) -> int:
-        """The current tick."""
-        return self._m.tick
-
     def begin_tick(self, tick: int) -> None:
         """Start tick ``tick`` (later than the current one): the last tick is completed, its inputs go."""
-        m, done = self._m, self._done
-        if type(tick) is not int or tick <= m.tick:
-            raise ValueError(f"tick {tick!r} must be an integer after the current tick {m.tick}")
+        done = self._done
+        if type(tick) is not int or tick <= self.tick:
+            raise ValueError(f"tick {tick!r} must be an integer after the current tick {self.tick}")
         if len(done) < self._n_assigned:
             self.derive()
         for rows, index in self._plain:
             if rows:  # in place: the generated code holds the list and the index
                 rows.clear()
                 index.clear()
-        for table, static in self._static:
-            if len(table[0]) != len(static):
-                table[0][:] = static
-                _index(table)
-        m.tick = tick
+        if self._touched:  # facts were added to a table with rows of the program's own
+            self._touched = False
+            for table, static in self._static:
+                if len(table[0]) != len(static):
+                    table[0][:] = static
+                    _index(table)
+        self._m.tick = self.tick = tick
         done.clear()
         if self._derived:
             self._derived = {}
@@ -278,6 +278,7 @@ class Engine:
         row = tuple(_input_value(a) for a in args)
         if self._done:
             self._input_changed()
+        self._touched = True
         rows.append(row)
         if row:
             index.setdefault(index_key(row[0]), []).append(row)
@@ -290,6 +291,7 @@ class Engine:
         floats given again (the same position) reuses its term.
         """
         rows, index = self._tables[self._table_of(name, arity)]
+        static = any(rows is table[0] for table, _ in self._static)
         done = self._done
         last: list[Any] = [None, None]  # the last non-scalar given, and its term
 
@@ -307,11 +309,12 @@ class Engine:
             row = tuple(a if type(a) is str or type(a) is int or type(a) is float else term(a) for a in args)
             if done:
                 self._input_changed()
+            self._touched = static or self._touched
             rows.append(row)
             if row:
                 index.setdefault(index_key(row[0]), []).append(row)
 
-        if arity != 2:
+        if arity != 2 or static:
             return add
 
         def add2(a0: Any, a1: Any) -> None:  # the usual input, such as robot_pos(P, T): add, written out
@@ -325,17 +328,13 @@ class Engine:
                 a0 = term(a0)
                 key = index_key(a0)
             t1 = type(a1)
-            if t1 is not str and t1 is not int and t1 is not float:
+            if t1 is not int and t1 is not str and t1 is not float:  # a time, usually
                 a1 = term(a1)
             if done:
                 self._input_changed()
             row = (a0, a1)
             rows.append(row)
-            got = index.get(key)
-            if got is None:
-                index[key] = [row]
-            else:
-                got.append(row)
+            index.setdefault(key, []).append(row)
 
         return add2
 
@@ -348,24 +347,25 @@ class Engine:
         if fluent not in self.input_fluents:
             self.assign_input(fluent, None)  # raises: not declared
         key, store, m, done = from_python(fluent), self.fluents, self._m, self._done
-        table = store.table()
-        last: list[Any] = [None, None]
+        h = store.history(key)  # the same object for good
+        last: Any = None  # the last tuple of floats given, and its term
+        last_term: Any = None
 
         def assign(value: object) -> None:
+            nonlocal last, last_term
             tv = type(value)
             if tv is float or tv is int or tv is str:
                 v: Any = value
-            elif value is last[0]:
-                v = last[1]
+            elif value is last:
+                v = last_term
             else:
                 v = _input_value(value)
                 if tv is tuple and all(type(x) is float for x in value):  # type: ignore[attr-defined]
-                    last[0], last[1] = value, v
+                    last, last_term = value, v
             if done:
                 self._input_changed()
-            h = table.get(key)
             t = m.tick
-            if h is not None and h.lt < t:  # FluentStore.add, the usual case written out
+            if 0 <= h.lt < t:  # FluentStore.add, the usual case (assigned before, not yet at t) written out
                 h.pt = h.lt
                 h.pv = h.lv
                 h.lt = t
@@ -409,8 +409,8 @@ class Engine:
         if last is not None and len(last) == len(got) and all(a is b for a, b in zip(got, last, strict=True)):
             return
         self._fill(t, self._info.preds[self._info.tables[t][0]].arity, got)
-        # Only rows of atoms and numbers cannot change inside; others are read again.
-        kept = all(type(r) is tuple and all(type(a) in {str, int, float} for a in r) for r in got)
+        # Only rows of atoms, numbers and tuples of them cannot change inside; others are read again.
+        kept = all(type(r) is tuple and all(_fixed(a) for a in r) for r in got)
         self._last_rows[t] = got if kept else []
 
     # -- deriving: the seed's assign ------------------------------------------
@@ -436,18 +436,13 @@ class Engine:
         if len(done) >= self._n_assigned:
             return
         self._m.s = self._max_steps
-        derivers = self._derivers
-        if derivers is None:
-            code = self._code
-            derivers = self._derivers = [(k, self._function(code.ensurer(k))) for k in self._info.assigns]
-        key = None
         try:
-            for key, derive in derivers:
-                if not done.get(key):
-                    derive()
+            self._derive_all()
         except RecursionError as e:
             raise self._recursion_error(e) from None
         except CyclicTermError:
+            # The fluent being derived: the first not done (each one failing undoes its mark).
+            key = next(k for k in self._info.assigns if not done.get(k))
             clause = self._info.assigns[key][0]
             fluent = format_term(to_surface(key))
             message = f"assign({fluent}, _, {self._m.tick}): the value is a cyclic term"
@@ -511,7 +506,11 @@ class Engine:
         """The generated function ``name``, in this engine's namespace."""
         fn = self._ns.get(name)
         if fn is None:
-            for unit in self._code.units(self._units):
+            units, histories = self._code.units(self._units), self._code.histories
+            for global_name, key in histories[self._histories :]:  # each fluent's history, read directly
+                self._ns[global_name] = self.fluents.history(key)
+            self._histories = len(histories)
+            for unit in units:
                 exec(unit, self._ns)  # noqa: S102 - code the compiler generated; no program text in it
                 self._units += 1
             fn = self._ns[name]
@@ -649,6 +648,14 @@ def _index(table: tuple[list[tuple[Any, ...]], dict[Any, list[tuple[Any, ...]]]]
             index.setdefault(index_key(row[0]), []).append(row)
 
 
+def _fixed(value: object) -> bool:
+    """Whether ``value`` cannot change: an atom, a number, or a tuple of them (a position)."""
+    tv = type(value)
+    if tv is tuple:
+        return all(type(a) in {str, int, float} for a in value)  # type: ignore[attr-defined]
+    return tv in {str, int, float}
+
+
 def _input_value(value: object) -> Any:
     """The runtime term of an input value, which must be ground."""
     tv = type(value)
@@ -684,9 +691,6 @@ class Query:
         """Check ``goal`` against ``engine``'s predicates."""
         self.engine = engine
         self.goal = goal
-        self.text = str(goal)
-        self.variables: tuple[str, ...] = tuple(goal_variables(goal))
-        self._shown_names = tuple(n for n in self.variables if not n.startswith("_"))
         for call in calls_of(goal):
             if isinstance(call.term, Var):
                 continue
@@ -695,6 +699,13 @@ class Query:
                 message = f"undefined predicate {ind} in the query"
                 diag = Diagnostic("error", "<query>", call.line, call.column, message, "undefined-predicate")
                 raise UndefinedPredicateError([diag])
+        self.variables: tuple[str, ...] = engine._code.describe(goal)[1]  # noqa: SLF001
+        self._shown_names = tuple(n for n in self.variables if not n.startswith("_"))
+
+    @property
+    def text(self) -> str:
+        """The goal as source text."""
+        return self.engine._code.describe(self.goal)[0]  # noqa: SLF001
 
     def __repr__(self) -> str:
         """The goal."""
@@ -888,3 +899,4 @@ _HELPERS: dict[str, Any] = {
     "_AE": (_arith.ArithError, ArithmeticError, ValueError),
     "_ABAD": _arith.bad_result,
 }
+_BASE = {**arithmetic_functions(), **_HELPERS}  # what every engine's generated code shares

@@ -30,7 +30,7 @@ class _History:
     """One fluent's assignments: times never decrease; values are ground runtime terms.
 
     ``lt`` and ``lv`` are the latest time and the values assigned then;
-    ``pt`` and ``pv`` the time before that and its values (``pv`` is ``None``
+    ``pt`` and ``pv`` the time before that and its values (``-1`` and ``[]``
     when there is no earlier time).
     """
 
@@ -42,7 +42,7 @@ class _History:
         self.lt = -1
         self.lv: list[Any] = []
         self.pt = -1
-        self.pv: list[Any] | None = None
+        self.pv: list[Any] = []
 
     def append(self, time: int, value: Any) -> None:
         if self.times and time == self.lt:
@@ -63,7 +63,7 @@ class _History:
         group = _group_ending(self.times, len(self.times))
         self.lt, self.lv = (group[0], self.values[group[1] : group[2]]) if group else (-1, [])
         before = _group_ending(self.times, group[1]) if group else None
-        self.pt, self.pv = (before[0], self.values[before[1] : before[2]]) if before else (-1, None)
+        self.pt, self.pv = (before[0], self.values[before[1] : before[2]]) if before else (-1, [])
 
 
 def _group_ending(times: list[int], end: int) -> tuple[int, int, int] | None:
@@ -88,7 +88,7 @@ def was(h: _History, time: int) -> tuple[int, list[Any]]:
     if h.lt < time:
         return h.lt, h.lv
     if h.lt == time:
-        return (h.pt, h.pv) if h.pv is not None else (-1, [])
+        return h.pt, h.pv
     group = _group_ending(h.times, bisect_left(h.times, time))
     return (-1, []) if group is None else (group[0], h.values[group[1] : group[2]])
 
@@ -112,11 +112,23 @@ class FluentStore:
     :func:`situated.rules.terms.to_term`) and come back as Python values.
     """
 
-    __slots__ = ("_histories",)
+    __slots__ = ("_histories", "_kept")
 
     def __init__(self) -> None:
         """An empty store: no fluent has been assigned."""
-        self._histories: dict[Any, _History] = {}
+        self._histories: dict[Any, _History] = {}  # the fluents assigned
+        self._kept: dict[Any, _History] = {}  # every history handed out, assigned or not
+
+    def history(self, key: Any) -> _History:
+        """Fluent ``key``'s history, for the generated code to read: the same object for good.
+
+        Until the fluent is assigned (or when its assignments are all undone)
+        it is empty, and ``val``, ``was`` and ``assign`` find nothing in it.
+        """
+        h = self._kept.get(key)
+        if h is None:
+            h = self._kept[key] = self._histories.get(key) or _History()
+        return h
 
     # -- the engine's interface, on runtime terms ----------------------------
 
@@ -127,7 +139,7 @@ class FluentStore:
         """
         h = self._histories.get(key)
         if h is None:
-            h = self._histories[key] = _History()
+            h = self._histories[key] = self._kept.get(key) or _History()
         elif h.lt > time:
             raise ValueError(f"fluent {to_python(key)!r}: time {time} is before {h.lt}")
         elif h.lt == time:
@@ -141,7 +153,7 @@ class FluentStore:
         """Remove the fluent's latest assignment (to undo a tick's derived assignments)."""
         h = self._histories[key]
         h.pop()
-        if not h.times:
+        if not h.times:  # it stays empty in _kept, where the generated code reads it
             del self._histories[key]
 
     def table(self) -> dict[Any, _History]:
