@@ -13,7 +13,7 @@ from enum import Enum
 from itertools import compress, count, islice
 from operator import is_not
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import click
 
@@ -319,11 +319,21 @@ def run(
 
     The run ends when the plan is finished, the robot crashes, or --steps ticks pass.
     """
-    scenario = load_scenario(world)
+    from situated.delivery.bundle import Bundle, is_bundle, open_bundle, run_with_versions
+
+    # A world file, or a scenario folder or zip that the viewer's "Export scenario" wrote.
+    bundle = open_bundle(world) if is_bundle(world) else Bundle(load_scenario(world))
+    scenario = bundle.scenario
     names = _parse_plan(plan, scenario)
     _check_outputs(None if no_plot else plot_path, trace_path, animate_path)
     top: TopLayer | TopRules
-    if controller == "rules" or middle_rules or top_rules:
+    if bundle.rules:
+        if middle_rules or top_rules:
+            raise SituatedError(
+                f"--middle-rules/--top-rules: {world} is a scenario with rule programs of its own"
+            )
+        top = bundle.robot(names, middle_period=middle_period, top_period=top_period * middle_period)
+    elif controller == "rules" or middle_rules or top_rules:
         top = _rule_robot(
             scenario, names, plan is not None, middle_rules, top_rules, middle_period, top_period
         )
@@ -355,6 +365,10 @@ def run(
     def simulate(*more: Recorder) -> tuple[Runner[PlanReport], RunResult[PlanReport]]:
         keep = None if animate_path is not None else 0
         runner = Runner(top, keep=keep, recorders=[*recorders, *more])
+        if bundle.later():  # programs replaced live: each swapped in before its tick, as it was
+            rules_top = cast("TopRules", top)  # a bundle's programs run on the rules robot
+            later = bundle.later()
+            return runner, run_with_versions(runner, rules_top, later, steps, plan_finished, scenario.world)
         return runner, runner.run(steps, plan_finished)
 
     if trace_path is None:

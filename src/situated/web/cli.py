@@ -7,9 +7,11 @@ import ipaddress
 import math
 import re
 import socket
+from pathlib import Path
 
 import click
 
+from situated.delivery.bundle import Bundle, is_bundle, open_bundle
 from situated.delivery.scenario import load_scenario
 from situated.errors import SituatedError
 
@@ -115,6 +117,18 @@ def _listen(host: str, port: int) -> socket.socket:
     show_default=True,
     help="Run the middle and top layers in Python, or from the seed's rules (the plan is then read-only).",
 )
+@click.option(
+    "--middle-rules",
+    multiple=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Rule files for the middle layer, in the page's editor (repeatable); implies --controller rules.",
+)
+@click.option(
+    "--top-rules",
+    multiple=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Rule files for the top layer, in the page's editor (repeatable); implies --controller rules.",
+)
 def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     world: str,
     plan: str | None,
@@ -125,8 +139,12 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     play: bool,
     history: int,
     controller: str,
+    middle_rules: tuple[Path, ...] = (),
+    top_rules: tuple[Path, ...] = (),
 ) -> None:
     """Serve a live viewer and editor for the delivery robot in WORLD (a YAML file, default, trap).
+
+    WORLD may also be a scenario folder or .zip that the page's "Export scenario" wrote.
 
     Open the printed address in a browser; stop with Ctrl-C.
     """
@@ -140,14 +158,22 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
             f"'situated serve' needs {err.name}: pip install 'situated[web]'"
         ) from None
 
-    scenario = load_scenario(world)
+    from situated.web.axioms import live_rules_for
+
+    # A world file, or a scenario folder or zip that the page's "Export scenario" wrote.
+    bundle = open_bundle(world) if is_bundle(world) else Bundle(load_scenario(world))
+    scenario = bundle.scenario
+    live = live_rules_for(bundle, middle_rules, top_rules)
+    if live is not None:
+        controller = "rules"
     names = _plan(plan)
     if names is not None:
         for name in names:
             if name not in scenario.world.locations:
                 known = ", ".join(sorted(scenario.world.locations)) or "none"
                 raise SituatedError(f"--plan: unknown location {name!r} (the world has: {known})")
-    session = Session(scenario, names, controller=ControllerKind(controller), speed=speed, history=history)
+    kind = ControllerKind(controller)
+    session = Session(scenario, names, controller=kind, speed=speed, history=history, rules=live)
     if play:
         session.play()
     sock = _listen(host, port)

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from situated.errors import SituatedError
+from situated.web import axioms
 from situated.web import protocol as msg
 
 if TYPE_CHECKING:
@@ -117,4 +118,6 @@ _HANDLERS: dict[type, Callable[[Session, Any], Reply]] = {
     msg.PlanRemove: _edit_plan,
     msg.PlanMove: _edit_plan,
     msg.Timeline: _timeline,
+    msg.RulesGet: axioms.handle_get,
+    msg.RulesApply: axioms.handle_apply,
 }

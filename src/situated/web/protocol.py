@@ -24,6 +24,7 @@ from pydantic import (
     model_validator,
 )
 
+from situated.delivery.bundle import MAX_PROGRAM_BYTES
 from situated.errors import SituatedError
 from situated.world import World
 
@@ -31,16 +32,22 @@ __all__ = [
     "MAX_COORDINATE",
     "MAX_MESSAGE_BYTES",
     "MAX_PLAN",
+    "MAX_PROGRAM_MESSAGE_BYTES",
     "MAX_STEP_TICKS",
     "MAX_TIMELINE_ROWS",
     "Message",
     "ProtocolError",
+    "RulesApply",
+    "RulesGet",
     "parse_message",
     "ref_of",
 ]
 
 #: Longest message accepted, in bytes of UTF-8.
 MAX_MESSAGE_BYTES = 16 * 1024
+#: Longest ``rules_apply`` message, the only kind allowed past :data:`MAX_MESSAGE_BYTES`: a program of
+#: at most :data:`~situated.delivery.bundle.MAX_PROGRAM_BYTES`, each byte escaped at most once in JSON.
+MAX_PROGRAM_MESSAGE_BYTES = 2 * MAX_PROGRAM_BYTES + 1024
 #: Largest absolute coordinate accepted for walls and locations.
 MAX_COORDINATE = 1e6
 #: Most ticks one "step" message may run (they run before the server answers anyone else).
@@ -231,6 +238,20 @@ class Timeline(_Message):
         return self
 
 
+class RulesGet(_Message):
+    """Ask for the rule layers' programs (with the rules controller)."""
+
+    type: Literal["rules_get"]
+
+
+class RulesApply(_Message):
+    """Check a layer's program as ``situated rules check`` does; with no errors, run it from the next tick."""
+
+    type: Literal["rules_apply"]
+    layer: Literal["middle", "top"]
+    text: Annotated[str, Field(max_length=MAX_PROGRAM_BYTES, strict=True)]
+
+
 Message: TypeAlias = Annotated[
     Play
     | Pause
@@ -246,7 +267,9 @@ Message: TypeAlias = Annotated[
     | PlanInsert
     | PlanRemove
     | PlanMove
-    | Timeline,
+    | Timeline
+    | RulesGet
+    | RulesApply,
     Field(discriminator="type"),
 ]
 
@@ -268,7 +291,7 @@ def _describe(err: ValidationError) -> str:
 
 def ref_of(text: str | bytes) -> int | None:
     """The ``ref`` of a message that failed validation, if one can be read, to echo in the error."""
-    if len(text) > MAX_MESSAGE_BYTES:
+    if len(text) > MAX_PROGRAM_MESSAGE_BYTES:
         return None
     try:
         data = json.loads(text)
@@ -278,17 +301,27 @@ def ref_of(text: str | bytes) -> int | None:
     return ref if isinstance(ref, int) and not isinstance(ref, bool) and 0 <= ref <= 2**31 else None
 
 
+def _too_long(size: int) -> ProtocolError:
+    bound = f"at most {MAX_MESSAGE_BYTES}, or {MAX_PROGRAM_MESSAGE_BYTES} for a rule program (rules_apply)"
+    return ProtocolError(f"message too long: {size} bytes, {bound}")
+
+
 def parse_message(text: str | bytes, world: World, levels: Collection[str]) -> Message:
     """Validate one message from a page against the live ``world`` and the hierarchy's ``levels``.
 
     Raises :class:`ProtocolError` with a one-line reason.
     """
     size = len(text) if isinstance(text, bytes) else len(text.encode("utf-8", "surrogatepass"))
-    if size > MAX_MESSAGE_BYTES:
-        raise ProtocolError(f"message too long: {size} bytes, at most {MAX_MESSAGE_BYTES}")
+    if size > MAX_PROGRAM_MESSAGE_BYTES:
+        raise _too_long(size)
     try:
-        return _ADAPTER.validate_json(text, context=Context(world, levels))
+        message = _ADAPTER.validate_json(text, context=Context(world, levels))
     except ValidationError as err:
+        if size > MAX_MESSAGE_BYTES:
+            raise _too_long(size) from None
         if err.errors()[0]["type"] == "json_invalid":
             raise ProtocolError("malformed JSON") from None
         raise ProtocolError(_describe(err)) from None
+    if size > MAX_MESSAGE_BYTES and not isinstance(message, RulesApply):
+        raise _too_long(size)
+    return message

@@ -32,10 +32,10 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from starlette.websockets import WebSocket, WebSocketDisconnect, WebSocketState
 
 from situated.errors import SituatedError
-from situated.web import export
+from situated.web import axioms, export
 from situated.web.frames import MAX_FPS, MAX_FPS_FULL_SPEED, Watcher
 from situated.web.limits import Allowance
-from situated.web.protocol import MAX_MESSAGE_BYTES
+from situated.web.protocol import MAX_PROGRAM_MESSAGE_BYTES
 from situated.web.session import Session
 
 __all__ = ["LOCAL_HOSTS", "UVICORN_SETTINGS", "create_app", "host_patterns"]
@@ -46,7 +46,8 @@ LOCAL_HOSTS: Final = ("127.0.0.1", "localhost", "::1")
 UVICORN_SETTINGS: Final[dict[str, Any]] = {
     # Messages over the app's own limit but under this one are answered with an error; bigger
     # ones close the connection (1009) before they are read into memory.
-    "ws_max_size": 4 * MAX_MESSAGE_BYTES,
+    # Only a rule program (rules_apply) may be longer than MAX_MESSAGE_BYTES (situated.web.axioms).
+    "ws_max_size": 2 * MAX_PROGRAM_MESSAGE_BYTES,
     # Messages waiting to be read from one page; past that the page's socket is not read, so a
     # page that floods the server fills its own connection, not the server's memory.
     "ws_max_queue": 32,
@@ -218,6 +219,11 @@ class _Handlers:
             return PlainTextResponse(str(err), status_code=409, headers=_HEADERS)
         return _download(body, "image/gif", "run.gif")
 
+    @_one_at_a_time
+    async def scenario(self, _: Request) -> Response:
+        """The world (with its events), the plan and the rule programs, as a zip ``situated run`` opens."""
+        return _download(axioms.scenario_zip(self.session), "application/zip", "scenario.zip")
+
     async def live(self, websocket: WebSocket) -> None:
         """One page's connection: frames go out, edits and controls come in."""
         session = self.session
@@ -263,6 +269,7 @@ def create_app(session: Session, hosts: Iterable[str] = ()) -> Starlette:
         Route("/export/trace.csv", h.trace_file),
         Route("/export/snapshot.png", h.snapshot),
         Route("/export/run.gif", h.animation),
+        Route("/export/scenario.zip", h.scenario),
         WebSocketRoute("/ws", h.live),
     ]
     middleware = [Middleware(_TrustedHosts, allowed_hosts=host_patterns(hosts))]

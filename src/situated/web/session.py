@@ -36,6 +36,7 @@ from situated.runner import Runner, StopReason
 from situated.trace import Trace
 from situated.web import dispatch, frames, pacing, planedit, timelines
 from situated.web import protocol as msg
+from situated.web.axioms import LiveRules
 from situated.web.frames import (
     MAX_FPS,
     MAX_FPS_FULL_SPEED,
@@ -115,6 +116,7 @@ class Session:
         history: int = 200_000,
         limits: Limits | None = None,
         robot: RobotBuilder | None = None,
+        rules: LiveRules | None = None,
     ) -> None:
         """Build the robot for ``scenario`` following ``plan`` (the scenario's own by default).
 
@@ -128,8 +130,15 @@ class Session:
         :func:`~situated.delivery.delivery_robot`, and returns a top layer
         that is a :class:`~situated.delivery.PlanLayer` on a
         :class:`~situated.delivery.DeliveryBody` (``controller`` is then only
-        what the pages are told).
+        what the pages are told). ``rules`` holds the rule layers' programs
+        that the page edits (:mod:`situated.web.axioms`); with the rules
+        controller and no ``robot`` they are the shipped programs.
         """
+        if rules is None and robot is None and controller is ControllerKind.RULES:
+            rules = LiveRules()
+        self.rules = rules
+        if rules is not None:
+            robot = rules.build
         self.scenario = scenario
         self.limits = limits if limits is not None else Limits()
         self.world: World = scenario.world
@@ -230,6 +239,8 @@ class Session:
         """Run up to ``ticks`` ticks now; stop early when the plan is finished or the robot crashed."""
         runner = self.runner
         try:
+            if self.rules is not None and self.rules.pending:  # an exported run's programs, at their ticks
+                ticks = self.rules.before(self, ticks)
             result = runner.run(ticks, plan_finished)
         except SituatedError as err:
             self._stop(Status.FAILED, str(err))
@@ -362,6 +373,7 @@ class Session:
             },
             "speed": self.speed,
             "normal_speed": NORMAL_SPEED,
+            "rules_editor": self.rules is not None,
         }
 
     def world_json(self) -> dict[str, Any]:

@@ -1,0 +1,278 @@
+"""Axioms edited live: the rule layers' programs shown in the page, checked and applied while the robot runs.
+
+A session run with the rules controller holds a :class:`LiveRules`: the
+text of each rule layer's program, and every program applied since the run
+started (:class:`~situated.delivery.bundle.ProgramVersion`). A page asks
+for the programs (``rules_get``) and sends an edited one (``rules_apply``).
+The server checks it as ``situated rules check`` does
+(:func:`situated.rules.check_program`) and builds the layer as it would at
+start-up (the same externals); every error and warning goes back with its
+line and column. A program with errors changes nothing. A valid one
+replaces the layer's program before the next tick, and the layer keeps its
+fluent history (:func:`situated.delivery.bundle.replace_program`); Reset
+starts again from tick 1 with the programs as they are now.
+
+A program sent from a page is text in the rule language, parsed and
+compiled by the rule engine: it can call only the built-in predicates, its
+own, and the externals its layer supplies (the middle layer's numbers, the
+top layer's ``at/2``). It is bounded in size
+(:data:`~situated.delivery.bundle.MAX_PROGRAM_BYTES`), and each query it
+answers in steps and depth (the engine's ``max_steps`` and ``max_depth``),
+so a runaway program stops the run with its error rather than the server.
+
+"Export scenario" (:func:`scenario_zip`) writes the world as it was before
+tick 1 (with its events), the starting plan, and every program with the tick
+it took over: ``situated run`` on it runs the session's run again, tick for tick.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+from situated._files import read_input
+from situated.delivery.bundle import (
+    LAYERS,
+    MAX_PROGRAM_BYTES,
+    ProgramVersion,
+    bundle_files,
+    parse_rules,
+    replace_program,
+    rule_robot_of,
+    shipped_text,
+    world_data,
+    zip_bytes,
+)
+from situated.errors import SituatedError
+from situated.rules import Diagnostic, RuleError, RuleLoadError, check_program
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from situated.delivery import BodyConfig, MiddleConfig
+    from situated.delivery.bundle import Bundle
+    from situated.delivery.rules import MiddleRules, TopRules
+    from situated.web.protocol import RulesApply, RulesGet
+    from situated.web.session import Session
+    from situated.world import World
+    from situated.world_script import WorldScript
+
+__all__ = ["LiveRules", "handle_apply", "handle_get", "scenario_zip"]
+
+_WHERE = re.compile(r"^(?P<source>.*?):(?P<line>\d+):(?P<column>\d+): (?P<message>.*)$")
+
+
+class LiveRules:
+    """The programs of a session's rule layers, as the page edits them."""
+
+    def __init__(
+        self, middle: str | None = None, top: str | None = None, scheduled: Sequence[ProgramVersion] = ()
+    ) -> None:
+        """Start with these texts (the shipped programs by default); they are checked when the robot is built.
+
+        ``scheduled`` are programs to swap in at their ticks, as an exported run did (tick order);
+        a program applied from the page drops those still to come.
+        """
+        self.texts: dict[str, str] = {
+            "middle": shipped_text("middle") if middle is None else middle,
+            "top": shipped_text("top") if top is None else top,
+        }
+        self._start = dict(self.texts)
+        self.scheduled = tuple(scheduled)
+        self.pending: list[ProgramVersion] = []
+        """The scheduled programs not yet swapped in in this run."""
+        self.versions: list[ProgramVersion] = []
+        """Every program run since tick 1, with the tick it took over."""
+
+    def before(self, session: Session, ticks: int) -> int:
+        """Swap in the scheduled programs due at the next tick; the ticks that may run before another."""
+        tick = session.runner.tick
+        pending = self.pending
+        while pending and pending[0].from_tick <= tick + 1:
+            v = pending.pop(0)
+            program = parse_rules(v.text, f"{v.layer} from tick {v.from_tick}")
+            replace_program(_layers(session)[v.layer], program, session.world)
+            self.texts[v.layer] = v.text
+            self.versions.append(v)
+        if pending:
+            return max(1, min(ticks, pending[0].from_tick - 1 - tick))
+        return ticks
+
+    def build(
+        self,
+        world: World,
+        plan: Sequence[str],
+        *,
+        body: BodyConfig,
+        middle: MiddleConfig,
+        script: WorldScript | None = None,
+    ) -> TopRules:
+        """The robot with the programs as they are now (a session's ``robot`` builder: at start and reset)."""
+        if self.scheduled:  # the run is played again as it was exported
+            self.texts = dict(self._start)
+            self.pending = list(self.scheduled)
+        top = rule_robot_of(
+            world,
+            plan,
+            parse_rules(self.texts["middle"], "middle"),
+            parse_rules(self.texts["top"], "top"),
+            body=body,
+            middle=middle,
+            script=script,
+        )
+        self.versions = [ProgramVersion(layer, 1, self.texts[layer]) for layer in LAYERS]
+        return top
+
+    def programs(self) -> dict[str, Any]:
+        """The page's ``rules`` message: each layer's program and the tick it runs from."""
+        latest = {v.layer: v.from_tick for v in self.versions}
+        return {
+            "type": "rules",
+            "layers": [{"name": n, "text": self.texts[n], "from_tick": latest.get(n, 1)} for n in LAYERS],
+            "max_program_bytes": MAX_PROGRAM_BYTES,
+        }
+
+
+def live_rules_for(bundle: Bundle, middle: Sequence[Path], top: Sequence[Path]) -> LiveRules | None:
+    """The programs ``situated serve`` starts with: the bundle's, or the files given, or none."""
+    if bundle.rules:
+        if middle or top:
+            raise SituatedError("--middle-rules/--top-rules: the scenario has rule programs of its own")
+        return LiveRules(bundle.first("middle"), bundle.first("top"), bundle.later())
+    if not (middle or top):
+        return None
+    return LiveRules(_read_files(middle), _read_files(top))
+
+
+def _read_files(paths: Sequence[Path]) -> str | None:
+    """Rule files as one text for the editor (checked like any program when the robot is built)."""
+    if not paths:
+        return None
+    parts = [read_input(p, what="rule file", limit=MAX_PROGRAM_BYTES) for p in paths]
+    return "\n".join(part.rstrip("\n") + "\n" for part in parts)
+
+
+def _diagnostic(d: Diagnostic) -> dict[str, Any]:
+    return {"severity": d.severity, "line": d.line, "column": d.column, "message": d.message, "code": d.code}
+
+
+def _error_at(line: int, column: int, message: str, code: str) -> dict[str, Any]:
+    return {"severity": "error", "line": line, "column": column, "message": message, "code": code}
+
+
+def _errors_of(err: SituatedError) -> list[dict[str, Any]]:
+    """A rule error (or a layer's one-line wrapping of one) as diagnostics at its line and column."""
+    cause = err if isinstance(err, RuleError) else err.__context__
+    if isinstance(cause, RuleLoadError):
+        return [_diagnostic(d) for d in cause.diagnostics if d.severity == "error"]
+    if isinstance(cause, RuleError):
+        return [_error_at(cause.line, cause.column, cause.message, type(cause).__name__)]
+    found = _WHERE.match(str(err))
+    if found:
+        return [_error_at(int(found["line"]), int(found["column"]), found["message"], "error")]
+    return [_error_at(1, 1, str(err), "error")]
+
+
+def _layers(session: Session) -> dict[str, MiddleRules | TopRules]:
+    top: Any = session.top
+    return {"top": top, "middle": top.below}
+
+
+def check_and_apply(session: Session, live: LiveRules, layer: str, text: str) -> dict[str, Any]:
+    """Check ``text`` for ``layer``; with no errors, run it from the next tick. The reply for the page."""
+    reply: dict[str, Any] = {"type": "rules_checked", "layer": layer, "ok": False, "diagnostics": []}
+    try:
+        program = parse_rules(text, layer)
+    except SituatedError as err:  # a syntax error, or too long
+        reply["diagnostics"] = _errors_of(err)
+        return reply
+    diagnostics = [_diagnostic(d) for d in check_program(program)]  # as `situated rules check` checks it
+    reply["diagnostics"] = diagnostics
+    if any(d["severity"] == "error" for d in diagnostics):
+        return reply
+    tick = session.runner.tick
+    old_text = live.texts[layer]
+    try:
+        if tick == 0:  # nothing has run: the robot is built again, from time 0 of the new program
+            live.texts[layer] = text
+            playing = session.playing
+            session.reset()
+            if playing:
+                session.play()
+        else:
+            replace_program(_layers(session)[layer], program, session.world)
+            live.texts[layer] = text
+            live.scheduled, live.pending = (), []
+            live.versions.append(ProgramVersion(layer, tick + 1, text))  # type: ignore[arg-type]
+    except SituatedError as err:  # the layer refused it (an external it does not supply, time 0 failed)
+        live.texts[layer] = old_text
+        if tick == 0:
+            session.reset()
+        reply["diagnostics"] = diagnostics + _errors_of(err)
+        return reply
+    from situated.web.session import Status
+
+    if session.status is Status.FAILED:  # the old program's error stopped the run; the new one may go on
+        session.status = Status.PAUSED
+        session.message = f"the {layer} program was replaced; press play to go on"
+    session.edits += 1
+    reply.update(ok=True, from_tick=tick + 1)
+    return reply
+
+
+def _live(session: Session) -> LiveRules:
+    live = session.rules
+    if live is None:
+        raise SituatedError("the rule editor needs the rules controller: situated serve --controller rules")
+    return live
+
+
+def handle_get(session: Session, m: RulesGet) -> dict[str, Any]:
+    """The programs, for the page that asked."""
+    del m
+    return _live(session).programs()
+
+
+def handle_apply(session: Session, m: RulesApply) -> dict[str, Any]:
+    """Check and apply a program; every page is sent the programs when one was applied."""
+    live = _live(session)
+    reply = check_and_apply(session, live, m.layer, m.text)
+    reply["ref"] = m.ref
+    if reply["ok"]:
+        programs = live.programs()
+        for w in session.watchers:
+            w.post(programs)
+    return reply
+
+
+def _world_before_tick_1(session: Session) -> World:
+    """The world as it was before the run's first tick: the scripted events' edits undone, on a copy."""
+    player = getattr(session.runner.body, "player", None)
+    if player is None:
+        return session.world
+    again = copy.deepcopy(player)  # the player and its world together: the copy undoes on the copy
+    again.undo()
+    world: World = again.world
+    return world
+
+
+def scenario_files(session: Session) -> tuple[dict[str, bytes], list[str]]:
+    """The files of the session's scenario (see :mod:`situated.delivery.bundle`), and any warnings."""
+    world = _world_before_tick_1(session)
+    plan = [name for name in session.plan if name in world.locations]
+    data, warnings = world_data(session.scenario, world, plan)
+    live = session.rules
+    versions = [] if live is None else live.versions
+    header = (
+        f"Exported by `situated serve` from {session.scenario.source} at tick {session.runner.tick}.\n"
+        "Run it again with: situated run scenario.zip (or situated serve scenario.zip)."
+    )
+    return bundle_files(data, plan, versions, header), warnings
+
+
+def scenario_zip(session: Session) -> bytes:
+    """The session's scenario as a zip, for the page's "Export scenario"."""
+    files, _ = scenario_files(session)
+    return zip_bytes(files)
