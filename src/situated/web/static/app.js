@@ -1,5 +1,6 @@
 // The page `situated serve` serves: the viewer (viewer.js), talking to the server over one WebSocket.
 
+import { attachRuleEditor } from "./editor.js";
 import { mount } from "./viewer.js";
 
 // How long to wait before connecting again after the connection closed, and after the server
@@ -42,4 +43,6 @@ function websocketTransport() {
 
 // For tests and the benchmark: the page's state, its drawing figures, the view, a way to send, and
 // whether the page is idle (nothing to draw and no animation frame asked for).
-window.situated = mount(document.querySelector("#situated"), websocketTransport());
+// The rule editor (editor.js) wraps the transport: it shows itself when the session runs rule layers.
+const root = document.querySelector("#situated");
+window.situated = mount(root, attachRuleEditor(root, websocketTransport()));
