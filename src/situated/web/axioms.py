@@ -27,12 +27,18 @@ it took over: ``situated run`` on it runs the session's run again, tick for tick
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import ctypes
 import re
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Final
 
 from situated._files import read_input
+from situated.delivery import plan_finished
 from situated.delivery.bundle import (
     LAYERS,
     MAX_PROGRAM_BYTES,
@@ -47,11 +53,12 @@ from situated.delivery.bundle import (
 )
 from situated.errors import SituatedError
 from situated.rules import Diagnostic, RuleError, RuleLoadError, check_program
+from situated.runner import RunResult, StopReason
 
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from situated.delivery import BodyConfig, MiddleConfig
+    from situated.delivery import BodyConfig, MiddleConfig, PlanReport
     from situated.delivery.bundle import Bundle
     from situated.delivery.rules import MiddleRules, TopRules
     from situated.web.protocol import RulesApply, RulesGet
@@ -59,7 +66,112 @@ if TYPE_CHECKING:
     from situated.world import World
     from situated.world_script import WorldScript
 
-__all__ = ["LiveRules", "handle_apply", "handle_get", "scenario_zip"]
+__all__ = [
+    "APPLY_SECONDS",
+    "STUCK_SECONDS",
+    "LiveRules",
+    "RuleTimeout",
+    "Watchdog",
+    "handle_apply",
+    "handle_get",
+    "scenario_zip",
+]
+
+#: Longest a program may take to be built (checked, compiled, its time 0 derived) before it is refused.
+APPLY_SECONDS: Final = 5.0
+#: Longest the rule layers may go without starting a new tick while the simulation runs, before the run
+#: is stopped with an error: a term that doubles at each step, a search that never ends.
+STUCK_SECONDS: Final = 2.0
+_POLL_SECONDS: Final = 0.1
+
+
+class RuleTimeout(SituatedError):  # noqa: N818 - it is an error, named for what the user sees
+    """A rule layer's program took too long: raised in the thread that runs it by :class:`Watchdog`."""
+
+    def __init__(self, message: str = "") -> None:
+        """The watchdog raises the class, so the message is this one unless another is given."""
+        super().__init__(
+            message
+            or f"the rule layers started no new tick for {STUCK_SECONDS:.0f} s, so the run was stopped"
+            " (a term or a search growing without end?); edit the program and apply, or reset"
+        )
+
+
+@dataclass(eq=False)
+class _Watch:
+    thread: int
+    progress: Callable[[], object]
+    patience: float
+    last: object = None
+    since: float = field(default_factory=time.monotonic)
+    fired: bool = False
+
+
+# Python cannot interrupt a thread from outside except by an asynchronous exception; a rule program
+# running in the event loop's thread (the simulation) cannot be moved elsewhere, and a program stuck
+# in one long step (a term of 2^30 nodes) never returns to a place that could check a clock.
+
+
+def _raise_in(thread: int, exc: type[BaseException] | None) -> None:
+    """Raise ``exc`` in ``thread`` at its next bytecode; ``None`` drops one not yet raised."""
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(
+        ctypes.c_ulong(thread), None if exc is None else ctypes.py_object(exc)
+    )
+
+
+class Watchdog:
+    """Stops work that makes no progress for too long, by raising :class:`RuleTimeout` in its thread.
+
+    :meth:`watch` guards a block: a thread of the watchdog's own looks every
+    tenth of a second at ``progress()`` (the rule layers' ticks) and, when it
+    has not changed for ``patience`` seconds, raises :class:`RuleTimeout`
+    in the guarded thread, where the block gets it as it would any error.
+    """
+
+    def __init__(self) -> None:
+        """A watchdog with nothing to watch; its thread starts with the first :meth:`watch`."""
+        self._lock = threading.Lock()
+        self._wake = threading.Condition(self._lock)
+        self._watch: _Watch | None = None
+        self._thread: threading.Thread | None = None
+
+    def _run(self) -> None:
+        while True:
+            with self._wake:
+                while self._watch is None:
+                    self._wake.wait()
+                self._wake.wait(_POLL_SECONDS)
+                w = self._watch
+                if w is None or w.fired:
+                    continue
+                now, p = time.monotonic(), w.progress()
+                if p != w.last:
+                    w.last, w.since = p, now
+                elif now - w.since > w.patience:
+                    w.fired = True
+                    _raise_in(w.thread, RuleTimeout)
+
+    @contextlib.contextmanager
+    def watch(self, progress: Callable[[], object], patience: float) -> Iterator[None]:
+        """Guard the block: :class:`RuleTimeout` is raised in it if ``progress()`` stays ``patience`` s."""
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="situated-rules-watchdog", daemon=True)
+            self._thread.start()
+        w = _Watch(threading.get_ident(), progress, patience, progress())
+        with self._wake:
+            self._watch = w
+            self._wake.notify()
+        try:
+            yield
+        finally:
+            try:
+                with self._lock:
+                    self._watch = None
+            except RuleTimeout:  # raised just as the block ended: it is the one that fired
+                self._watch = None
+            if w.fired:  # raised, or still to be raised: drop one that was not raised yet
+                _raise_in(w.thread, None)
+
 
 _WHERE = re.compile(r"^(?P<source>.*?):(?P<line>\d+):(?P<column>\d+): (?P<message>.*)$")
 
@@ -85,20 +197,35 @@ class LiveRules:
         """The scheduled programs not yet swapped in in this run."""
         self.versions: list[ProgramVersion] = []
         """Every program run since tick 1, with the tick it took over."""
+        self.watchdog = Watchdog()
 
-    def before(self, session: Session, ticks: int) -> int:
-        """Swap in the scheduled programs due at the next tick; the ticks that may run before another."""
-        tick = session.runner.tick
-        pending = self.pending
-        while pending and pending[0].from_tick <= tick + 1:
-            v = pending.pop(0)
-            program = parse_rules(v.text, f"{v.layer} from tick {v.from_tick}")
-            replace_program(_layers(session)[v.layer], program, session.world)
-            self.texts[v.layer] = v.text
-            self.versions.append(v)
-        if pending:
-            return max(1, min(ticks, pending[0].from_tick - 1 - tick))
-        return ticks
+    def watch_ticks(self, session: Session) -> contextlib.AbstractContextManager[None]:
+        """Guard running ticks: stop them when the rule layers start no new tick for :data:`STUCK_SECONDS`."""
+        layers = _layers(session)
+
+        def ticks() -> tuple[int, ...]:
+            return tuple(layer.state.engine.tick for layer in layers.values())
+
+        return self.watchdog.watch(ticks, STUCK_SECONDS)
+
+    def run(self, session: Session, ticks: int) -> RunResult[PlanReport]:
+        """``session.runner.run(ticks, plan_finished)``, each scheduled program swapped in at its tick."""
+        runner, pending = session.runner, self.pending
+        done, result = 0, None
+        while True:
+            while pending and pending[0].from_tick <= runner.tick + 1:
+                v = pending.pop(0)
+                program = parse_rules(v.text, f"{v.layer} from tick {v.from_tick}")
+                replace_program(_layers(session)[v.layer], program, session.world)
+                self.texts[v.layer] = v.text
+                self.versions.append(v)
+            room = ticks - done
+            if pending:
+                room = min(room, pending[0].from_tick - 1 - runner.tick)
+            result = runner.run(room, plan_finished)
+            done += result.ticks
+            if result.reason is StopReason.UNTIL or done >= ticks or not result.ticks:
+                return RunResult(done, runner.tick, result.reason, result.report)
 
     def build(
         self,
@@ -202,10 +329,18 @@ def check_and_apply(session: Session, live: LiveRules, layer: str, text: str) ->
             if playing:
                 session.play()
         else:
-            replace_program(_layers(session)[layer], program, session.world)
+            with live.watchdog.watch(lambda: None, APPLY_SECONDS):
+                replace_program(_layers(session)[layer], program, session.world)
             live.texts[layer] = text
             live.scheduled, live.pending = (), []
             live.versions.append(ProgramVersion(layer, tick + 1, text))  # type: ignore[arg-type]
+    except RuleTimeout:
+        live.texts[layer] = old_text
+        reply["diagnostics"] = [
+            *diagnostics,
+            _error_at(1, 1, f"building the program took over {APPLY_SECONDS:.0f} s: stopped", "timeout"),
+        ]
+        return reply
     except SituatedError as err:  # the layer refused it (an external it does not supply, time 0 failed)
         live.texts[layer] = old_text
         if tick == 0:

@@ -317,7 +317,7 @@ def parse_message(text: str | bytes, world: World, levels: Collection[str]) -> M
     try:
         message = _ADAPTER.validate_json(text, context=Context(world, levels))
     except ValidationError as err:
-        if size > MAX_MESSAGE_BYTES:
+        if size > MAX_MESSAGE_BYTES and err.errors()[0]["loc"][:1] != ("rules_apply",):
             raise _too_long(size) from None
         if err.errors()[0]["type"] == "json_invalid":
             raise ProtocolError("malformed JSON") from None

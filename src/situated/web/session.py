@@ -239,9 +239,13 @@ class Session:
         """Run up to ``ticks`` ticks now; stop early when the plan is finished or the robot crashed."""
         runner = self.runner
         try:
-            if self.rules is not None and self.rules.pending:  # an exported run's programs, at their ticks
-                ticks = self.rules.before(self, ticks)
-            result = runner.run(ticks, plan_finished)
+            rules = self.rules
+            if rules is None:
+                result = runner.run(ticks, plan_finished)
+            else:  # programs from a page: a run that stops making progress is stopped (situated.web.axioms)
+                with rules.watch_ticks(self):
+                    # An exported run's programs are swapped in at their ticks.
+                    result = rules.run(self, ticks) if rules.pending else runner.run(ticks, plan_finished)
         except SituatedError as err:
             self._stop(Status.FAILED, str(err))
             self._broadcast({"type": "error", "message": f"tick {runner.tick + 1}: {err}"})
