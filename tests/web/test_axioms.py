@@ -241,6 +241,9 @@ RUNAWAY = {
     "a fluent of a huge term": _HEAD + "steer(straight, T) <- robot_pos(_, T).\n"
     "assign(big, X, T) <- robot_pos(_, T) ∧ grow(40, X).\n"
     "grow(0, a).\ngrow(N, f(X, X)) <- N > 0 ∧ M is N - 1 ∧ grow(M, X).\n",
+    "3,000 fluents in a chain": _HEAD
+    + "steer(straight, T) <- robot_pos(_, T).\n"
+    + "".join(f"assign(f{i}, V, T) <- val(f{i + 1}, V, T).\n" for i in range(3000)),
     "a search of 2^40 steps": _HEAD
     + "steer(straight, T) <- robot_pos(_, T) ∧ "
     + " ∧ ".join(f"b(_A{i})" for i in range(40))
@@ -442,3 +445,25 @@ def test_live_rules_take_examples_files():
     live = LiveRules(Path("examples/my_middle.pl").read_text() + Path("examples/missing.pl").read_text())
     s = Session(load_scenario("examples/world.yaml"), controller=ControllerKind.RULES, speed=None, rules=live)
     assert s.advance(20) == 20
+
+
+def test_the_watchdog_stops_a_block_that_makes_no_progress_and_only_it():
+    """A busy block without progress gets RuleTimeout; a block that ends first, or makes progress, gets nothing."""
+    import time
+
+    from situated.web.axioms import WATCHDOG, RuleTimeout
+
+    give_up = time.monotonic() + 60  # only a broken watchdog gets here
+    with pytest.raises(RuleTimeout), WATCHDOG.watch(lambda: None, 0.2):
+        while time.monotonic() < give_up:
+            pass
+    ticks = iter(range(10**9))
+    with WATCHDOG.watch(lambda: next(ticks), 0.2):
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            pass
+    with WATCHDOG.watch(lambda: None, 0.2):
+        pass
+    end = time.monotonic() + 0.6  # nothing is raised after a block has ended
+    while time.monotonic() < end:
+        pass

@@ -69,6 +69,7 @@ if TYPE_CHECKING:
 __all__ = [
     "APPLY_SECONDS",
     "STUCK_SECONDS",
+    "WATCHDOG",
     "LiveRules",
     "RuleTimeout",
     "Watchdog",
@@ -126,51 +127,65 @@ class Watchdog:
     tenth of a second at ``progress()`` (the rule layers' ticks) and, when it
     has not changed for ``patience`` seconds, raises :class:`RuleTimeout`
     in the guarded thread, where the block gets it as it would any error.
+    One watchdog (:data:`WATCHDOG`) serves every session, one block per thread.
     """
 
     def __init__(self) -> None:
         """A watchdog with nothing to watch; its thread starts with the first :meth:`watch`."""
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
-        self._watch: _Watch | None = None
+        self._watches: dict[int, _Watch] = {}
         self._thread: threading.Thread | None = None
 
     def _run(self) -> None:
         while True:
             with self._wake:
-                while self._watch is None:
+                while not self._watches:
                     self._wake.wait()
                 self._wake.wait(_POLL_SECONDS)
-                w = self._watch
-                if w is None or w.fired:
-                    continue
-                now, p = time.monotonic(), w.progress()
-                if p != w.last:
-                    w.last, w.since = p, now
-                elif now - w.since > w.patience:
-                    w.fired = True
-                    _raise_in(w.thread, RuleTimeout)
+                now = time.monotonic()
+                for w in list(self._watches.values()):
+                    if w.fired:
+                        continue
+                    p = w.progress()
+                    if p != w.last:
+                        w.last, w.since = p, now
+                    elif now - w.since > w.patience:
+                        w.fired = True
+                        _raise_in(w.thread, RuleTimeout)
 
     @contextlib.contextmanager
     def watch(self, progress: Callable[[], object], patience: float) -> Iterator[None]:
         """Guard the block: :class:`RuleTimeout` is raised in it if ``progress()`` stays ``patience`` s."""
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="situated-rules-watchdog", daemon=True)
-            self._thread.start()
-        w = _Watch(threading.get_ident(), progress, patience, progress())
+        thread = threading.get_ident()
+        w = _Watch(thread, progress, patience, progress())
         with self._wake:
-            self._watch = w
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name="situated-rules-watchdog", daemon=True)
+                self._thread.start()
+            outer = self._watches.get(thread)  # a block inside another keeps the outer one's place
+            self._watches[thread] = w
             self._wake.notify()
         try:
             yield
         finally:
             try:
                 with self._lock:
-                    self._watch = None
+                    self._restore(thread, outer)
             except RuleTimeout:  # raised just as the block ended: it is the one that fired
-                self._watch = None
+                self._restore(thread, outer)
             if w.fired:  # raised, or still to be raised: drop one that was not raised yet
                 _raise_in(w.thread, None)
+
+    def _restore(self, thread: int, outer: _Watch | None) -> None:
+        if outer is None:
+            self._watches.pop(thread, None)
+        else:
+            self._watches[thread] = outer
+
+
+#: The watchdog of every session's rule layers.
+WATCHDOG: Final = Watchdog()
 
 
 _WHERE = re.compile(r"^(?P<source>.*?):(?P<line>\d+):(?P<column>\d+): (?P<message>.*)$")
@@ -197,7 +212,7 @@ class LiveRules:
         """The scheduled programs not yet swapped in in this run."""
         self.versions: list[ProgramVersion] = []
         """Every program run since tick 1, with the tick it took over."""
-        self.watchdog = Watchdog()
+        self.watchdog = WATCHDOG
 
     def watch_ticks(self, session: Session) -> contextlib.AbstractContextManager[None]:
         """Guard running ticks: stop them when the rule layers start no new tick for :data:`STUCK_SECONDS`."""
@@ -308,7 +323,31 @@ def _layers(session: Session) -> dict[str, MiddleRules | TopRules]:
 
 
 def check_and_apply(session: Session, live: LiveRules, layer: str, text: str) -> dict[str, Any]:
-    """Check ``text`` for ``layer``; with no errors, run it from the next tick. The reply for the page."""
+    """Check ``text`` for ``layer``; with no errors, run it from the next tick. The reply for the page.
+
+    Checking and building are stopped after :data:`APPLY_SECONDS` (some programs take the checker or
+    the compiler far longer than their size says), and nothing changes.
+    """
+    old = dict(live.texts)
+    try:
+        with live.watchdog.watch(lambda: None, APPLY_SECONDS):
+            return _check_and_apply(session, live, layer, text)
+    except RuleTimeout:
+        live.texts = old
+        if session.runner.tick == 0:
+            session.reset()
+        message = (
+            f"checking and building the program took over {APPLY_SECONDS:.0f} s: stopped, nothing changed"
+        )
+        return {
+            "type": "rules_checked",
+            "layer": layer,
+            "ok": False,
+            "diagnostics": [_error_at(1, 1, message, "timeout")],
+        }
+
+
+def _check_and_apply(session: Session, live: LiveRules, layer: str, text: str) -> dict[str, Any]:
     reply: dict[str, Any] = {"type": "rules_checked", "layer": layer, "ok": False, "diagnostics": []}
     try:
         program = parse_rules(text, layer)
@@ -329,18 +368,12 @@ def check_and_apply(session: Session, live: LiveRules, layer: str, text: str) ->
             if playing:
                 session.play()
         else:
-            with live.watchdog.watch(lambda: None, APPLY_SECONDS):
-                replace_program(_layers(session)[layer], program, session.world)
+            replace_program(_layers(session)[layer], program, session.world)
             live.texts[layer] = text
             live.scheduled, live.pending = (), []
             live.versions.append(ProgramVersion(layer, tick + 1, text))  # type: ignore[arg-type]
     except RuleTimeout:
-        live.texts[layer] = old_text
-        reply["diagnostics"] = [
-            *diagnostics,
-            _error_at(1, 1, f"building the program took over {APPLY_SECONDS:.0f} s: stopped", "timeout"),
-        ]
-        return reply
+        raise
     except SituatedError as err:  # the layer refused it (an external it does not supply, time 0 failed)
         live.texts[layer] = old_text
         if tick == 0:
