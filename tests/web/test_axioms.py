@@ -17,7 +17,7 @@ from situated.delivery.scenario import load_scenario
 from situated.rules import check_program, parse_program
 from situated.web import ControllerKind, Session, create_app
 from situated.web import export as web_export
-from situated.web.axioms import LiveRules, scenario_files
+from situated.web.axioms import WATCHDOG, LiveRules, RuleTimeout, scenario_files
 from situated.web.frames import Watcher
 from situated.web.protocol import MAX_MESSAGE_BYTES
 
@@ -447,23 +447,25 @@ def test_live_rules_take_examples_files():
     assert s.advance(20) == 20
 
 
-def test_the_watchdog_stops_a_block_that_makes_no_progress_and_only_it():
-    """A busy block without progress gets RuleTimeout; a block that ends first, or makes progress, gets nothing."""
+def _spin(seconds: float, progress: Any, patience: float) -> None:
+    """Busy for ``seconds`` inside a watched block."""
     import time
 
-    from situated.web.axioms import WATCHDOG, RuleTimeout
-
-    give_up = time.monotonic() + 60  # only a broken watchdog gets here
-    with pytest.raises(RuleTimeout), WATCHDOG.watch(lambda: None, 0.2):
-        while time.monotonic() < give_up:
-            pass
-    ticks = iter(range(10**9))
-    with WATCHDOG.watch(lambda: next(ticks), 0.2):
-        end = time.monotonic() + 1.0
+    with WATCHDOG.watch(progress, patience):
+        end = time.monotonic() + seconds
         while time.monotonic() < end:
             pass
-    with WATCHDOG.watch(lambda: None, 0.2):
-        pass
+
+
+def test_the_watchdog_stops_a_block_that_makes_no_progress_and_only_it():
+    """A busy block without progress gets RuleTimeout; one that ends first or makes progress gets none."""
+    import time
+
+    with pytest.raises(RuleTimeout):
+        _spin(60, lambda: None, 0.2)  # only a broken watchdog lets it spin for a minute
+    ticks = iter(range(10**9))
+    _spin(1.0, lambda: next(ticks), 0.2)
+    _spin(0, lambda: None, 0.2)
     end = time.monotonic() + 0.6  # nothing is raised after a block has ended
     while time.monotonic() < end:
         pass
