@@ -469,3 +469,23 @@ def test_the_watchdog_stops_a_block_that_makes_no_progress_and_only_it():
     end = time.monotonic() + 0.6  # nothing is raised after a block has ended
     while time.monotonic() < end:
         pass
+
+
+def test_the_editor_ships_with_the_package_and_its_licence():
+    """CodeMirror's files are in the package, served by the page's own table, with the licence beside them."""
+    from importlib import resources
+
+    from situated.web.server import _static_files
+
+    served = _static_files()
+    for name in (
+        "editor.js",
+        "codemirror.js",
+        "codemirror.css",
+        "codemirror-simple.js",
+        "codemirror-lint.js",
+    ):
+        assert name in served
+    licence = resources.files("situated.web").joinpath("static", "CODEMIRROR-LICENSE").read_text("utf-8")
+    assert licence.startswith("MIT License")
+    assert served["codemirror.js"][0].startswith(b"/* CodeMirror 5.65.19")
