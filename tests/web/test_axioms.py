@@ -437,7 +437,7 @@ def test_serve_takes_rule_files_and_scenarios(tmp_path):
     )
     assert done.returncode == 2
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
-    assert "bad.pl" not in done.stderr or "1:" in done.stderr
+    assert f"{bad}:1:" in done.stderr
 
 
 def test_live_rules_take_examples_files():

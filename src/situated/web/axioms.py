@@ -292,6 +292,9 @@ def _read_files(paths: Sequence[Path]) -> str | None:
     """Rule files as one text for the editor (checked like any program when the robot is built)."""
     if not paths:
         return None
+    from situated.delivery.rules import load_rules
+
+    load_rules(paths)  # a syntax error names its file and line, as `situated run --middle-rules` does
     parts = [read_input(p, what="rule file", limit=MAX_PROGRAM_BYTES) for p in paths]
     return "\n".join(part.rstrip("\n") + "\n" for part in parts)
 
