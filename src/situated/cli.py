@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import os
 import sys
@@ -360,10 +361,15 @@ def run(
     if trace_path is None:
         runner, result = simulate()
     else:
-        from situated.tables import record_table
+        from situated.delivery.recording import record_trace
 
-        # The trace is written as the run goes, and is whole (or left as it was) when it stops.
-        runner, result = record_table(trace_path, simulate)
+        # The trace is written as the run goes, and is whole (or left as it was) when it stops; with
+        # it goes its recording, what `situated serve --replay` needs to show the run again.
+        rec = _recording(
+            world, scenario, names if plan is not None else None, controller, middle_rules, top_rules
+        )
+        rec = dataclasses.replace(rec, middle_period=middle_period, top_period=top_period * middle_period)
+        runner, result = record_trace(trace_path, rec, simulate)
     summary = summarise(runner, events, result)
     if not no_plot or animate_path is not None:
         drawn = _run_path(scenario, runner, path, summary, names, goals=animate_path is not None)
@@ -372,6 +378,41 @@ def run(
         click.echo(json.dumps(summary.as_json()))
         return
     _print_summary(summary, names, scenario, plot_path if not no_plot else None, trace_path)
+
+
+def _recording(
+    world: str,
+    scenario: Scenario,
+    plan: tuple[str, ...] | None,
+    controller: str,
+    middle_rules: tuple[Path, ...],
+    top_rules: tuple[Path, ...],
+) -> Any:
+    """How ``situated run`` made this run, for the trace's recording."""
+    from situated._files import read_input
+    from situated.delivery.recording import Recording, RulesFile, world_source
+    from situated.delivery.scenario import MAX_WORLD_FILE_BYTES
+
+    def texts(files: tuple[Path, ...]) -> tuple[RulesFile, ...]:
+        return tuple(
+            RulesFile(str(f), read_input(f, what="rule file", limit=MAX_WORLD_FILE_BYTES)) for f in files
+        )
+
+    rules = controller == "rules" or bool(middle_rules or top_rules)
+    own_plan = None
+    if top_rules:
+        from situated.delivery.rules import load_rules, startup_plan
+
+        own_plan = startup_plan(load_rules(top_rules))
+    return Recording(
+        world_source(world),
+        None if own_plan is not None else (plan if plan is not None else scenario.plan),
+        "rules" if rules else "python",
+        scenario.body,
+        scenario.middle,
+        middle_rules=texts(middle_rules),
+        top_rules=texts(top_rules),
+    )
 
 
 def _check_outputs(plot: Path | None, trace: Path | None, animation: Path | None) -> None:

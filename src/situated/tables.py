@@ -326,6 +326,8 @@ class TableWriter:
         self._pending: list[Any] = []  # Arrow tables of chunks not yet written
         self._pending_rows = 0
         self._closed = False
+        #: Called when a Parquet file is finished: key-value metadata for its footer (a recording's).
+        self.metadata: Callable[[], Mapping[bytes, bytes]] | None = None
 
     @property
     def columns(self) -> list[str]:
@@ -369,6 +371,7 @@ class TableWriter:
         if self._out is not None:
             if self.format == "parquet":
                 self._write_pending()
+                self._add_metadata(self._out)
             self._out.close()
             self._out = None
 
@@ -460,7 +463,10 @@ class TableWriter:
             if self.format == "csv":
                 _write_csv(self.path, {"tick": []})
             else:
-                self._pq.write_table(_arrow_table(self._pa, self.path, {"tick": []}), self.path)
+                table = _arrow_table(self._pa, self.path, {"tick": []})
+                with self._pq.ParquetWriter(self.path, table.schema) as w:
+                    w.write_table(table)
+                    self._add_metadata(w)
             return
         if len(self._parts) == 1:
             return
@@ -504,6 +510,11 @@ class TableWriter:
                         for f in schema
                     ]
                     w.write_table(pa.Table.from_arrays(columns, schema=schema))
+            self._add_metadata(w)
+
+    def _add_metadata(self, writer: Any) -> None:
+        if self.metadata is not None:
+            writer.add_key_value_metadata(dict(self.metadata()))
 
     def discard(self) -> None:
         """Remove the extra parts (all but ``path`` itself); :meth:`close` calls it."""

@@ -285,6 +285,20 @@ class MiddleRules(RuleLayer[BodyPercept, Steer, Progress, "Point | None"]):
         return merge_progress(earlier, later)
 
 
+class _LocationsAt:
+    """The external ``at/2``: each location's name and position, from the world's live mapping.
+
+    A class rather than a closure, so that a snapshot of the layer (situated.snapshots) can be pickled.
+    """
+
+    def __init__(self, locations: Mapping[str, Point]) -> None:
+        self.locations = locations
+
+    def __call__(self) -> Iterator[tuple[object, ...]]:
+        for name, p in self.locations.items():
+            yield (name, (p.x, p.y))
+
+
 class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
     """The seed's top layer, run from rules; ``at/2`` comes live from the world's locations."""
 
@@ -304,13 +318,7 @@ class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
             program = _shipped(TOP_PROGRAMS) + plan_program(world.check_plan(plan or ()))
         elif plan is not None:
             program = program + plan_program(world.check_plan(plan))
-        locations = world.locations
-
-        def at() -> Iterator[tuple[object, ...]]:
-            for name, p in locations.items():
-                yield (name, (p.x, p.y))
-
-        super().__init__(below, program, externals={"at/2": at}, period=period)
+        super().__init__(below, program, externals={"at/2": _LocationsAt(world.locations)}, period=period)
 
     def make_io(self, engine: Engine) -> _TopIO:
         """Arrived in; the goal position down; reached, given up and done to the runner."""

@@ -7,9 +7,11 @@ import ipaddress
 import math
 import re
 import socket
+from pathlib import Path
 
 import click
 
+from situated.delivery.recording import world_source
 from situated.delivery.scenario import load_scenario
 from situated.errors import SituatedError
 
@@ -115,6 +117,12 @@ def _listen(host: str, port: int) -> socket.socket:
     show_default=True,
     help="Run the middle and top layers in Python, or from the seed's rules (the plan is then read-only).",
 )
+@click.option(
+    "--replay",
+    "replay_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Show the run recorded in this trace (of 'situated run --trace' or a sweep's record) instead.",
+)
 def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     world: str,
     plan: str | None,
@@ -125,6 +133,7 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     play: bool,
     history: int,
     controller: str,
+    replay_path: Path | None,
 ) -> None:
     """Serve a live viewer and editor for the delivery robot in WORLD (a YAML file, default, trap).
 
@@ -140,20 +149,33 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
             f"'situated serve' needs {err.name}: pip install 'situated[web]'"
         ) from None
 
-    scenario = load_scenario(world)
-    names = _plan(plan)
-    if names is not None:
-        for name in names:
-            if name not in scenario.world.locations:
-                known = ", ".join(sorted(scenario.world.locations)) or "none"
-                raise SituatedError(f"--plan: unknown location {name!r} (the world has: {known})")
-    session = Session(scenario, names, controller=ControllerKind(controller), speed=speed, history=history)
+    if replay_path is not None:
+        from situated.web.replay import ReplaySession
+
+        if world != "default" or plan is not None:
+            raise SituatedError("--replay: the trace's recording names the world and the plan; give neither")
+        session: Session = ReplaySession(replay_path, speed=speed)
+        scenario = session.scenario
+    else:
+        scenario = load_scenario(world)
+        names = _plan(plan)
+        if names is not None:
+            for name in names:
+                if name not in scenario.world.locations:
+                    known = ", ".join(sorted(scenario.world.locations)) or "none"
+                    raise SituatedError(f"--plan: unknown location {name!r} (the world has: {known})")
+        session = Session(
+            scenario, names, controller=ControllerKind(controller), speed=speed, history=history
+        )
+        # The world file's text, for the recording the page can export (situated.web.replay).
+        session.world_source = world_source(world)  # type: ignore[attr-defined]
     if play:
         session.play()
     sock = _listen(host, port)
     bound = sock.getsockname()[1]
     shown = f"[{host}]" if ":" in host else host
-    click.echo(f"situated: serving {scenario.source} at http://{shown}:{bound}/ (Ctrl-C to stop)")
+    what = scenario.source if replay_path is None else f"a replay of {replay_path} ({scenario.source})"
+    click.echo(f"situated: serving {what} at http://{shown}:{bound}/ (Ctrl-C to stop)")
     if not _is_loopback(host):
         click.echo(f"situated: warning: anyone who can reach {host} can watch and edit this simulation")
     config = uvicorn.Config(

@@ -7,11 +7,12 @@ from typing import TYPE_CHECKING, Any
 
 from situated.errors import SituatedError
 from situated.web import protocol as msg
+from situated.web import rewind
 
 if TYPE_CHECKING:
     from situated.web.session import Session
 
-__all__ = ["handle"]
+__all__ = ["apply_edit", "handle"]
 
 Reply = dict[str, Any] | None
 
@@ -22,8 +23,15 @@ def handle(session: Session, m: msg.Message) -> Reply:
     Raises :class:`SituatedError` when the message cannot be carried out now.
     """
     reply = _HANDLERS[type(m)](session, m)
+    if isinstance(m, rewind.EDIT_MESSAGES):
+        session.rewind.note(session, m)
     session.wake()
     return reply
+
+
+def apply_edit(session: Session, m: msg.Message) -> None:
+    """Make an edit again, as its message did (a step back's re-simulation, a replay's recorded edits)."""
+    _HANDLERS[type(m)](session, m)
 
 
 def _play(s: Session, m: msg.Play) -> Reply:
@@ -101,6 +109,11 @@ def _timeline(s: Session, m: msg.Timeline) -> Reply:
     return s.timeline(m.level, m.first_row, m.count)
 
 
+def _seek(s: Session, m: msg.Seek) -> Reply:
+    s.seek(m.tick)
+    return None
+
+
 _HANDLERS: dict[type, Callable[[Session, Any], Reply]] = {
     msg.Play: _play,
     msg.Pause: _pause,
@@ -117,4 +130,5 @@ _HANDLERS: dict[type, Callable[[Session, Any], Reply]] = {
     msg.PlanRemove: _edit_plan,
     msg.PlanMove: _edit_plan,
     msg.Timeline: _timeline,
+    msg.Seek: _seek,
 }

@@ -49,6 +49,8 @@ MAX_STEP_TICKS = 10_000
 MAX_TIMELINE_ROWS = 200
 #: Longest plan the editor may build.
 MAX_PLAN = 200
+#: The latest tick a page may seek to.
+MAX_SEEK_TICK = 10**12
 #: Fastest speed a page may ask for, in ticks per second; ``null`` means as fast as possible.
 MAX_SPEED = 1e6
 
@@ -231,6 +233,13 @@ class Timeline(_Message):
         return self
 
 
+class Seek(_Message):
+    """Pause, then go to ``tick``: back (through the session's snapshots) or forward (by running)."""
+
+    type: Literal["seek"]
+    tick: Annotated[int, Field(ge=0, le=MAX_SEEK_TICK, strict=True)]
+
+
 Message: TypeAlias = Annotated[
     Play
     | Pause
@@ -246,7 +255,8 @@ Message: TypeAlias = Annotated[
     | PlanInsert
     | PlanRemove
     | PlanMove
-    | Timeline,
+    | Timeline
+    | Seek,
     Field(discriminator="type"),
 ]
 

@@ -204,6 +204,18 @@ class _Handlers:
         return _download(body, "text/csv; charset=utf-8", "trace.csv")
 
     @_one_at_a_time
+    async def recording_file(self, _: Request) -> Response:
+        """The traces as Parquet with their recording, which ``situated serve --replay`` opens."""
+        from situated.web.replay import recording_job
+
+        try:
+            job = recording_job(self.session)
+        except SituatedError as err:
+            return PlainTextResponse(str(err), status_code=409, headers=_HEADERS)
+        body = await run_in_threadpool(job)
+        return _download(body, "application/vnd.apache.parquet", "recording.parquet")
+
+    @_one_at_a_time
     async def snapshot(self, _: Request) -> Response:
         """A PNG of the world and the path."""
         body = await run_in_threadpool(export.png_job(self.session))
@@ -263,6 +275,7 @@ def create_app(session: Session, hosts: Iterable[str] = ()) -> Starlette:
         Route("/export/trace.csv", h.trace_file),
         Route("/export/snapshot.png", h.snapshot),
         Route("/export/run.gif", h.animation),
+        Route("/export/recording.parquet", h.recording_file),
         WebSocketRoute("/ws", h.live),
     ]
     middleware = [Middleware(_TrustedHosts, allowed_hosts=host_patterns(hosts))]

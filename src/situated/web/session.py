@@ -27,14 +27,13 @@ from situated.delivery import (
     PlanReport,
     as_plan_layer,
     delivery_robot,
-    plan_finished,
 )
 from situated.delivery.rules import rule_robot
 from situated.delivery.scenario import Scenario
 from situated.errors import SituatedError
 from situated.runner import Runner, StopReason
 from situated.trace import Trace
-from situated.web import dispatch, frames, pacing, planedit, timelines
+from situated.web import dispatch, frames, pacing, planedit, rewind, timelines
 from situated.web import protocol as msg
 from situated.web.frames import (
     MAX_FPS,
@@ -146,10 +145,17 @@ class Session:
         self.watchers: set[Watcher] = set()
         self._numbers = 0
         self._cache = frames.Cache()
+        #: Snapshots and the pages' edits, to step back (see :mod:`situated.web.rewind`).
+        self.rewind = rewind.Rewind()
         self._build(self.plan)
 
     def _build(self, plan: Sequence[str]) -> None:
         """A new robot following ``plan``, its runner, and the levels the panels show."""
+        self.rewind.start(self, plan)
+        self._make_robot(plan)
+
+    def _make_robot(self, plan: Sequence[str]) -> None:
+        """A robot following ``plan`` in the session's world, its runner, and the levels the panels show."""
         sc = self.scenario
         build = self._robot if self._robot is not None else _ROBOTS[self.controller]
         # A scripted world's events reach the body the builder makes (a builder of one's own
@@ -230,7 +236,8 @@ class Session:
         """Run up to ``ticks`` ticks now; stop early when the plan is finished or the robot crashed."""
         runner = self.runner
         try:
-            result = runner.run(ticks, plan_finished)
+            # As runner.run(ticks, plan_finished), with snapshots taken on the way (see rewind).
+            result = self.rewind.run(self, ticks, dispatch.apply_edit)
         except SituatedError as err:
             self._stop(Status.FAILED, str(err))
             self._broadcast({"type": "error", "message": f"tick {runner.tick + 1}: {err}"})
@@ -245,6 +252,21 @@ class Session:
             )
         timelines.forget_old_ticks(runner, self.history)
         return result.ticks
+
+    def seek(self, tick: int) -> None:
+        """Pause, then go to ``tick``: forward by running, back through snapshots (situated.web.rewind)."""
+        self._stop(Status.PAUSED, "")
+        now = self.runner.tick
+        if tick > now:
+            if tick - now > msg.MAX_STEP_TICKS:
+                raise SituatedError(f"tick {tick}: at most {msg.MAX_STEP_TICKS:,} ticks ahead (now {now})")
+            self.advance(tick - now)
+        elif tick < now:
+            self.rewind.go_back(self, tick, dispatch.apply_edit)
+
+    def rewind_json(self) -> dict[str, Any]:
+        """The ticks the timeline reaches: ``first`` (the oldest snapshot) to ``last`` (``None``: now)."""
+        return {"first": self.rewind.first_tick, "last": None}
 
     def _stop(self, status: Status, message: str) -> None:
         self.status = status
@@ -401,6 +423,7 @@ class Session:
             "robot": frames.robot_json(self._body),
             **frames.plan_json(self.top.plan_view()),
             "levels": self.level_panels(),
+            "rewind": self.rewind_json(),
         }
 
     def _path_since(self, tick: int, limit: int = MAX_FRAME_POINTS) -> tuple[list[int], int]:

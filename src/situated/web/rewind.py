@@ -1,0 +1,222 @@
+"""Going back in a session: snapshots every so many ticks, and the page's edits at their ticks.
+
+A session's :class:`Rewind` takes a snapshot of the robot and the world
+(:mod:`situated.snapshots`) every so many ticks as the run goes, and keeps a
+log of the edits the pages made (world and plan), each with the tick after
+which it was made. Going back to tick ``t`` restores the latest snapshot at
+or before ``t`` and simulates forward to ``t``, making the logged edits again
+at their ticks: the engines are deterministic, so the robot, the world and
+the traces are exactly what they were at ``t``. The edits made after ``t``
+stay in the log, ahead: going forward again makes them again at their ticks
+(a redo), until the page makes a new edit, which drops them (the run takes
+another way from there).
+
+Memory stays bounded: at most :data:`~situated.snapshots.DEFAULT_CAPACITY`
+snapshots (thinned to reach back to the first) and :data:`MAX_LOGGED_EDITS`
+edits. A replay (:mod:`situated.web.replay`) is a session whose log starts
+with the recording's edits, all ahead.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any, Final
+
+from situated import snapshots
+from situated.delivery import PlanReport, plan_finished
+from situated.errors import SituatedError
+from situated.runner import Boundary, RunResult, StopReason
+from situated.trace import Trace
+from situated.web import protocol as msg
+from situated.web import timelines
+from situated.world_script import scripted_column
+
+if TYPE_CHECKING:
+    from situated.web.session import Session
+
+__all__ = ["EDIT_MESSAGES", "MAX_LOGGED_EDITS", "Rewind"]
+
+#: The most page edits remembered; older ones are forgotten with the snapshots that need them.
+MAX_LOGGED_EDITS: Final = 10_000
+#: The messages that edit the world or the plan, which the log keeps.
+EDIT_MESSAGES: Final = (
+    msg.AddWall,
+    msg.MoveWall,
+    msg.RemoveWall,
+    msg.AddLocation,
+    msg.MoveLocation,
+    msg.RemoveLocation,
+    msg.PlanInsert,
+    msg.PlanRemove,
+    msg.PlanMove,
+)
+
+_PLAN_EDITS: Final = (msg.PlanInsert, msg.PlanRemove, msg.PlanMove)
+
+#: Carries out one logged edit on the session (the handler the page's message had).
+Apply = Callable[["Session", msg.Message], None]
+
+
+class Rewind:
+    """A session's snapshots and edit log (see the module's docstring)."""
+
+    def __init__(
+        self, capacity: int = snapshots.DEFAULT_CAPACITY, spacing: int = snapshots.DEFAULT_SPACING
+    ) -> None:
+        """Nothing kept yet."""
+        self._capacity, self._spacing = capacity, spacing
+        self.snapshots = snapshots.Snapshots(capacity, spacing)
+        #: (tick, message): a :class:`~situated.web.protocol.Message`, or a recording's JSON object.
+        self.log: list[tuple[int, Any]] = []
+        self.applied = 0  # log[:applied] is in the world; the rest is ahead
+        self._base = 0  # the number of the log's first edit, counting those forgotten
+        self.source = "edits"  # how the log's edits are named in errors
+        self._start: bytes | None = None  # the world before the robot was built, pickled
+        self._start_mark = 0
+        self._plan: tuple[str, ...] = ()
+        #: Whether the robot can be pickled; a rule layer's compiled rules cannot, and a step back then
+        #: builds the robot again and simulates from tick 0.
+        self.copyable = True
+
+    @property
+    def first_tick(self) -> int:
+        """The earliest tick the session can go back to."""
+        if self._start is not None and self._base == 0:
+            return 0
+        first = self.snapshots.first_tick
+        return -1 if first is None else first
+
+    def start(self, session: Session, plan: Sequence[str]) -> None:
+        """A new robot is about to be built on the session's world: keep that world, to build it again.
+
+        The snapshots are forgotten; the world's edits made so far are kept, as tick 0's.
+        """
+        self.snapshots = snapshots.Snapshots(self._capacity, self._spacing)
+        del self.log[self.applied :]
+        # A reset goes back to the starting plan: the plan's edits are undone, the world's kept.
+        self.log = [(0, m) for _, m in self.log if not isinstance(m, _PLAN_EDITS)]
+        self.applied = len(self.log)
+        self._base = 0
+        self._start = snapshots.dump(session.world)
+        self._start_mark = self.applied
+        self._plan = tuple(plan)
+
+    def note(self, session: Session, m: msg.Message) -> None:
+        """Log an edit a page just made; the edits ahead (a step back's) go, and the snapshots after now."""
+        tick = session.runner.tick
+        del self.log[self.applied :]
+        self.snapshots.drop_after(tick)
+        self.log.append((tick, m))
+        self.applied += 1
+        if len(self.log) > MAX_LOGGED_EDITS:
+            # A snapshot numbered below the new base would need the edit forgotten: it goes too.
+            del self.log[0]
+            self.applied -= 1
+            self._base += 1
+            self.snapshots.drop_marked_before(self._base)
+
+    # -- running ------------------------------------------------------------------------------------
+
+    def run(self, session: Session, ticks: int, apply: Apply) -> RunResult[PlanReport]:
+        """Run up to ``ticks`` ticks, as ``runner.run`` would, taking snapshots and making the edits ahead."""
+        done = 0
+        self._catch_up(session, apply)
+        while True:
+            runner = session.runner
+            if self.snapshots.due(runner.tick):
+                self.take(session)
+            stop = self.snapshots.next_due() if self.copyable else runner.tick + ticks
+            if self.applied < len(self.log):
+                stop = min(stop, self.log[self.applied][0])
+            piece = min(ticks - done, max(1, stop - runner.tick))
+            if piece > 0:
+                result = runner.run(piece, plan_finished)
+            else:
+                result = RunResult(0, runner.tick, StopReason.TICK_LIMIT, runner.report)
+            done += result.ticks
+            self._catch_up(session, apply)
+            if result.reason is StopReason.UNTIL or done >= ticks:
+                return RunResult(done, runner.tick, result.reason, result.report)
+
+    def _catch_up(self, session: Session, apply: Apply) -> None:
+        """Make the edits ahead that are due at the runner's tick (or were due before it)."""
+        tick = session.runner.tick
+        while self.applied < len(self.log) and self.log[self.applied][0] <= tick:
+            t, m = self.log[self.applied]
+            if isinstance(m, dict):
+                where = f"{self.source}.{self._base + self.applied} at tick {t}"
+                try:
+                    m = session.parse(json.dumps(m))
+                except msg.ProtocolError as err:
+                    raise SituatedError(f"{where}: {err}") from None
+                if not isinstance(m, EDIT_MESSAGES):
+                    raise SituatedError(f"{where}: {m.type!r} is not an edit of the world or the plan")
+                self.log[self.applied] = (t, m)
+            apply(session, m)
+            self.applied += 1
+
+    def take(self, session: Session) -> None:
+        """Take a snapshot of the session's robot and world at its tick (if the robot can be pickled)."""
+        if not self.copyable:
+            return
+        runner = session.runner
+        lists = [b.percepts.data for b in runner.boundaries]
+        lists += [b.commands.data for b in runner.boundaries if b.commands is not None]
+        try:
+            data = snapshots.dump((runner, session.world, session.top), skip=lists)
+        except (TypeError, AttributeError, pickle.PicklingError):
+            self.copyable = False
+            self.snapshots.clear()
+            return
+        self.snapshots.add(runner.tick, data, self._base + self.applied)
+
+    def go_back(self, session: Session, tick: int, apply: Apply) -> None:
+        """Put the session back at ``tick`` (before now): restore a snapshot, then simulate forward."""
+        snap = self.snapshots.at_or_before(tick)
+        live = session.runner.boundaries
+        if snap is not None:
+            runner, world, top = snapshots.load(snap.data)
+            session.runner, session.world, session.top = runner, world, top
+            session.robot = runner.top
+            session._body = runner.body  # noqa: SLF001 - the session's own state, put back
+            session._events = scripted_column(runner.body)  # noqa: SLF001
+            _rejoin(session, live, snap.tick)
+            self.snapshots.drop_after(snap.tick)
+            self.applied = snap.mark - self._base
+            self.run(session, tick - snap.tick, apply)
+            return
+        if self._start is None or self._base > 0:
+            raise SituatedError(f"tick {tick}: the run can go back only to tick {self.first_tick}")
+        # Before the first snapshot: the robot is built again on the world it started in.
+        session.world = snapshots.load(self._start)
+        session._make_robot(self._plan)  # noqa: SLF001 - the session's own way to build its robot
+        _rejoin(session, live, 0)
+        self.snapshots.clear()
+        self.applied = self._start_mark
+        self.run(session, tick, apply)
+
+
+def _rejoin(session: Session, live: tuple[Boundary, ...], tick: int) -> None:
+    """Give the session's new runner the live traces, cut back to ``tick``; every page sees it all again."""
+    for b in live:
+        _truncate(b.percepts, tick)
+        if b.commands is not None:
+            _truncate(b.commands, tick)
+    session.runner.boundaries = live  # the lists the live runner appended to
+    session.levels = timelines.levels_of(session.runner)
+    session._cache.clear()  # noqa: SLF001 - the session's own state, made again
+    session.epoch += 1  # every page gets the path again
+    for w in session.watchers:
+        w.world_version = -1  # the restored world may carry a version number a page has seen
+
+
+def _truncate(trace: Trace[Any], tick: int) -> None:
+    """Forget the values after ``tick``; a trace that had none left starts at its next tick after ``tick``."""
+    data, start, period = trace.data, trace.start, trace.period
+    if start > tick:
+        del data[:]
+        trace.start = start - ((start - tick - 1) // period) * period
+        return
+    del data[(tick - start) // period + 1 :]
