@@ -470,7 +470,11 @@ def _one_line(err: BaseException) -> str:
 # -- checking a replay against the trace --------------------------------------------------------------
 
 
-def recorded_poses(path: Path, level: str = "body") -> Iterator[tuple[int, float, float]]:
+#: A trace's row as a replay checks it: the tick, and the body's x and y (``None`` where not sensed).
+Pose2D = tuple[int, float | None, float | None]
+
+
+def recorded_poses(path: Path, level: str = "body") -> Iterator[Pose2D]:
     """The ``(tick, x, y)`` of each row of the trace, read a block at a time (bounded memory)."""
     names = ["tick", f"{level}.percept.x", f"{level}.percept.y"]
     if path.suffix == ".parquet":
@@ -479,7 +483,7 @@ def recorded_poses(path: Path, level: str = "body") -> Iterator[tuple[int, float
         yield from _csv_poses(path, names)
 
 
-def _parquet_poses(path: Path, names: list[str]) -> Iterator[tuple[int, float, float]]:
+def _parquet_poses(path: Path, names: list[str]) -> Iterator[Pose2D]:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -496,7 +500,7 @@ def _parquet_poses(path: Path, names: list[str]) -> Iterator[tuple[int, float, f
         raise SituatedError(f"{path}: cannot read the trace ({_one_line(err)}); {_HINT}") from None
 
 
-def _csv_poses(path: Path, names: list[str]) -> Iterator[tuple[int, float, float]]:
+def _csv_poses(path: Path, names: list[str]) -> Iterator[Pose2D]:
     # Fields are bounded by the file's size, which the sidecar's digest has already read through.
     with path.open(newline="", encoding="utf-8", errors="replace") as fh:
         reader = csv.reader(fh)
@@ -509,33 +513,36 @@ def _csv_poses(path: Path, names: list[str]) -> Iterator[tuple[int, float, float
         where = [header.index(n) for n in names]
         for line, row in enumerate(reader, start=2):
             try:
-                yield (int(row[where[0]]), float(row[where[1]]), float(row[where[2]]))
+                x, y = row[where[1]], row[where[2]]
+                yield (int(row[where[0]]), float(x) if x else None, float(y) if y else None)
             except (IndexError, ValueError):
                 raise SituatedError(f"{path}:{line}: expected a tick and the body's x and y") from None
 
 
 def check_poses(
     path: Path,
-    poses: Iterator[tuple[int, float, float]],
-    replayed: Callable[[int], tuple[float, float]],
+    poses: Iterator[Pose2D],
+    replayed: Callable[[int], tuple[float, float] | None],
     *,
     first: int | None = None,
 ) -> int:
     """Check each recorded ``(tick, x, y)`` (from tick ``first``) against ``replayed(tick)``; return the rows.
 
-    The first row that differs (or is out of order) is a one-line error naming its tick.
+    A row without a position (a body whose layer above runs every few ticks) must be one
+    ``replayed`` has none for. The first row that differs (or is out of order) is a one-line
+    error naming its tick.
     """
     n = 0
     expected_tick = first
     for tick, x, y in poses:
         if expected_tick is not None and tick != expected_tick:
             raise SituatedError(f"{path}: row {n + 1}: tick {tick}, expected {expected_tick}")
-        rx, ry = replayed(tick)
-        same = x == rx and y == ry and math.isfinite(x) and math.isfinite(y)
+        got = replayed(tick)
+        recorded = None if x is None and y is None else (x, y)
+        same = recorded == got and (got is None or (math.isfinite(got[0]) and math.isfinite(got[1])))
         if not same:
             raise SituatedError(
-                f"{path}: tick {tick}: the trace has the robot at ({x!r}, {y!r}),"
-                f" its replay at ({rx!r}, {ry!r});"
+                f"{path}: tick {tick}: the trace has the robot at {recorded!r}, its replay at {got!r};"
                 " the trace was edited, or written by another version of situated"
             )
         expected_tick = tick + 1

@@ -96,9 +96,9 @@ class ReplaySession(Session):
             trace: Trace[Any] = self.runner.boundaries[0].percepts
             first = max(before + 1, self.recording.first_tick)
 
-            def at(tick: int, trace: Trace[Any] = trace) -> tuple[float, float]:
-                p = trace[tick]
-                return (p.x, p.y)
+            def at(tick: int, trace: Trace[Any] = trace) -> tuple[float, float] | None:
+                p = trace.get(tick)
+                return None if p is None else (p.x, p.y)
 
             window = (r for _, r in zip(range(self.runner.tick - first + 1), rows, strict=False))
             checked += check_poses(self.path, window, at, first=first)

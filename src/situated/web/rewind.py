@@ -185,7 +185,7 @@ class Rewind:
             _rejoin(session, live, snap.tick)
             self.snapshots.drop_after(snap.tick)
             self.applied = snap.mark - self._base
-            self.run(session, tick - snap.tick, apply)
+            self.run_to(session, tick, apply)
             return
         if self._start is None or self._base > 0:
             raise SituatedError(f"tick {tick}: the run can go back only to tick {self.first_tick}")
@@ -195,7 +195,12 @@ class Rewind:
         _rejoin(session, live, 0)
         self.snapshots.clear()
         self.applied = self._start_mark
-        self.run(session, tick, apply)
+        self.run_to(session, tick, apply)
+
+    def run_to(self, session: Session, tick: int, apply: Apply) -> None:
+        """Run on to ``tick``, past the plan's end if need be (each run stops at a tick it is finished at)."""
+        while session.runner.tick < tick and self.run(session, tick - session.runner.tick, apply).ticks:
+            pass
 
 
 def _rejoin(session: Session, live: tuple[Boundary, ...], tick: int) -> None:

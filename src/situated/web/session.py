@@ -260,7 +260,9 @@ class Session:
         if tick > now:
             if tick - now > msg.MAX_STEP_TICKS:
                 raise SituatedError(f"tick {tick}: at most {msg.MAX_STEP_TICKS:,} ticks ahead (now {now})")
-            self.advance(tick - now)
+            # Each run stops at a tick the plan is finished at, as stepping does; a seek goes on to its tick.
+            while self.runner.tick < tick and self.advance(tick - self.runner.tick):
+                pass
         elif tick < now:
             self.rewind.go_back(self, tick, dispatch.apply_edit)
 
