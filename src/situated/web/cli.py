@@ -10,6 +10,7 @@ import socket
 from pathlib import Path
 
 import click
+from click.core import ParameterSource
 
 from situated.delivery.recording import world_source
 from situated.delivery.scenario import load_scenario
@@ -152,7 +153,8 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     if replay_path is not None:
         from situated.web.replay import ReplaySession
 
-        if world != "default" or plan is not None:
+        given = click.get_current_context().get_parameter_source("world") is not ParameterSource.DEFAULT
+        if given or plan is not None:
             raise SituatedError("--replay: the trace's recording names the world and the plan; give neither")
         session: Session = ReplaySession(replay_path, speed=speed)
         scenario = session.scenario

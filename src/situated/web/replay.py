@@ -54,7 +54,10 @@ class ReplaySession(Session):
         rec = read_recording(path)
         self.recording: Recording = rec
         self.path = path
-        scenario = rec.scenario()
+        try:
+            scenario = rec.scenario()
+        except SituatedError as err:
+            raise SituatedError(f"{path}: the recorded world: {err}") from None
         super().__init__(
             scenario,
             scenario.plan,
