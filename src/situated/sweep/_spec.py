@@ -47,6 +47,8 @@ MAX_TICKS = 10_000_000
 """The largest ``max_ticks``: 2,000 times the default, a few seconds of CPU per robot."""
 MAX_SPEC_BYTES = 1_000_000
 """A sweep file is a few lines; a larger one is a mistake, and is not read."""
+MAX_RECORDED = 100
+"""Episodes one sweep may record as traces: each is run again, by the single-robot engine."""
 MAX_SEED = 2**63 - 1
 """Seeds are stored in the table as 64-bit integers."""
 MAX_DISTANCE = 1e6
@@ -130,6 +132,8 @@ class SweepSpec(_Strict):
     start_jitter: Annotated[float, Field(ge=0, le=MAX_DISTANCE, allow_inf_nan=False)] = 0.0
     max_ticks: Annotated[int, Field(ge=1, le=MAX_TICKS)] = 5000
     output: Annotated[str, Field(min_length=1)] | None = None
+    record: Annotated[list[Annotated[int, Field(ge=0, lt=MAX_EPISODES)]], Field(max_length=MAX_RECORDED)] = []
+    """Episodes (by number, in the sweep's order from 0) to record as traces for ``serve --replay``."""
 
     def varied(self) -> dict[str, list[float] | _Range[float]]:
         """The parameters the file sets, by name."""

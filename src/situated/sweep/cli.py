@@ -26,6 +26,7 @@ for _name in NEEDS:
     if importlib.util.find_spec(_name) is None:
         raise ModuleNotFoundError(f"No module named {_name!r}", name=_name)
 
+from ._record import check_record, record_episodes, traces_dir  # noqa: E402
 from ._run import Submit, done_ids, local_pool, ray_pool, run_episodes, summary_plot, write_results  # noqa: E402 - after the check
 from ._spec import Episode, expand, load_spec  # noqa: E402
 
@@ -95,8 +96,22 @@ def output_lock(shown: Path, out: Path) -> Iterator[None]:
     help="Episodes per task (one batch).",
 )
 @click.option("--no-plot", is_flag=True, help="Do not write the summary plot.")
+@click.option(
+    "--record",
+    "record",
+    multiple=True,
+    type=click.IntRange(min=0),
+    metavar="N",
+    help="Record episode N (from 0, in the sweep's order) as OUT.traces/episode-N.parquet (repeatable).",
+)
 def sweep(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.geometry
-    spec_file: Path, output: Path | None, ray_address: str | None, workers: int, chunk: int, no_plot: bool
+    spec_file: Path,
+    output: Path | None,
+    ray_address: str | None,
+    workers: int,
+    chunk: int,
+    no_plot: bool,
+    record: tuple[int, ...],
 ) -> None:
     """Run the episodes of SPEC.yaml; write one Parquet row per episode and a summary plot.
 
@@ -113,6 +128,8 @@ def sweep(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.
         check_output(plot)
     with output_lock(shown, out):
         episodes = expand(spec, spec_file.parent)
+        check_record(spec.record, len(episodes), f"{spec_file}: record")
+        check_record(record, len(episodes), "--record")
         _refuse_other_rows(shown, out, episodes)
         _run(episodes, out, ray_address, workers, chunk)
         rows = write_results(out, episodes)
@@ -125,7 +142,11 @@ def sweep(  # noqa: PLR0913, PLR0917 - plain numbers and arrays, as in situated.
                 summary_plot(out, plot, varied)
             except (OSError, ValueError) as err:
                 raise SituatedError(f"{plot}: cannot write the plot: {err}") from None
+        # Recorded after the table, inside the lock: the traces are OUT's, and no other sweep writes them.
+        recorded = record_episodes(episodes, [*spec.record, *record], out)
     click.echo(f"{rows} episodes ({errors} with errors) -> {shown}")
+    if recorded:
+        click.echo(f"{len(recorded)} recorded as traces -> {traces_dir(shown)}")
 
 
 def _refuse_other_rows(shown: Path, out: Path, episodes: list[Episode]) -> None:
