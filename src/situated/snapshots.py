@@ -13,6 +13,7 @@ they are the bulk of a long run, and the live lists already hold them.
 
 from __future__ import annotations
 
+import copyreg
 import gc
 import io
 import pickle
@@ -26,40 +27,53 @@ __all__ = ["DEFAULT_CAPACITY", "DEFAULT_SPACING", "Snapshot", "Snapshots", "dump
 #: The most snapshots kept (each is a few kilobytes for the delivery robot).
 DEFAULT_CAPACITY: Final = 64
 #: Ticks between snapshots at first; doubled each time the snapshots are thinned.
-DEFAULT_SPACING: Final = 500
+DEFAULT_SPACING: Final = 2000
 
 
 def _proxy(mapping: dict[Any, Any]) -> MappingProxyType[Any, Any]:
     return MappingProxyType(mapping)
 
 
+def _reduce_proxy(proxy: MappingProxyType[Any, Any]) -> tuple[Any, ...]:
+    """A read-only view pickled as a view of its dict, which is pickled with the rest (and shared)."""
+    referents = gc.get_referents(proxy)
+    if len(referents) != 1 or not isinstance(referents[0], dict):  # pragma: no cover - CPython's proxies
+        raise pickle.PicklingError("a mappingproxy of something other than a dict")
+    return (_proxy, (referents[0],))
+
+
 class _Pickler(pickle.Pickler):
-    """Pickles read-only views (a layer's live view of the world's locations) as views of their dict.
+    """Pickles read-only views too (a layer's live view of the world's locations), as views of their dict.
 
     :class:`types.MappingProxyType` cannot be pickled; the dict it shows is
-    found with :func:`gc.get_referents` (a proxy refers to its mapping only)
-    and pickled with the rest, so the copy's view shows the copy's dict.
-    The values in ``skip`` (the traces' lists) are pickled as new empty lists.
+    found with :func:`gc.get_referents` (a proxy refers to its mapping only).
+    The pickler's own ``dispatch_table`` says so, without a Python call per
+    object pickled, and without changing how anything else pickles.
     """
 
-    def __init__(self, file: io.BytesIO, skip: Iterable[object]) -> None:
+    def __init__(self, file: io.BytesIO) -> None:
         super().__init__(file, protocol=pickle.HIGHEST_PROTOCOL)
-        self._skip = {id(x) for x in skip}
-
-    def reducer_override(self, obj: object) -> Any:
-        if type(obj) is MappingProxyType:
-            referents = gc.get_referents(obj)
-            if len(referents) == 1 and isinstance(referents[0], dict):
-                return (_proxy, (referents[0],))
-        if id(obj) in self._skip and isinstance(obj, list):
-            return (list, ())
-        return NotImplemented
+        table = copyreg.dispatch_table.copy()
+        table[MappingProxyType] = _reduce_proxy
+        self.dispatch_table = table
 
 
-def dump(value: object, skip: Iterable[object] = ()) -> bytes:
-    """``value`` pickled, with the lists in ``skip`` left empty."""
-    buffer = io.BytesIO()
-    _Pickler(buffer, skip).dump(value)
+def dump(value: object, blank: Iterable[Any] = ()) -> bytes:
+    """``value`` pickled; each of ``blank`` (traces) is pickled with its ``data`` an empty list.
+
+    The traces' lists are the bulk of a long run, and the live ones are kept:
+    they are swapped out for the dump and back after it.
+    """
+    traces = list(blank)
+    kept = [t.data for t in traces]
+    for t in traces:
+        t.data = []
+    try:
+        buffer = io.BytesIO()
+        _Pickler(buffer).dump(value)
+    finally:
+        for t, data in zip(traces, kept, strict=True):
+            t.data = data
     return buffer.getvalue()
 
 

@@ -162,10 +162,10 @@ class Rewind:
         if not self.copyable:
             return
         runner = session.runner
-        lists = [b.percepts.data for b in runner.boundaries]
-        lists += [b.commands.data for b in runner.boundaries if b.commands is not None]
+        traces = [b.percepts for b in runner.boundaries]
+        traces += [b.commands for b in runner.boundaries if b.commands is not None]
         try:
-            data = snapshots.dump((runner, session.world, session.top), skip=lists)
+            data = snapshots.dump((runner, session.world, session.top), blank=traces)
         except (TypeError, AttributeError, pickle.PicklingError):
             self.copyable = False
             self.snapshots.clear()

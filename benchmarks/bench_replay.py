@@ -1,0 +1,85 @@
+"""What stepping back and replaying cost: live ticks with snapshots, a step back, a replay's check.
+
+Prints, as medians over several repeats (the machine is shared and noisy; the
+two sessions take turns within each repeat):
+
+* ticks per second of CPU time a live session runs at full speed (the default
+  world, its plan repeated), with its snapshots (as ``situated serve`` runs)
+  and with none taken, and their ratio;
+* the time one step back takes (``seek`` to the tick before) late in a run;
+* ticks per second a replay checks when it opens (``situated serve --replay``).
+
+Usage: python benchmarks/bench_replay.py [--ticks 40000] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from situated.cli import main as situated
+from situated.delivery.scenario import load_scenario
+from situated.web import Session
+from situated.web.replay import ReplaySession
+
+
+def session(*, snapshots: bool) -> Session:
+    sc = load_scenario("default")
+    s = Session(dataclasses.replace(sc, plan=sc.plan * 200), speed=None)
+    s.rewind.copyable = snapshots  # False: no snapshot is ever taken
+    return s
+
+
+def ticks_per_second(ticks: int, *, snapshots: bool) -> float:
+    s = session(snapshots)
+    start = time.process_time()
+    while s.runner.tick < ticks:
+        s.advance(4096)  # about what the server runs between two looks at its pages
+    return s.runner.tick / (time.process_time() - start)
+
+
+def step_back_ms(ticks: int) -> float:
+    s = session(snapshots=True)
+    while s.runner.tick < ticks:
+        s.advance(4096)
+    times = []
+    for _ in range(5):
+        start = time.perf_counter()
+        s.seek(s.runner.tick - 1)
+        times.append(time.perf_counter() - start)
+    return 1e3 * statistics.median(times)
+
+
+def replay_rate(folder: Path) -> float:
+    trace = folder / "run.parquet"
+    situated(["run", "default", "--no-plot", "--trace", str(trace)])
+    start = time.perf_counter()
+    replay = ReplaySession(trace)
+    return replay.checked / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ticks", type=int, default=40_000, help="ticks per live measurement")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    with_, without, back, replays = [], [], [], []
+    with tempfile.TemporaryDirectory() as folder:
+        for _ in range(args.repeats):
+            with_.append(ticks_per_second(args.ticks, snapshots=True))
+            without.append(ticks_per_second(args.ticks, snapshots=False))
+            back.append(step_back_ms(args.ticks))
+            replays.append(replay_rate(Path(folder)))
+    w, wo = statistics.median(with_), statistics.median(without)
+    print(f"live session, full speed, with snapshots:  {w:12,.0f} ticks/s")
+    print(f"live session, full speed, none taken:      {wo:12,.0f} ticks/s  (with/none: {w / wo:.3f})")
+    print(f"one step back at tick ~{args.ticks:,}:          {statistics.median(back):12.1f} ms")
+    print(f"replay opening (checking every tick):      {statistics.median(replays):12,.0f} ticks/s")
+
+
+if __name__ == "__main__":
+    main()
