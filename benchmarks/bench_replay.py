@@ -1,7 +1,7 @@
 """What stepping back and replaying cost: live ticks with snapshots, a step back, a replay's check.
 
 Prints, as medians over several repeats (the machine is shared and noisy; the
-two sessions take turns within each repeat):
+two sessions take turns within each repeat, first one then the other first):
 
 * ticks per second of CPU time a live session runs at full speed (the default
   world, its plan repeated), with its snapshots (as ``situated serve`` runs)
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import statistics
 import tempfile
 import time
@@ -35,7 +36,7 @@ def session(*, snapshots: bool) -> Session:
 
 
 def ticks_per_second(ticks: int, *, snapshots: bool) -> float:
-    s = session(snapshots)
+    s = session(snapshots=snapshots)
     start = time.process_time()
     while s.runner.tick < ticks:
         s.advance(4096)  # about what the server runs between two looks at its pages
@@ -68,10 +69,13 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     with_, without, back, replays = [], [], [], []
+    ticks_per_second(args.ticks, snapshots=False)  # warm up: the first run in a process is slower
     with tempfile.TemporaryDirectory() as folder:
-        for _ in range(args.repeats):
-            with_.append(ticks_per_second(args.ticks, snapshots=True))
-            without.append(ticks_per_second(args.ticks, snapshots=False))
+        for i in range(args.repeats):
+            # Which goes first alternates: the first after a run that ended is the slower.
+            for snapshots in (True, False) if i % 2 == 0 else (False, True):
+                gc.collect()
+                (with_ if snapshots else without).append(ticks_per_second(args.ticks, snapshots=snapshots))
             back.append(step_back_ms(args.ticks))
             replays.append(replay_rate(Path(folder)))
     w, wo = statistics.median(with_), statistics.median(without)

@@ -7,8 +7,8 @@ pickled, spread over the run: when it is full it keeps every other one and
 takes them half as often, so it always reaches back to the first, and
 memory stays bounded however long the run.
 
-A snapshot leaves out the traces' values (the lists the runner appends to):
-they are the bulk of a long run, and the live lists already hold them.
+A snapshot leaves out the traces (:func:`runner_state`): they are the bulk
+of a long run, and the live ones already hold them.
 """
 
 from __future__ import annotations
@@ -17,17 +17,18 @@ import copyreg
 import gc
 import io
 import pickle
-from collections.abc import Iterable
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Final
+
+from situated.runner import Runner
 
 __all__ = ["DEFAULT_CAPACITY", "DEFAULT_SPACING", "Snapshot", "Snapshots", "dump", "load"]
 
 #: The most snapshots kept (each is a few kilobytes for the delivery robot).
 DEFAULT_CAPACITY: Final = 64
 #: Ticks between snapshots at first; doubled each time the snapshots are thinned.
-DEFAULT_SPACING: Final = 2000
+DEFAULT_SPACING: Final = 5000
 
 
 def _proxy(mapping: dict[Any, Any]) -> MappingProxyType[Any, Any]:
@@ -58,28 +59,57 @@ class _Pickler(pickle.Pickler):
         self.dispatch_table = table
 
 
-def dump(value: object, blank: Iterable[Any] = ()) -> bytes:
-    """``value`` pickled; each of ``blank`` (traces) is pickled with its ``data`` an empty list.
+def dump(value: object) -> bytes:
+    """``value`` pickled, with the cyclic garbage collector paused.
 
-    The traces' lists are the bulk of a long run, and the live ones are kept:
-    they are swapped out for the dump and back after it.
+    Pickling makes many short-lived containers and no cycles; the passes they
+    would trigger walk every object the process holds (a live run's traces),
+    which cost more than the pickling itself.
     """
-    traces = list(blank)
-    kept = [t.data for t in traces]
-    for t in traces:
-        t.data = []
+    was_on = gc.isenabled()
+    gc.disable()
     try:
         buffer = io.BytesIO()
         _Pickler(buffer).dump(value)
+        return buffer.getvalue()
     finally:
-        for t, data in zip(traces, kept, strict=True):
-            t.data = data
-    return buffer.getvalue()
+        if was_on:
+            gc.enable()
 
 
 def load(data: bytes) -> Any:
     """A new copy of what :func:`dump` pickled (only ever bytes this process made)."""
     return pickle.loads(data)  # noqa: S301 - snapshots are made by this process, never read from outside
+
+
+#: A runner's clock and what is in flight between its levels: what :func:`runner_state` copies.
+_IN_FLIGHT: Final = ("tick", "_handed", "report", "_inbox", "_seen", "_held", "_queues")
+
+
+def runner_state(runner: Runner[Any]) -> tuple[Any, ...]:
+    """What :func:`rebuilt_runner` needs to make ``runner`` again: its hierarchy, states, clock and options.
+
+    A runner itself is not pickled: compiled, it can be rebuilt only through its
+    ``__init__``, which starts every layer from its initial state; so the
+    layers' states and what is in flight are kept beside the hierarchy.
+    """
+    return (
+        runner.top,
+        [layer.state for layer in runner.layers],
+        [getattr(runner, name) for name in _IN_FLIGHT],
+        (runner.record, runner.command, runner.keep, runner.chunk),
+    )
+
+
+def rebuilt_runner(state: tuple[Any, ...]) -> Runner[Any]:
+    """A runner on the (copied) hierarchy of :func:`runner_state`, at its tick, with its traces empty."""
+    top, states, in_flight, (record, command, keep, chunk) = state
+    runner: Runner[Any] = Runner(top, record=record, command=command, keep=keep, chunk=chunk)
+    for layer, layer_state in zip(runner.layers, states, strict=True):
+        layer.state = layer_state
+    for name, value in zip(_IN_FLIGHT, in_flight, strict=True):
+        setattr(runner, name, value)
+    return runner
 
 
 @dataclass(frozen=True, slots=True)

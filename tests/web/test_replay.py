@@ -32,7 +32,10 @@ _slow = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCh
 def _shown(s: Session) -> dict[str, Any]:
     """What a page is shown of the run at the session's tick: world, pose, plan and the level panels."""
     frame = s.frame(s.attach())
-    return {k: frame[k] for k in ("tick", "world", "robot", "goal", "plan", "levels")}
+    shown = {k: frame[k] for k in ("tick", "world", "robot", "goal", "plan", "levels")}
+    # The world's version counts its changes, which a page only compares with its own.
+    shown["world"] = {k: v for k, v in frame["world"].items() if k != "version"}
+    return shown
 
 
 def _record(folder: Path, data: dict[str, Any], suffix: str, *extra: str) -> tuple[Path, Path]:

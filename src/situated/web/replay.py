@@ -40,6 +40,8 @@ from situated.web.session import ControllerKind, Session, Status
 
 __all__ = ["ReplaySession", "recording_job"]
 
+#: The most snapshots a replay keeps (each a few kilobytes): any tick is at most 1/256 of the run away.
+REPLAY_SNAPSHOTS: Final = 256
 #: Ticks simulated at a time while a replay checks itself against its trace.
 _CHECK_TICKS: Final = 4096
 
@@ -66,6 +68,9 @@ class ReplaySession(Session):
             limits=limits,
             robot=robot_builder(rec),
         )
+        # A replay is for scrubbing: snapshots close together, so that any tick is a few ticks away.
+        self.rewind = rewind.Rewind(capacity=REPLAY_SNAPSHOTS, spacing=max(50, rec.ticks // REPLAY_SNAPSHOTS))
+        self.reset()  # the robot built again, so that the new rewind keeps the world it starts in
         self.rewind.source = f"{path}: edits"
         self.rewind.log = list(rec.edits)
         self.rewind.applied = 0

@@ -25,7 +25,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, Final
 
 from situated import snapshots
-from situated.delivery import PlanReport, plan_finished
+from situated.delivery import DeliveryBody, PlanReport, plan_finished
 from situated.errors import SituatedError
 from situated.runner import Boundary, RunResult, StopReason
 from situated.trace import Trace
@@ -162,10 +162,8 @@ class Rewind:
         if not self.copyable:
             return
         runner = session.runner
-        traces = [b.percepts for b in runner.boundaries]
-        traces += [b.commands for b in runner.boundaries if b.commands is not None]
         try:
-            data = snapshots.dump((runner, session.world, session.top), blank=traces)
+            data = snapshots.dump((snapshots.runner_state(runner), session.world, session.top))
         except (TypeError, AttributeError, pickle.PicklingError):
             self.copyable = False
             self.snapshots.clear()
@@ -177,10 +175,14 @@ class Rewind:
         snap = self.snapshots.at_or_before(tick)
         live = session.runner.boundaries
         if snap is not None:
-            runner, world, top = snapshots.load(snap.data)
+            state, world, top = snapshots.load(snap.data)
+            runner = snapshots.rebuilt_runner(state)
             session.runner, session.world, session.top = runner, world, top
             session.robot = runner.top
-            session._body = runner.body  # noqa: SLF001 - the session's own state, put back
+            body = runner.body
+            if not isinstance(body, DeliveryBody):  # pragma: no cover - a copy of the session's own
+                raise TypeError(f"a snapshot's body is a {type(body).__name__}, not a DeliveryBody")
+            session._body = body  # noqa: SLF001 - the session's own state, put back
             session._events = scripted_column(runner.body)  # noqa: SLF001
             _rejoin(session, live, snap.tick)
             self.snapshots.drop_after(snap.tick)
