@@ -7,7 +7,8 @@ two sessions take turns within each repeat, first one then the other first):
   world, its plan repeated), with its snapshots (as ``situated serve`` runs)
   and with none taken, and their ratio;
 * the time one step back takes (``seek`` to the tick before) late in a run;
-* ticks per second a replay checks when it opens (``situated serve --replay``).
+* ticks per second a replay checks when it opens (``situated serve --replay``),
+  on a run of a quarter as many ticks in ``benchmarks/endless.yaml``.
 
 Usage: python benchmarks/bench_replay.py [--ticks 40000] [--repeats 5]
 """
@@ -55,9 +56,10 @@ def step_back_ms(ticks: int) -> float:
     return 1e3 * statistics.median(times)
 
 
-def replay_rate(folder: Path) -> float:
+def replay_rate(folder: Path, ticks: int) -> float:
     trace = folder / "run.parquet"
-    situated(["run", "default", "--no-plot", "--trace", str(trace)])
+    world = str(Path(__file__).with_name("endless.yaml"))
+    situated(["run", world, "--no-plot", "--steps", str(ticks), "--trace", str(trace)])
     start = time.perf_counter()
     replay = ReplaySession(trace)
     return replay.checked / (time.perf_counter() - start)
@@ -77,7 +79,7 @@ def main() -> None:
                 gc.collect()
                 (with_ if snapshots else without).append(ticks_per_second(args.ticks, snapshots=snapshots))
             back.append(step_back_ms(args.ticks))
-            replays.append(replay_rate(Path(folder)))
+            replays.append(replay_rate(Path(folder), args.ticks // 4))
     w, wo = statistics.median(with_), statistics.median(without)
     print(f"live session, full speed, with snapshots:  {w:12,.0f} ticks/s")
     print(f"live session, full speed, none taken:      {wo:12,.0f} ticks/s  (with/none: {w / wo:.3f})")
