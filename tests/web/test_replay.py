@@ -220,3 +220,24 @@ def test_a_replay_cannot_be_edited(tmp_path):
     replay.advance(10**6)
     assert replay.runner.tick == replay.last_tick
     assert "end of the recording" in replay.message or replay.status.value == "finished"
+
+
+def test_a_replay_seeks_far_ahead_through_its_snapshots(tmp_path):
+    """A replay goes from tick 0 to near the end of a long run in one seek, to where stepping there goes."""
+    from webtools import endless_world
+
+    world = tmp_path / "endless.yaml"
+    world.write_text(yaml.safe_dump(endless_world()), encoding="utf-8")
+    trace = tmp_path / "run.parquet"
+    assert main(["run", str(world), "--no-plot", "--steps", "25000", "--trace", str(trace)]) == 0
+    replay = ReplaySession(trace)
+    replay.seek(24_321)
+    assert replay.runner.tick == 24_321
+    live = Session(load_scenario(world))
+    while live.runner.tick < 24_321:
+        live.seek(min(24_321, live.runner.tick + 10_000))
+    assert _shown(replay)["robot"] == _shown(live)["robot"]
+    assert _shown(replay)["levels"] == _shown(live)["levels"]
+    replay.seek(3)
+    path = replay.runner.boundaries[0].percepts
+    assert (replay.runner.tick, path.start, len(path)) == (3, 1, 3)  # back at the start, the whole path again

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from collections.abc import Callable
@@ -152,4 +153,18 @@ def test_a_trace_that_is_not_its_run_is_one_line(recorded, tmp_path, capsys, cha
 def test_a_trace_with_world_and_plan_given_too_is_refused(recorded, capsys):
     """``--replay`` takes the world and plan from the recording; giving them too is one line."""
     assert main(["serve", "default", "--replay", str(recorded / "run.parquet")]) == 2
-    assert "give neither" in capsys.readouterr().err
+    assert "drop the world" in capsys.readouterr().err
+
+
+def test_a_csv_trace_with_a_huge_field_or_a_nul_is_one_line(recorded, tmp_path, capsys):
+    """A CSV trace whose rows are not a trace's (a field past csv's limit, a NUL) is refused in one line."""
+    from situated.delivery.recording import Recording, WorldSource, world_source, write_sidecar
+
+    rec = Recording(world_source("default"), None)
+    assert isinstance(rec.world, WorldSource)
+    for name, body in (("huge.csv", "x" * 200_000), ("nul.csv", "1,\x00,2")):
+        path = tmp_path / name
+        header = (recorded / "run.csv").read_text().splitlines()[0]
+        path.write_text(f"{header}\n{body}\n")
+        write_sidecar(path, dataclasses.replace(rec, ticks=1))
+        assert name in _replay_error(path, capsys)

@@ -501,22 +501,25 @@ def _parquet_poses(path: Path, names: list[str]) -> Iterator[Pose2D]:
 
 
 def _csv_poses(path: Path, names: list[str]) -> Iterator[Pose2D]:
-    # Fields are bounded by the file's size, which the sidecar's digest has already read through.
+    # Fields are bounded by csv's field size limit; a longer one, or a NUL, is csv.Error.
     with path.open(newline="", encoding="utf-8", errors="replace") as fh:
         reader = csv.reader(fh)
-        header = next(reader, [])
-        missing = [n for n in names if n not in header]
-        if missing:
-            raise SituatedError(
-                f"{path}: no column {missing[0]!r}; expected a trace of 'situated run --trace'"
-            )
-        where = [header.index(n) for n in names]
-        for line, row in enumerate(reader, start=2):
-            try:
-                x, y = row[where[1]], row[where[2]]
-                yield (int(row[where[0]]), float(x) if x else None, float(y) if y else None)
-            except (IndexError, ValueError):
-                raise SituatedError(f"{path}:{line}: expected a tick and the body's x and y") from None
+        try:
+            header = next(reader, [])
+            missing = [n for n in names if n not in header]
+            if missing:
+                raise SituatedError(
+                    f"{path}: no column {missing[0]!r}; expected a trace of 'situated run --trace'"
+                )
+            where = [header.index(n) for n in names]
+            for line, row in enumerate(reader, start=2):
+                try:
+                    x, y = row[where[1]], row[where[2]]
+                    yield (int(row[where[0]]), float(x) if x else None, float(y) if y else None)
+                except (IndexError, ValueError):
+                    raise SituatedError(f"{path}:{line}: expected a tick and the body's x and y") from None
+        except csv.Error as err:
+            raise SituatedError(f"{path}:{reader.line_num}: not a trace's CSV ({err})") from None
 
 
 def check_poses(

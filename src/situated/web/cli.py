@@ -153,9 +153,16 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     if replay_path is not None:
         from situated.web.replay import ReplaySession
 
-        given = click.get_current_context().get_parameter_source("world") is not ParameterSource.DEFAULT
-        if given or plan is not None:
-            raise SituatedError("--replay: the trace's recording names the world and the plan; give neither")
+        ctx = click.get_current_context()
+        given = [
+            p
+            for p in ("world", "plan", "controller")
+            if ctx.get_parameter_source(p) is not ParameterSource.DEFAULT
+        ]
+        if given:
+            raise SituatedError(
+                f"--replay: the trace's recording names the world, plan and controller; drop the {given[0]}"
+            )
         session: Session = ReplaySession(replay_path, speed=speed)
         scenario = session.scenario
     else:

@@ -171,10 +171,16 @@ class Rewind:
         self.snapshots.add(runner.tick, data, self._base + self.applied)
 
     def go_back(self, session: Session, tick: int, apply: Apply) -> None:
-        """Put the session back at ``tick`` (before now): restore a snapshot, then simulate forward."""
+        """Put the session at ``tick``: restore the latest snapshot at or before it, then simulate forward.
+
+        The snapshots after it stay (a redo's): going forward makes the same edits at the same
+        ticks, until a new edit drops them. A snapshot after now is a jump ahead, and the traces
+        (the path drawn) then start again at its tick.
+        """
         snap = self.snapshots.at_or_before(tick)
         live = session.runner.boundaries
         if snap is not None:
+            ahead = snap.tick > session.runner.tick
             state, world, top = snapshots.load(snap.data)
             runner = snapshots.rebuilt_runner(state)
             session.runner, session.world, session.top = runner, world, top
@@ -184,8 +190,7 @@ class Rewind:
                 raise TypeError(f"a snapshot's body is a {type(body).__name__}, not a DeliveryBody")
             session._body = body  # noqa: SLF001 - the session's own state, put back
             session._events = scripted_column(runner.body)  # noqa: SLF001
-            _rejoin(session, live, snap.tick)
-            self.snapshots.drop_after(snap.tick)
+            _rejoin(session, live, snap.tick, restart=ahead)
             self.applied = snap.mark - self._base
             self.run_to(session, tick, apply)
             return
@@ -205,12 +210,15 @@ class Rewind:
             pass
 
 
-def _rejoin(session: Session, live: tuple[Boundary, ...], tick: int) -> None:
-    """Give the session's new runner the live traces, cut back to ``tick``; every page sees it all again."""
+def _rejoin(session: Session, live: tuple[Boundary, ...], tick: int, *, restart: bool = False) -> None:
+    """Give the session's new runner the live traces, cut back to ``tick`` (emptied, with ``restart``).
+
+    Every page is then sent it all again.
+    """
     for b in live:
-        _truncate(b.percepts, tick)
+        _truncate(b.percepts, tick, restart=restart)
         if b.commands is not None:
-            _truncate(b.commands, tick)
+            _truncate(b.commands, tick, restart=restart)
     session.runner.boundaries = live  # the lists the live runner appended to
     session.levels = timelines.levels_of(session.runner)
     session._cache.clear()  # noqa: SLF001 - the session's own state, made again
@@ -219,11 +227,14 @@ def _rejoin(session: Session, live: tuple[Boundary, ...], tick: int) -> None:
         w.world_version = -1  # the restored world may carry a version number a page has seen
 
 
-def _truncate(trace: Trace[Any], tick: int) -> None:
-    """Forget the values after ``tick``; a trace that had none left starts at its next tick after ``tick``."""
+def _truncate(trace: Trace[Any], tick: int, *, restart: bool = False) -> None:
+    """Forget the values after ``tick`` (all, with ``restart``); an empty trace starts at its next tick."""
     data, start, period = trace.data, trace.start, trace.period
     if start > tick:
         del data[:]
         trace.start = start - ((start - tick - 1) // period) * period
-        return
-    del data[(tick - start) // period + 1 :]
+    elif restart:
+        del data[:]
+        trace.start = start + ((tick - start) // period + 1) * period
+    else:
+        del data[(tick - start) // period + 1 :]

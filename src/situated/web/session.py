@@ -257,9 +257,13 @@ class Session:
         """Pause, then go to ``tick``: forward by running, back through snapshots (situated.web.rewind)."""
         self._stop(Status.PAUSED, "")
         now = self.runner.tick
-        if tick > now:
-            if tick - now > msg.MAX_STEP_TICKS:
+        if tick > now + msg.MAX_STEP_TICKS:
+            # Far ahead: from a snapshot there (a step back's, or a replay's), if one is near enough.
+            snap = self.rewind.snapshots.at_or_before(tick)
+            if snap is None or snap.tick <= now or tick - snap.tick > msg.MAX_STEP_TICKS:
                 raise SituatedError(f"tick {tick}: at most {msg.MAX_STEP_TICKS:,} ticks ahead (now {now})")
+            self.rewind.go_back(self, tick, dispatch.apply_edit)
+        elif tick > now:
             # Each run stops at a tick the plan is finished at, as stepping does; a seek goes on to its tick.
             while self.runner.tick < tick and self.advance(tick - self.runner.tick):
                 pass
