@@ -60,7 +60,11 @@ def test_a_long_trace_is_the_whole_runs_table(capsys, tmp_path, endless, suffix)
         assert got.read_bytes() == want.read_bytes()
     else:
         pd.testing.assert_frame_equal(pd.read_parquet(got), pd.read_parquet(want))
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["endless.yaml", got.name, want.name])
+    # No part is left behind; beside a CSV trace is its recording (docs/web.md, Replay).
+    recording = [f"{got.name}.recording.json"] if suffix == "csv" else []
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["endless.yaml", got.name, want.name, *recording]
+    )
 
 
 def test_a_run_with_no_outputs_holds_a_chunk_at_most(capsys, monkeypatch, endless):
