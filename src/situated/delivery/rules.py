@@ -284,6 +284,28 @@ class MiddleRules(RuleLayer[BodyPercept, Steer, Progress, "Point | None"]):
         return merge_progress(earlier, later)
 
 
+class _LocationsAt:
+    """The external ``at/2``: each location's name and position, from the world's live mapping.
+
+    A class rather than a closure, so that a snapshot of the layer (situated.snapshots) can be pickled.
+    """
+
+    def __init__(self, locations: Mapping[str, Point]) -> None:
+        self.locations = locations
+        self._rows: dict[str, tuple[Point, tuple[object, ...]]] = {}
+
+    def __call__(self) -> list[tuple[object, ...]]:
+        # The same row for a location that has not moved: the engine then keeps its facts.
+        rows = self._rows
+        out = []
+        for name, p in self.locations.items():
+            row = rows.get(name)
+            if row is None or row[0] is not p:
+                row = rows[name] = (p, (name, (p.x, p.y)))
+            out.append(row[1])
+        return out
+
+
 class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
     """The seed's top layer, run from rules; ``at/2`` comes live from the world's locations."""
 
@@ -303,20 +325,7 @@ class TopRules(RuleLayer[Progress, "Point | None", PlanReport, None]):
             program = _shipped(TOP_PROGRAMS) + plan_program(world.check_plan(plan or ()))
         elif plan is not None:
             program = program + plan_program(world.check_plan(plan))
-        locations = world.locations
-        rows: dict[str, tuple[Point, tuple[object, ...]]] = {}
-
-        def at() -> list[tuple[object, ...]]:
-            # The same row for a location that has not moved: the engine then keeps its facts.
-            out = []
-            for name, p in locations.items():
-                row = rows.get(name)
-                if row is None or row[0] is not p:
-                    row = rows[name] = (p, (name, (p.x, p.y)))
-                out.append(row[1])
-            return out
-
-        super().__init__(below, program, externals={"at/2": at}, period=period)
+        super().__init__(below, program, externals={"at/2": _LocationsAt(world.locations)}, period=period)
 
     def make_io(self, engine: Engine) -> _TopIO:
         """Arrived in; the goal position down; reached, given up and done to the runner."""

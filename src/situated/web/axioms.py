@@ -242,6 +242,12 @@ class LiveRules:
             if result.reason is StopReason.UNTIL or done >= ticks or not result.ticks:
                 return RunResult(done, runner.tick, result.reason, result.report)
 
+    def rewound(self) -> None:
+        """The robot is to be built again from tick 0, to go back: first programs, later ones pending."""
+        first: dict[str, str] = {v.layer: v.text for v in self.versions if v.from_tick == 1}
+        self.texts = {layer: first.get(layer, self.texts[layer]) for layer in LAYERS}
+        self.pending = sorted((v for v in self.versions if v.from_tick > 1), key=lambda v: v.from_tick)
+
     def build(
         self,
         world: World,

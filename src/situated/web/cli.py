@@ -8,12 +8,18 @@ import math
 import re
 import socket
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
+from click.core import ParameterSource
 
 from situated.delivery.bundle import Bundle, is_bundle, open_bundle
+from situated.delivery.recording import world_source
 from situated.delivery.scenario import load_scenario
 from situated.errors import SituatedError
+
+if TYPE_CHECKING:
+    from situated.web.session import Session
 
 __all__ = ["serve"]
 
@@ -129,6 +135,12 @@ def _listen(host: str, port: int) -> socket.socket:
     type=click.Path(dir_okay=False, path_type=Path),
     help="Rule files for the top layer, in the page's editor (repeatable); implies --controller rules.",
 )
+@click.option(
+    "--replay",
+    "replay_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Show the run recorded in this trace (of 'situated run --trace' or a sweep's record) instead.",
+)
 def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     world: str,
     plan: str | None,
@@ -141,6 +153,7 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     controller: str,
     middle_rules: tuple[Path, ...] = (),
     top_rules: tuple[Path, ...] = (),
+    replay_path: Path | None = None,
 ) -> None:
     """Serve a live viewer and editor for the delivery robot in WORLD (a YAML file, default, trap).
 
@@ -152,34 +165,23 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
         import uvicorn
 
         from situated.web.server import UVICORN_SETTINGS, create_app
-        from situated.web.session import ControllerKind, Session
     except ModuleNotFoundError as err:
         raise click.ClickException(
             f"'situated serve' needs {err.name}: pip install 'situated[web]'"
         ) from None
 
-    from situated.web.axioms import live_rules_for
-
-    # A world file, or a scenario folder or zip that the page's "Export scenario" wrote.
-    bundle = open_bundle(world) if is_bundle(world) else Bundle(load_scenario(world))
-    scenario = bundle.scenario
-    live = live_rules_for(bundle, middle_rules, top_rules)
-    if live is not None:
-        controller = "rules"
-    names = _plan(plan)
-    if names is not None:
-        for name in names:
-            if name not in scenario.world.locations:
-                known = ", ".join(sorted(scenario.world.locations)) or "none"
-                raise SituatedError(f"--plan: unknown location {name!r} (the world has: {known})")
-    kind = ControllerKind(controller)
-    session = Session(scenario, names, controller=kind, speed=speed, history=history, rules=live)
+    if replay_path is not None:
+        session: Session = _replay_session(replay_path, speed)
+    else:
+        session = _live_session(world, plan, controller, middle_rules, top_rules, speed, history)
     if play:
         session.play()
     sock = _listen(host, port)
     bound = sock.getsockname()[1]
     shown = f"[{host}]" if ":" in host else host
-    click.echo(f"situated: serving {scenario.source} at http://{shown}:{bound}/ (Ctrl-C to stop)")
+    source = session.scenario.source
+    what = source if replay_path is None else f"a replay of {replay_path} ({source})"
+    click.echo(f"situated: serving {what} at http://{shown}:{bound}/ (Ctrl-C to stop)")
     if not _is_loopback(host):
         click.echo(f"situated: warning: anyone who can reach {host} can watch and edit this simulation")
     config = uvicorn.Config(
@@ -197,3 +199,53 @@ def serve(  # noqa: PLR0913, PLR0917 - one parameter per option
     finally:
         sock.close()
     click.echo("situated: stopped")
+
+
+def _replay_session(replay_path: Path, speed: float) -> Session:
+    """The session of ``serve --replay``; the recording names everything else, so nothing else is given."""
+    from situated.web.replay import ReplaySession
+
+    ctx = click.get_current_context()
+    given = [
+        p
+        for p in ("world", "plan", "controller", "middle_rules", "top_rules")
+        if ctx.get_parameter_source(p) is not ParameterSource.DEFAULT
+    ]
+    if given:
+        raise SituatedError(
+            "--replay: the trace's recording names the world, plan, controller and programs;"
+            f" drop the {given[0].replace('_', '-')}"
+        )
+    return ReplaySession(replay_path, speed=speed)
+
+
+def _live_session(  # noqa: PLR0913, PLR0917 - serve's options
+    world: str,
+    plan: str | None,
+    controller: str,
+    middle_rules: tuple[Path, ...],
+    top_rules: tuple[Path, ...],
+    speed: float,
+    history: int,
+) -> Session:
+    """The session of ``serve WORLD``: a world file, or a scenario folder or zip "Export scenario" wrote."""
+    from situated.web.axioms import live_rules_for
+    from situated.web.session import ControllerKind, Session
+
+    bundle = open_bundle(world) if is_bundle(world) else Bundle(load_scenario(world))
+    scenario = bundle.scenario
+    live = live_rules_for(bundle, middle_rules, top_rules)
+    if live is not None:
+        controller = "rules"
+    names = _plan(plan)
+    if names is not None:
+        for name in names:
+            if name not in scenario.world.locations:
+                known = ", ".join(sorted(scenario.world.locations)) or "none"
+                raise SituatedError(f"--plan: unknown location {name!r} (the world has: {known})")
+    kind = ControllerKind(controller)
+    session = Session(scenario, names, controller=kind, speed=speed, history=history, rules=live)
+    if not is_bundle(world):
+        # The world file's text, for the recording the page can export (situated.web.replay).
+        session.world_source = world_source(world)  # type: ignore[attr-defined]
+    return session

@@ -27,14 +27,13 @@ from situated.delivery import (
     PlanReport,
     as_plan_layer,
     delivery_robot,
-    plan_finished,
 )
 from situated.delivery.rules import rule_robot
 from situated.delivery.scenario import Scenario
 from situated.errors import SituatedError
 from situated.runner import Runner, StopReason
 from situated.trace import Trace
-from situated.web import dispatch, frames, pacing, planedit, timelines
+from situated.web import dispatch, frames, pacing, planedit, rewind, timelines
 from situated.web import protocol as msg
 from situated.web.axioms import LiveRules
 from situated.web.frames import (
@@ -155,10 +154,26 @@ class Session:
         self.watchers: set[Watcher] = set()
         self._numbers = 0
         self._cache = frames.Cache()
+        #: Snapshots and the pages' edits, to step back (see :mod:`situated.web.rewind`).
+        self.rewind = rewind.Rewind()
         self._build(self.plan)
 
     def _build(self, plan: Sequence[str]) -> None:
         """A new robot following ``plan``, its runner, and the levels the panels show."""
+        self.rewind.start(self, plan)
+        self._make_robot(plan)
+
+    def _make_robot_again(self, plan: Sequence[str]) -> None:
+        """The robot built again to go back to a tick (see rewind), rule layers with their first programs.
+
+        The programs applied since are swapped in again at their ticks, so the run is what it was.
+        """
+        if self.rules is not None:
+            self.rules.rewound()
+        self._make_robot(plan)
+
+    def _make_robot(self, plan: Sequence[str]) -> None:
+        """A robot following ``plan`` in the session's world, its runner, and the levels the panels show."""
         sc = self.scenario
         build = self._robot if self._robot is not None else _ROBOTS[self.controller]
         # A scripted world's events reach the body the builder makes (a builder of one's own
@@ -240,12 +255,13 @@ class Session:
         runner = self.runner
         try:
             rules = self.rules
+            # As runner.run(ticks, plan_finished), with snapshots taken on the way (see rewind).
             if rules is None:
-                result = runner.run(ticks, plan_finished)
+                result = self.rewind.run(self, ticks, dispatch.apply_edit)
             else:  # programs from a page: a run that stops making progress is stopped (situated.web.axioms)
                 with rules.watch_ticks(self):
-                    # An exported run's programs are swapped in at their ticks.
-                    result = rules.run(self, ticks) if rules.pending else runner.run(ticks, plan_finished)
+                    # An exported run's programs, and those applied before a step back, swap in at their tick.
+                    result = self.rewind.run(self, ticks, dispatch.apply_edit, lambda n: rules.run(self, n))
         except SituatedError as err:
             self._stop(Status.FAILED, str(err))
             self._broadcast({"type": "error", "message": f"tick {runner.tick + 1}: {err}"})
@@ -260,6 +276,27 @@ class Session:
             )
         timelines.forget_old_ticks(runner, self.history)
         return result.ticks
+
+    def seek(self, tick: int) -> None:
+        """Pause, then go to ``tick``: forward by running, back through snapshots (situated.web.rewind)."""
+        self._stop(Status.PAUSED, "")
+        now = self.runner.tick
+        if tick > now + msg.MAX_STEP_TICKS:
+            # Far ahead: from a snapshot there (a step back's, or a replay's), if one is near enough.
+            snap = self.rewind.snapshots.at_or_before(tick)
+            if snap is None or snap.tick <= now or tick - snap.tick > msg.MAX_STEP_TICKS:
+                raise SituatedError(f"tick {tick}: at most {msg.MAX_STEP_TICKS:,} ticks ahead (now {now})")
+            self.rewind.go_back(self, tick, dispatch.apply_edit)
+        elif tick > now:
+            # Each run stops at a tick the plan is finished at, as stepping does; a seek goes on to its tick.
+            while self.runner.tick < tick and self.advance(tick - self.runner.tick):
+                pass
+        elif tick < now:
+            self.rewind.go_back(self, tick, dispatch.apply_edit)
+
+    def rewind_json(self) -> dict[str, Any]:
+        """The ticks the timeline reaches: ``first`` (the oldest snapshot) to ``last`` (``None``: now)."""
+        return {"first": self.rewind.first_tick, "last": None}
 
     def _stop(self, status: Status, message: str) -> None:
         self.status = status
@@ -417,6 +454,7 @@ class Session:
             "robot": frames.robot_json(self._body),
             **frames.plan_json(self.top.plan_view()),
             "levels": self.level_panels(),
+            "rewind": self.rewind_json(),
         }
 
     def _path_since(self, tick: int, limit: int = MAX_FRAME_POINTS) -> tuple[list[int], int]:
