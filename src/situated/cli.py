@@ -380,7 +380,7 @@ def run(
         # The trace is written as the run goes, and is whole (or left as it was) when it stops; with
         # it goes its recording, what `situated serve --replay` needs to show the run again.
         rec = _recording(
-            world, scenario, names if plan is not None else None, controller, middle_rules, top_rules
+            world, bundle, names if plan is not None else None, controller, middle_rules, top_rules
         )
         rec = dataclasses.replace(rec, middle_period=middle_period, top_period=top_period * middle_period)
         runner, result = record_trace(trace_path, rec, simulate)
@@ -396,13 +396,18 @@ def run(
 
 def _recording(
     world: str,
-    scenario: Scenario,
+    bundle: Any,
     plan: tuple[str, ...] | None,
     controller: str,
     middle_rules: tuple[Path, ...],
     top_rules: tuple[Path, ...],
 ) -> Any:
     """How ``situated run`` made this run, for the trace's recording."""
+    from situated.delivery.bundle import is_bundle
+
+    if is_bundle(world):
+        return _bundle_recording(bundle, world, plan)
+    scenario = bundle.scenario
     from situated._files import read_input
     from situated.delivery.recording import Recording, RulesFile, world_source
     from situated.delivery.scenario import MAX_WORLD_FILE_BYTES
@@ -426,6 +431,29 @@ def _recording(
         scenario.middle,
         middle_rules=texts(middle_rules),
         top_rules=texts(top_rules),
+    )
+
+
+def _bundle_recording(bundle: Any, name: str, plan: tuple[str, ...] | None) -> Any:
+    """``rec`` for a scenario folder or zip: its world as a world file's text, its first programs.
+
+    A program the scenario swaps in later is not in the recording, whose replay then stops, in one
+    line, at the first tick that differs from the trace.
+    """
+    from situated.delivery.bundle import dump_yaml, world_data
+    from situated.delivery.recording import Recording, RulesFile, WorldSource
+
+    sc = bundle.scenario
+    data, _ = world_data(sc, sc.world, sc.plan)
+    rules = bundle.rules
+    return Recording(
+        WorldSource(f"{name}: world.yaml", dump_yaml(data)),
+        plan if plan is not None else sc.plan,
+        "rules" if rules else "python",
+        sc.body,
+        sc.middle,
+        middle_rules=(RulesFile(f"{name}: middle.pl", bundle.first("middle")),) if rules else (),
+        top_rules=(RulesFile(f"{name}: top.pl", bundle.first("top")),) if rules else (),
     )
 
 

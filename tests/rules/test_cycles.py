@@ -104,3 +104,17 @@ def test_one_knot_of_thousands_of_fluents_is_one_report():
     [(first, chain)] = cycles("\n".join(lines) + "\n")
     assert first == "f0"
     assert chain == [*(f"f{i}" for i in range(n)), "f0"]
+
+
+def test_a_chain_of_thousands_of_fluents_is_derived_without_waiting_on_each_other():
+    """Each fluent is derived after those it reads at T, so a 3,000-long chain needs no deep recursion."""
+    from situated.rules import Engine
+
+    n = 3000
+    lines = [f"assign(f{i}, V, T) <- val(f{i + 1}, V, T)." for i in range(n)]
+    lines.append(f"assign(f{n}, T, T) <- T > 0.")
+    engine = Engine(parse_program("\n".join(lines) + "\n"))
+    for t in (1, 2, 3):
+        engine.begin_tick(t)
+        engine.derive()
+        assert engine.query(f"val(f0, V, {t}), val(f{n // 2}, W, {t})") == [{"V": t, "W": t}]

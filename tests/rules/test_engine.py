@@ -303,3 +303,19 @@ def test_an_expression_nested_deep_is_evaluated():
     assert e.query("r") == [{}]
     with pytest.raises(RuleRuntimeError, match="arithmetic error"):
         e.query("q(X, _)")
+
+
+def test_an_engine_adopting_another_history_reads_it_as_its_own():
+    """A program replacing another keeps its fluents: val and was read the old engine's history at once."""
+    old = Engine(
+        parse_program("assign(n, 0, 0).\nassign(n, M, T) <- T0 is T - 1 ∧ val(n, N, T0) ∧ M is N + 1.\n")
+    )
+    for t in range(1, 4):
+        old.begin_tick(t)
+    old.derive()
+    new = Engine(parse_program("assign(n, M, T) <- T0 is T - 1 ∧ val(n, N, T0) ∧ M is N + 10.\n"))
+    new.query("val(n, N, 0)")  # the new engine's code is generated, its own histories bound
+    new.adopt_history(old)
+    assert new.query("val(n, N, 3)") == [{"N": 3}]
+    new.begin_tick(4)
+    assert new.query("val(n, N, 4), was(n, P, _, 4)") == [{"N": 13, "P": 3}]

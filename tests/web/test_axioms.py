@@ -241,9 +241,6 @@ RUNAWAY = {
     "a fluent of a huge term": _HEAD + "steer(straight, T) <- robot_pos(_, T).\n"
     "assign(big, X, T) <- robot_pos(_, T) ∧ grow(40, X).\n"
     "grow(0, a).\ngrow(N, f(X, X)) <- N > 0 ∧ M is N - 1 ∧ grow(M, X).\n",
-    "3,000 fluents in a chain": _HEAD
-    + "steer(straight, T) <- robot_pos(_, T).\n"
-    + "".join(f"assign(f{i}, V, T) <- val(f{i + 1}, V, T).\n" for i in range(3000)),
     "a search of 2^40 steps": _HEAD
     + "steer(straight, T) <- robot_pos(_, T) ∧ "
     + " ∧ ".join(f"b(_A{i})" for i in range(40))
@@ -268,6 +265,20 @@ def test_a_runaway_program_stops_the_run_with_its_error(case):
     assert apply(s, shipped_text("middle"))["ok"]
     s.reset()
     assert s.advance(10) == 10
+
+
+def test_a_long_chain_of_fluents_is_checked_and_run_not_taken_for_a_runaway():
+    """3,000 fluents each read from the next at the same tick: checked in linear time, applied, and run."""
+    chain = "".join(f"assign(f{i}, V, T) <- val(f{i + 1}, V, T).\n" for i in range(3000))
+    text = _HEAD + "steer(straight, T) <- robot_pos(_, T).\nassign(f3000, 1, T) <- T > 0.\n" + chain
+    s = rules_session()
+    s.advance(2)
+    reply = apply(s, text)
+    assert reply["ok"], reply
+    assert s.advance(20) == 20
+    assert s.status.value != "failed", s.message
+    engine = s.runner.layers[0].state.engine if s.runner.layers[0].name == "middle" else None
+    assert engine is None or engine.query("val(f0, V, 22)") == [{"V": 1}]
 
 
 def test_a_program_past_the_size_bound_is_refused():
@@ -489,3 +500,26 @@ def test_the_editor_ships_with_the_package_and_its_licence():
     licence = resources.files("situated.web").joinpath("static", "CODEMIRROR-LICENSE").read_text("utf-8")
     assert licence.startswith("MIT License")
     assert served["codemirror.js"][0].startswith(b"/* CodeMirror 5.65.19")
+
+
+@pytest.mark.parametrize("back_to", [0, 5, 19, 20, 35])
+def test_going_back_past_an_apply_runs_the_applied_program_again_at_its_tick(back_to):
+    """A step back re-runs the first programs, each applied one swapped in at its tick: the same trace."""
+    plain, stepped = rules_session(), rules_session()
+    for s in (plain, stepped):
+        s.advance(20)
+        assert apply(s, WIDE)["ok"]
+        s.advance(40)
+    stepped.seek(back_to)
+    assert stepped.runner.tick == back_to
+    assert positions(stepped) == positions(plain)[:back_to]
+    stepped.seek(60)
+    plain.advance(300)
+    stepped.advance(300)
+    assert positions(stepped) == positions(plain)
+    assert stepped.rules is not None
+    assert [(v.layer, v.from_tick) for v in stepped.rules.versions] == [
+        ("middle", 1),
+        ("top", 1),
+        ("middle", 21),
+    ]

@@ -77,6 +77,7 @@ __all__ = [
     "MAX_PROGRAM_BYTES",
     "Bundle",
     "ProgramVersion",
+    "dump_yaml",
     "is_bundle",
     "open_bundle",
     "open_world",
@@ -239,9 +240,7 @@ def replace_program(layer: MiddleRules | TopRules, program: Program, world: Worl
     io = new.make_io(engine)
     if old.tick > 0:
         # Time 0 is past: the store is the old one's, whose histories the engine's code reads.
-        table = engine.fluents.table()
-        table.clear()
-        table.update(old.fluents.table())
+        engine.adopt_history(old)
     layer.compiled, layer.program = new.compiled, new.compiled.program
     belief.engine, belief.io = engine, io
 
@@ -379,7 +378,8 @@ def world_data(scenario: Scenario, world: World, plan: Sequence[str]) -> tuple[d
     return data, warnings
 
 
-def _dump(data: Any) -> str:
+def dump_yaml(data: Any) -> str:
+    """``data`` as YAML, as the bundle's files are written."""
     return yaml.safe_dump(data, sort_keys=False, default_flow_style=None, allow_unicode=True)
 
 
@@ -403,8 +403,8 @@ def bundle_files(
         if listed:
             manifest[layer] = listed
     note = "".join(f"# {line}\n" for line in header.splitlines())
-    files["world.yaml"] = (note + _dump(dict(world))).encode("utf-8")
-    files[MANIFEST] = (note + _dump(manifest)).encode("utf-8")
+    files["world.yaml"] = (note + dump_yaml(dict(world))).encode("utf-8")
+    files[MANIFEST] = (note + dump_yaml(manifest)).encode("utf-8")
     return {MANIFEST: files.pop(MANIFEST), **files}
 
 

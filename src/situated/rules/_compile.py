@@ -161,6 +161,19 @@ class Pred:
     where: tuple[str, int, int] = ("<engine>", 0, 0)
 
 
+def _derive_order(program: Program, assigns: dict[Any, Any]) -> list[Any]:
+    """The keys of ``assigns`` in the order of :func:`~situated.rules.check.derivation_order`."""
+    from situated.rules.check import derivation_order  # check imports this module
+
+    written: dict[str, Any] = {}  # each assigned fluent as written -> its key
+    for c in program.clauses:
+        if c.indicator == "assign/3" and isinstance(c.head, Compound):
+            written.setdefault(str(c.head.args[0]), fluent_key(c))
+    order = [written[name] for name in derivation_order(program) if name in written]
+    placed = set(order)
+    return order + [k for k in assigns if k not in placed]
+
+
 class ProgramInfo:
     """What compiling reads off a program: predicates, fact tables, fluents."""
 
@@ -185,6 +198,8 @@ class ProgramInfo:
                 self.assigns.setdefault(fluent_key(c), []).append(self.lift(c))
             else:
                 groups.setdefault(c.indicator, []).append(c)
+        #: The assigned fluents in the order they are derived each tick: each after those it reads at T.
+        self.derive_order = _derive_order(program, self.assigns)
         names = list(groups)
         names += [i for i in sorted(self.inputs | self.externals) if i not in groups]
         for ind in names:
@@ -609,7 +624,7 @@ class Code:
         return name
 
     def deriver(self) -> str:
-        """The function deriving, in program order, every fluent not yet derived at the current tick."""
+        """The function deriving each fluent not yet derived at the current tick, after those it reads."""
         hit = self._queries.get(("derive",))
         if hit is not None:
             return hit[0]
@@ -617,7 +632,7 @@ class Code:
         self._queries["derive",] = (name, ())
         fn = _Fn(f"def {name}():", [], generator=False)
         self._pending.append(fn)
-        for key in self.info.assigns:
+        for key in self.info.derive_order:
             fn.add(0, f"if not DN.get({self.const(key)}): {self.ensurer(key)}()")
         fn.add(0, "return")
         return name

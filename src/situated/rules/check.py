@@ -400,6 +400,33 @@ def _fluent_edges(program: Program, times: _Times) -> _Edges:
     return edges
 
 
+def derivation_order(program: Program) -> list[str]:
+    """The assigned fluents (as written), each after the fluents it reads at the same tick.
+
+    Deriving them in this order, each one's reads at T find their fluents
+    done: no derivation waits on another, however long the chain (a cycle,
+    refused at load, is broken where it is met). Otherwise program order.
+    """
+    edges = _fluent_edges(program, _Times(program))
+    out: list[str] = []
+    seen: set[str] = set()
+    for root in edges:
+        if root in seen:
+            continue
+        seen.add(root)
+        work = [(root, iter(edges[root]))]
+        while work:  # depth first, each fluent put out after everything it reads
+            fluent, todo = work[-1]
+            step = next(todo, None)
+            if step is None:
+                work.pop()
+                out.append(fluent)
+            elif step[0] not in seen and step[0] in edges:
+                seen.add(step[0])
+                work.append((step[0], iter(edges[step[0]])))
+    return out
+
+
 def _fluent_cycles(program: Program) -> list[Diagnostic]:
     """A cycle of fluents that need each other's assignments at the same tick, reported once."""
     times = _Times(program)

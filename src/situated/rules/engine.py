@@ -229,6 +229,16 @@ class Engine:
         self._last_rows: dict[int, list[Any]] = {}
         self.derive()
 
+    def adopt_history(self, other: Engine) -> None:
+        """Take ``other``'s fluent histories as this engine's own: a program replacing another keeps them.
+
+        The generated code reads each history through a name bound once, so the
+        names bound so far are bound again, to ``other``'s.
+        """
+        self.fluents = other.fluents
+        for global_name, key in self._code.histories[: self._histories]:
+            self._ns[global_name] = self.fluents.history(key)
+
     # -- ticks and inputs ----------------------------------------------------
 
     def begin_tick(self, tick: int) -> None:

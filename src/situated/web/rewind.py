@@ -25,7 +25,7 @@ from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, Final
 
 from situated import snapshots
-from situated.delivery import DeliveryBody, PlanReport, plan_finished
+from situated.delivery import DeliveryBody, PlanReport
 from situated.errors import SituatedError
 from situated.runner import Boundary, RunResult, StopReason
 from situated.trace import Trace
@@ -119,17 +119,8 @@ class Rewind:
 
     # -- running ------------------------------------------------------------------------------------
 
-    def run(
-        self,
-        session: Session,
-        ticks: int,
-        apply: Apply,
-        run: Callable[[int], RunResult[PlanReport]] | None = None,
-    ) -> RunResult[PlanReport]:
-        """Run up to ``ticks`` ticks, as ``runner.run`` would, taking snapshots and making the edits ahead.
-
-        ``run(k)`` runs up to ``k`` ticks (``session.runner.run(k, plan_finished)`` by default).
-        """
+    def run(self, session: Session, ticks: int, apply: Apply) -> RunResult[PlanReport]:
+        """Run up to ``ticks`` ticks, as ``runner.run`` would, taking snapshots and making the edits ahead."""
         done = 0
         self._catch_up(session, apply)
         while True:
@@ -141,7 +132,7 @@ class Rewind:
                 stop = min(stop, self.log[self.applied][0])
             piece = min(ticks - done, max(1, stop - runner.tick))
             if piece > 0:
-                result = runner.run(piece, plan_finished) if run is None else run(piece)
+                result = session.run_ticks(piece)
             else:
                 result = RunResult(0, runner.tick, StopReason.TICK_LIMIT, runner.report)
             done += result.ticks

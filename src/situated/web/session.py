@@ -27,11 +27,12 @@ from situated.delivery import (
     PlanReport,
     as_plan_layer,
     delivery_robot,
+    plan_finished,
 )
 from situated.delivery.rules import rule_robot
 from situated.delivery.scenario import Scenario
 from situated.errors import SituatedError
-from situated.runner import Runner, StopReason
+from situated.runner import Runner, RunResult, StopReason
 from situated.trace import Trace
 from situated.web import dispatch, frames, pacing, planedit, rewind, timelines
 from situated.web import protocol as msg
@@ -260,8 +261,7 @@ class Session:
                 result = self.rewind.run(self, ticks, dispatch.apply_edit)
             else:  # programs from a page: a run that stops making progress is stopped (situated.web.axioms)
                 with rules.watch_ticks(self):
-                    # An exported run's programs, and those applied before a step back, swap in at their tick.
-                    result = self.rewind.run(self, ticks, dispatch.apply_edit, lambda n: rules.run(self, n))
+                    result = self.rewind.run(self, ticks, dispatch.apply_edit)
         except SituatedError as err:
             self._stop(Status.FAILED, str(err))
             self._broadcast({"type": "error", "message": f"tick {runner.tick + 1}: {err}"})
@@ -276,6 +276,16 @@ class Session:
             )
         timelines.forget_old_ticks(runner, self.history)
         return result.ticks
+
+    def run_ticks(self, ticks: int) -> RunResult[PlanReport]:
+        """``runner.run(ticks, plan_finished)``; the rule layers' programs due are swapped in at their ticks.
+
+        Those are an exported run's, and those applied before a step back (see :meth:`_make_robot_again`).
+        """
+        rules = self.rules
+        if rules is not None and rules.pending:
+            return rules.run(self, ticks)
+        return self.runner.run(ticks, plan_finished)
 
     def seek(self, tick: int) -> None:
         """Pause, then go to ``tick``: forward by running, back through snapshots (situated.web.rewind)."""
