@@ -121,6 +121,23 @@ def test_unknown_functions_are_load_errors():
         ("min(1, 1.0)", 1.0),
         ("min(2, 3.0)", 2),
         ("3 ^ 5000 mod 7", pow(3, 5000, 7)),
+        ("0 ^ 0", 1),
+        ("0 ** 0", 1),
+        ("0.0 ** 0", 1),
+        ("0.0 ^ 0.0", 1),
+        ("2.5 ^ 0", 1),
+        ("0 ^ 0.0", 1),
+        ("1 ^ 2.5", 1),
+        ("1 ** -2.0", 1),
+        ("0 ^ 2.0", 0),
+        ("0.0 ^ 2", 0.0),
+        ("1.0 ^ 2", 1.0),
+        ("[5]", 5),
+        ("[0]", 0),
+        ("[c]", 99),
+        ("[a] + 1", 98),
+        ("[1114111]", 1114111),
+        ("2 * [3] - [1]", 5),
     ],
 )
 def test_values_agree_with_swi_prolog(expr, expected):
@@ -128,6 +145,29 @@ def test_values_agree_with_swi_prolog(expr, expected):
     got = value(expr)
     assert got == expected
     assert type(got) is type(expected)
+
+
+@pytest.mark.parametrize(
+    "expr", ["[1, 2]", "[2.5]", "[ab]", "[-1]", "[1114112]", "[1 + 2]", "[c | d]", "[f(a)]"]
+)
+def test_lists_other_than_one_character_are_not_expressions(expr):
+    """As in SWI-Prolog, a list evaluates only when it holds one character (a code or a one-letter atom)."""
+    engine = Engine(parse_program(f"p(X) <- X is {expr}.\nq(X) <- Y = {expr} ∧ X is Y + 1.", "r.pl"))
+    for goal in ("p(X)", "q(X)"):
+        with pytest.raises(RuleRuntimeError, match="arithmetic error") as info:
+            engine.query(goal)
+        assert str(info.value).startswith("r.pl:")
+
+
+@given(st.integers(min_value=0, max_value=0x10FFFF) | st.characters(codec="utf-8").map(ord))
+def test_a_one_element_list_evaluates_as_its_character_code(code):
+    """``[C]`` is C for a code, ``[a]`` is a's code, whether written out or bound to a variable."""
+    engine = Engine(parse_program(f"p(X) <- X is [{code}].\nq(X) <- Y = [{code}] ∧ X is Y * 2.", "r.pl"))
+    assert engine.query("p(X)") == [{"X": code}]
+    assert engine.query("q(X)") == [{"X": 2 * code}]
+    letter = chr(code)
+    if letter.isascii() and letter.isalpha() and letter.islower():
+        assert engine.query(f"X is [{letter}] + 0") == [{"X": code}]
 
 
 @pytest.mark.parametrize(

@@ -16,8 +16,14 @@ choices where Prologs differ:
 - ``integer`` and ``round`` round half away from zero; ``truncate`` rounds
   toward zero.
 - ``^`` and ``**`` of an integer and a negative integer are floats
-  (``2 ^ -1 =:= 0.5``), except for the bases 1 and -1, as in SWI-Prolog.
+  (``2 ^ -1 =:= 0.5``), except for the bases 1 and -1, as in SWI-Prolog;
+  ``X ^ 0`` is the integer 1 even when ``X`` is a float (``0.0 ** 0 == 1``),
+  and so are ``1 ^ Y`` and ``0 ^ Y`` (0, for a positive ``Y``) for a float ``Y``.
 - ``min`` and ``max`` of an integer and a float that are equal give the float.
+- A one-element list evaluates as its element, a character code (an
+  integer up to ``0x10FFFF``) or a one-character atom's code, as in
+  SWI-Prolog: ``X is [5]`` gives 5, ``X is [c]`` gives 99; any other list
+  is an error.
 - A float that overflows (or is not a number) is an error, where Python
   would give ``inf`` or ``nan``; so is an integer product or power of more
   than :data:`MAX_INT_BITS` bits (sums grow a bit a step, and integer
@@ -32,7 +38,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from situated.rules._runtime import Ref
+from situated.rules._runtime import Ref, deref
 from situated.rules.terms import Atom, Compound, Term
 
 __all__ = [
@@ -120,6 +126,11 @@ def _float_power(a: Any, b: Any) -> float:
 def _caret(a: Any, b: Any) -> Any:
     if type(a) is int and type(b) is int:
         return _int_power(a, b) if b >= 0 else _negative_power(a, b)
+    # With a float, SWI-Prolog still gives the integers 1 for x ^ 0 and 1 ^ y, and 0 for 0 ^ y, y > 0.
+    if b == 0 or (type(a) is int and a == 1):
+        return 1
+    if type(a) is int and a == 0 and b > 0:
+        return 0
     return _float_power(a, b)
 
 
@@ -265,6 +276,8 @@ def evaluate(t: Any) -> Any:  # noqa: C901, PLR0912 - one branch per kind of ter
             if t not in _CONSTANTS:
                 raise ArithError(f"expected a number, got {t}")
             values.append(_CONSTANTS[t])
+        elif tt is tuple and t[0] == "." and len(t) == 3:
+            values.append(_code(deref(t[1]), deref(t[2])))
         elif tt is tuple:
             name, n = t[0], len(t) - 1
             table: dict[str, Callable[..., Any]] = _UNARY if n == 1 else _BINARY
@@ -275,6 +288,22 @@ def evaluate(t: Any) -> Any:  # noqa: C901, PLR0912 - one branch per kind of ter
         else:
             raise ArithError(f"expected a number, got {t!r}")
     return values[0]
+
+
+_MAX_CODE = 0x10FFFF
+
+
+def _code(item: Any, tail: Any) -> int:
+    """The value of the list ``[item | tail]``: the character code ``item`` is, if ``tail`` is ``[]``."""
+    if tail != "[]":
+        raise ArithError("a list in an expression must have one element, a character")
+    if type(item) is Ref:
+        raise ArithError("a variable is unbound")
+    if type(item) is int and 0 <= item <= _MAX_CODE:
+        return item
+    if type(item) is str and len(item) == 1:
+        return ord(item)
+    raise ArithError("a list in an expression must hold a character code or a one-character atom")
 
 
 class _Apply:
@@ -308,6 +337,14 @@ def _fold(term: Term) -> Any:  # noqa: PLR0911 - one return per kind of term
         return term
     if isinstance(term, Atom):
         return _CONSTANTS.get(term.name)
+    if isinstance(term, Compound) and term.functor == "." and len(term.args) == 2:
+        item, tail = term.args
+        if tail != Atom("[]") or isinstance(item, bool) or not isinstance(item, int | Atom):
+            return None
+        try:
+            return _code(item if isinstance(item, int) else item.name, "[]")
+        except ArithError:
+            return None
     if isinstance(term, Compound) and len(term.args) <= 2:
         table: dict[str, Any] = _UNARY if len(term.args) == 1 else _BINARY
         fn = table.get(term.functor)

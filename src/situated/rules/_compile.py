@@ -1182,6 +1182,8 @@ class Code:
             if name == "mod" and divisor:
                 return f"({left} % {right})"
             return f"{_fn(name, 2)}({left}, {right})"
+        if isinstance(term, Compound) and term.functor == "." and len(term.args) == 2:
+            return self._evaluated(term, inst, env, pre)  # a list of one character: see _arith
         if isinstance(term, Compound):
             return f"_nofun({term.functor!r}, {len(term.args)})"
         if isinstance(term, Atom):

@@ -105,6 +105,8 @@ def _bad_expression(term: Term, functions: frozenset[str]) -> str | None:
             return f"{t} is not a number or an arithmetic constant"
         if isinstance(t, Compound):
             ind = f"{t.functor}/{len(t.args)}"
+            if ind == "./2":
+                continue  # a list: one character evaluates, anything else fails at run time (see _arith)
             if ind not in functions:
                 return f"unknown arithmetic function {ind}"
             stack.extend(reversed(t.args))
