@@ -110,6 +110,10 @@ _INLINE_PRODUCTS = 6
 _PRODUCTS = frozenset({"*", "^", "**"})
 _GOALS_KEPT = 256  # goals whose text is remembered (by identity), at most
 _UNROLL = 4  # a predicate of at most this many facts of the program is matched at compile time
+# Code written in a branch of an unrolled predicate (a row, a clause) is written once per branch,
+# with what follows it: at most this many times, so that code grows with the program, not
+# exponentially with its conjunctions (q(X0) ∧ q(X1) ∧ ... on q(1). q(2).). Beyond, a call or a loop.
+_COPIES = 16
 
 Val: TypeAlias = tuple[Any, ...]
 Env: TypeAlias = dict[Any, Val]  # variable key -> what it is bound to
@@ -340,6 +344,7 @@ class _Fn:
         self.params = params
         self.generator = generator  # else it returns True at its first solution (a negation)
         self.inline = 0  # predicates being inlined, one inside another
+        self.copies = 1  # how many times the code being written now is written (see _COPIES)
 
     def add(self, indent: int, text: str) -> None:
         self.lines.append("    " * (indent + 1) + text)
@@ -695,8 +700,11 @@ class Code:
             elif isinstance(goal, Call):
                 self._call(fn, goal, inst, env, ind, rest)
             else:  # a disjunction the compiler made itself: each branch, then the rest
+                copies = fn.copies
+                fn.copies *= len(goal.goals)
                 for g in goal.goals:
                     self._seq(fn, [(g, inst)], 0, dict(env), ind, rest)
+                fn.copies = copies
         finally:
             self._nesting -= 1
 
@@ -706,6 +714,7 @@ class Code:
         params = sorted(set(fn.params) | self._live(goals, i, env))
         inner = _Fn(f"def {name}({', '.join(params)}):", params, generator=fn.generator)
         inner.inline = fn.inline
+        inner.copies = fn.copies  # written once per branch calling it
         self._pending.append(inner)
         call = f"{name}({', '.join(params)})"
         if fn.generator:
@@ -805,12 +814,35 @@ class Code:
         if p is None:  # the checker refuses it too
             fn.add(ind, f"raise _err({self.at(inst[1], goal, indicator)}, 'undefined predicate {indicator}')")
             return
-        if p.clauses and (p.recursive or fn.inline >= _MAX_INLINE or len(fn.lines) > _MAX_LINES):
+        if p.clauses and (
+            p.recursive
+            or fn.inline >= _MAX_INLINE
+            or len(fn.lines) > _MAX_LINES
+            or fn.copies * self._branches(p, args, env) > _COPIES
+        ):
             self._call_proc(fn, p, args, env, ind, k)
             return
         fn.inline += 1
         self._clauses(fn, p, args, env, ind, k)
         fn.inline -= 1
+
+    def _branches(self, p: Pred, args: list[Val], env: Env) -> int:
+        """How many times a predicate written out here writes what follows it: once per clause and row."""
+        n = len(p.clauses)
+        if p.table is not None:
+            _, static, filled = self.info.tables[p.table]
+            n += len(self._unrolled(p, args, env)) if filled == "program" and len(static) <= _UNROLL else 1
+        return max(n, 1)
+
+    def _unrolled(self, p: Pred, args: list[Val], env: Env) -> list[tuple[Any, ...]]:
+        """The rows of the program's facts for ``p`` that may match ``args`` (constants compared here)."""
+        assert p.table is not None  # noqa: S101 - only tables have rows
+        known = [self._resolve(a, env) for a in args]
+        return [
+            row
+            for row in self.info.tables[p.table][1]
+            if all(v[0] != "c" or same(v[1], x) for v, x in zip(known, row, strict=True))
+        ]
 
     def _clauses(self, fn: _Fn, p: Pred, args: list[Val], env: Env, ind: int, k: Kont) -> None:
         """Every solution of ``p`` on ``args``, written out here: its clauses, then its rows.
@@ -822,6 +854,9 @@ class Code:
         way, and the next ones take them from the record. Solutions, their
         order and errors are those of solving them again.
         """
+        copies = fn.copies
+        if p.clauses:
+            fn.copies *= self._branches(p, args, env)
         heads = []
         for c in p.clauses:
             inst = (self.local("i"), c)
@@ -842,6 +877,7 @@ class Code:
 
             self._unify_all(fn, pairs, dict(env), ind, after_head)
             i += 1
+        fn.copies = copies
         if p.table is not None:
             self._rows(fn, p, args, dict(env), ind, k)
 
@@ -990,15 +1026,20 @@ class Code:
         t = p.table
         assert t is not None  # noqa: S101 - only tables have rows
         _, static, filled = self.info.tables[t]
-        if filled == "program" and len(static) <= _UNROLL:
-            # A few facts of the program itself: matched here and now, a branch of code per row
-            # (and no step charged: a search over them cannot run away).
-            for fact in static:
-                self._unify_all(
-                    fn, [(a, ("c", v)) for a, v in zip(args, fact, strict=True)], dict(env), ind, k
-                )
-            return
-        if not p.clauses:
+        small = filled == "program" and len(static) <= _UNROLL  # no step charged: a search cannot run away
+        if small:
+            rows = self._unrolled(p, args, env)
+            if fn.copies * len(rows) <= _COPIES:
+                # A few facts of the program itself: matched here and now, a branch of code per row.
+                copies = fn.copies
+                fn.copies *= max(len(rows), 1)
+                for fact in rows:
+                    self._unify_all(
+                        fn, [(a, ("c", v)) for a, v in zip(args, fact, strict=True)], dict(env), ind, k
+                    )
+                fn.copies = copies
+                return
+        if not p.clauses and not small:
             self._step(fn, ind, p)
         if filled == "external":
             fn.add(ind, f"if XT[{t}] != M.tick: XR({t})")
