@@ -209,3 +209,35 @@ def test_a_long_body_of_calls_with_several_answers_runs():
     calls = ", ".join("p(X)" for _ in range(300))
     engine = Engine(parse_program(f"q(X) <- X = 1, {calls}.\np(_).\np(1).\n"))
     assert engine.compile_query("q(X)").first() == {"X": 1}
+
+
+SHARED_SHAPES = ["f({x}, {x})", "g({x}, h({x}), {x})", "[{x}, {x}]", "({x}, {x})"]
+
+
+def _shared_program(shape: str, depth: int) -> str:
+    """``b`` and ``c`` each build, apart, a term of 2 ** depth nodes sharing its parts."""
+
+    def chain(v: str) -> str:
+        goals = [f"{v}0 = a"] + [f"{v}{i + 1} = {shape.format(x=f'{v}{i}')}" for i in range(depth)]
+        return " ∧ ".join([*goals, f"Y = {v}{depth}"])
+
+    return (
+        f"b(Y) <- {chain('X')}.\nc(Y) <- {chain('Z')}.\n"
+        "assign(big, Y, T) <- T >= 0 ∧ b(Y).\n"
+        "same <- b(X) ∧ c(Y) ∧ X = Y.\n"
+        "differ <- b(X) ∧ c(Y) ∧ X \\= Y.\n"
+        "stored <- val(big, X, 0) ∧ c(Y) ∧ X = Y.\n"
+        "other <- b(X) ∧ c(Y) ∧ X = f(Y, a).\n"
+    )
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.sampled_from(SHARED_SHAPES), st.integers(min_value=1, max_value=40))
+def test_terms_sharing_their_parts_compile_unify_and_test_ground_in_steps_per_part(shape, depth):
+    """X1 = f(X0, X0), X2 = f(X1, X1), ...: compiling, unifying, storing such a term walk each part once."""
+    engine = Engine(parse_program(_shared_program(shape, depth)))
+    assert engine.query("same") == [{}]
+    assert engine.query("differ") == []
+    assert engine.query("stored") == [{}]
+    assert engine.query("b(_)") == [{}]
+    assert engine.query("other") == []

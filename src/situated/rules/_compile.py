@@ -754,13 +754,15 @@ class Code:
         keys = [key for key in env if key[0] not in instances or seen.get(key, -1) >= i]
         names: set[str] = set()
         stack = [env[key] for key in keys if key in env]
+        followed: set[Any] = set()  # each variable's value walked once: values may share parts
         while stack:
             v = stack.pop()
             if v[0] == "x" and v[1].isidentifier():
                 names.add(v[1])
             elif v[0] == "s":
                 stack.extend(v[2])
-            elif v[0] == "f" and v[1] in env:
+            elif v[0] == "f" and v[1] in env and v[1] not in followed:
+                followed.add(v[1])
                 stack.append(env[v[1]])
             elif v[0] == "t":
                 stack.extend(env[(v[2][0], n)] for n in term_variables(v[1]) if (v[2][0], n) in env)
@@ -1320,7 +1322,17 @@ class Code:
         return out
 
     def _value_pre(self, v: Val, env: Env, pre: list[str]) -> tuple[str, str]:
-        v = self._resolve(v, env)
+        key = None  # the variable whose value v is
+        while v[0] == "f" and v[1] in env:
+            key, v = v[1], env[v[1]]
+        if key is not None and v[0] == "s" and _big(v, env):
+            # A large structure a variable holds is built once, into a local, and shared from there:
+            # X1 = f(X0, X0), X2 = f(X1, X1), ... would be written out 2 ** n times.
+            expr, kind = self._value_pre(v, env, pre)
+            local = self._name(key)
+            pre.append(f"{local} = {expr}")
+            env[key] = ("x", local, kind)
+            return local, kind
         tag = v[0]
         if tag == "c":
             c = v[1]
@@ -1379,6 +1391,8 @@ class Code:
         if ta == "c" and tb == "c":
             if same(a[1], b[1]):
                 k(fn, env, ind)
+        elif ta in {"c", "s", "x"} and tb == "s" and (_big(a, env) or _big(b, env)):
+            self._generic(fn, a, b, env, ind, k)  # large structures (shared parts) unified at run time
         elif ta == "c" and tb == "s":
             c = a[1]
             if type(c) is tuple and len(c) == len(b[2]) + 1 and c[0] == b[1]:
@@ -1537,21 +1551,46 @@ def _eq(a: tuple[str, str], b: tuple[str, str]) -> str:
 
 
 def _fresh(v: Val, env: Env) -> list[Any]:
-    """The unbound variables in ``v``."""
-    out = []
+    """The unbound variables in ``v``, each once.
+
+    A variable's value is walked once: ``X1 = f(X0, X0), X2 = f(X1, X1), ...``
+    shares its parts, and walking each path through them would take 2 ** n steps.
+    """
+    out: list[Any] = []
     stack = [v]
+    seen: set[Any] = set()  # the variables met
     while stack:
         x = stack.pop()
-        while x[0] == "f" and x[1] in env:
+        while x[0] == "f" and x[1] in env and x[1] not in seen:
+            seen.add(x[1])
             x = env[x[1]]
         if x[0] == "f":
-            out.append(x[1])
+            if x[1] not in env and x[1] not in seen:  # unbound, met first here
+                seen.add(x[1])
+                out.append(x[1])
         elif x[0] == "s":
             stack.extend(x[2])
         elif x[0] == "t":
             inst = x[2]
             stack.extend(("f", (inst[0], n)) for n in set(term_variables(x[1])) - {"_"})
     return out
+
+
+def _big(v: Val, env: Env) -> bool:
+    """Whether the structure ``v`` has more than ``_SMALL`` nodes written out (walking at most that many)."""
+    stack, nodes = [v], 0
+    while stack:
+        x = stack.pop()
+        while x[0] == "f" and x[1] in env:
+            x = env[x[1]]
+        nodes += 1
+        if nodes > _SMALL:
+            return True
+        if x[0] == "s":
+            stack.extend(x[2])
+        elif x[0] == "t":
+            return True
+    return False
 
 
 class Hole:

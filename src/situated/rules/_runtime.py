@@ -99,7 +99,8 @@ def unify(a: Any, b: Any, trail: Trail) -> bool:  # noqa: C901, PLR0912 - one ca
         elif tb is not tuple or len(a) != len(b) or a[0] != b[0]:
             return False
         else:
-            if through:
+            # Pairs reached through variables, or sharing parts, are compared once.
+            if through or len(a) > 2:
                 seen = seen if seen is not None else set()
                 pair = (id(a), id(b))
                 if pair in seen:
@@ -175,7 +176,9 @@ def resolve(t: Any) -> Any:
 def is_ground(t: Any) -> bool:
     """Whether ``t`` contains no unbound variable."""
     stack = [t]
-    seen: set[int] = set()  # variables followed: a cyclic term is walked once
+    # Variables followed and compound terms walked, each once: a cyclic term ends, and one
+    # sharing its parts (X1 = f(X0, X0), X2 = f(X1, X1), ...) takes a step a part, not a path.
+    seen: set[int] = set()
     while stack:
         t = stack.pop()
         while type(t) is Ref:
@@ -186,7 +189,8 @@ def is_ground(t: Any) -> bool:
             t = t.ref
             if t is None:
                 return False
-        if type(t) is tuple:
+        if type(t) is tuple and id(t) not in seen:
+            seen.add(id(t))
             stack.extend(t[1:])
     return True
 
@@ -194,6 +198,7 @@ def is_ground(t: Any) -> bool:
 def same(a: Any, b: Any) -> bool:
     """Whether two ground terms are the same term (``1`` and ``1.0`` are not)."""
     stack = [(a, b)]
+    seen: set[tuple[int, int]] = set()  # pairs of compound terms compared: shared parts once
     while stack:
         a, b = stack.pop()
         if a is b:
@@ -204,6 +209,10 @@ def same(a: Any, b: Any) -> bool:
         if ta is tuple:
             if len(a) != len(b):
                 return False
+            pair = (id(a), id(b))
+            if pair in seen:
+                continue
+            seen.add(pair)
             stack.extend(zip(a, b, strict=True))
         elif a != b:
             return False
