@@ -241,3 +241,14 @@ def test_terms_sharing_their_parts_compile_unify_and_test_ground_in_steps_per_pa
     assert engine.query("stored") == [{}]
     assert engine.query("b(_)") == [{}]
     assert engine.query("other") == []
+
+
+@settings(max_examples=4, deadline=None)
+@given(st.sampled_from(SHARED_SHAPES), st.integers(min_value=21, max_value=30))
+def test_an_answer_too_large_to_write_out_is_one_line_error(shape, depth):
+    """An answer of 2 ** depth nodes written out is stopped by the engine's size limit, in one line."""
+    engine = Engine(parse_program(_shared_program(shape, depth)))
+    for goal in ("b(Y)", "val(big, Y, 0)"):
+        with pytest.raises(RuleRuntimeError, match="more than 1,000,000 nodes") as info:
+            engine.query(goal)
+        assert "\n" not in str(info.value)

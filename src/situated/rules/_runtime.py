@@ -16,7 +16,22 @@ from __future__ import annotations
 
 from typing import Any
 
+from situated.rules.errors import RuleRuntimeError
 from situated.rules.terms import NIL, TUPLE, Atom, Compound, Term, Var
+
+MAX_TERM_NODES = 1_000_000
+"""A term copied, converted or printed with more nodes written out than this is an error.
+
+A term that shares its parts (``X1 = f(X0, X0), X2 = f(X1, X1), ...``) may
+have 2 ** n nodes written out; unifying and testing it walk each part once,
+but an answer is written out in full.
+"""
+
+
+def _too_large() -> RuleRuntimeError:
+    message = f"a term of more than {MAX_TERM_NODES:,} nodes written out: too large to copy or print"
+    return RuleRuntimeError("<query>", 1, 1, message)
+
 
 __all__ = [
     "CONS",
@@ -121,7 +136,7 @@ class CyclicTermError(ValueError):
     """A term contains itself (through a variable bound to a term containing it): it has no finite form."""
 
 
-def _rebuild(t: Any) -> Any:
+def _rebuild(t: Any) -> Any:  # noqa: C901 - one state of the walk a branch, and the size limit
     """``t`` with every bound variable replaced by its value; unchanged parts are shared."""
     # Post-order over an explicit stack of (term, state): 0 visit it, 1 build it from `out`,
     # 2 leave the variables followed to it. `active` holds the variables being expanded:
@@ -129,6 +144,7 @@ def _rebuild(t: Any) -> Any:
     out: list[Any] = []
     active: set[int] = set()
     stack: list[tuple[Any, int]] = [(t, 0)]
+    budget = MAX_TERM_NODES
     while stack:
         t, state = stack.pop()
         if state == 1:
@@ -152,6 +168,9 @@ def _rebuild(t: Any) -> Any:
             followed.append(id(t))
             t = t.ref
         if type(t) is tuple:
+            budget -= len(t)
+            if budget < 0:
+                raise _too_large()
             if followed:
                 active.update(followed)
                 stack.append((followed, 2))
@@ -272,6 +291,7 @@ def to_surface(t: Any) -> Term:
     """The public term for a runtime term; unbound variables become ``Var('_G…')``."""
     out: list[Any] = []
     stack: list[tuple[Any, bool]] = [(t, False)]
+    budget = MAX_TERM_NODES
     while stack:
         t, done = stack.pop()
         if done:
@@ -283,6 +303,9 @@ def to_surface(t: Any) -> Term:
         t = deref(t)
         tt = type(t)
         if tt is tuple:
+            budget -= len(t)
+            if budget < 0:
+                raise _too_large()
             stack.append((t, True))
             stack.extend((a, False) for a in reversed(t[1:]))
         elif tt is str:
@@ -364,6 +387,7 @@ def to_python(t: Any) -> object:
     t = resolve(t)  # no bound variables left, and a cyclic term is refused
     out: list[Any] = []
     stack: list[tuple[Any, Any]] = [(t, None)]
+    budget = MAX_TERM_NODES
     while stack:
         t, kind = stack.pop()
         if kind is not None:
@@ -380,6 +404,9 @@ def to_python(t: Any) -> object:
             if items is None:
                 out.append(to_surface(t))
             else:
+                budget -= len(items)
+                if budget < 0:
+                    raise _too_large()
                 stack.append((len(items), "tuple" if t[0] == TUPLE else "list"))
                 stack.extend((x, None) for x in reversed(items))
         elif tt is Ref:
