@@ -110,6 +110,10 @@ _INLINE_PRODUCTS = 6
 _PRODUCTS = frozenset({"*", "^", "**"})
 _GOALS_KEPT = 256  # goals whose text is remembered (by identity), at most
 _UNROLL = 4  # a predicate of at most this many facts of the program is matched at compile time
+# Code written in a branch of an unrolled predicate (a row, a clause) is written once per branch,
+# with what follows it: at most this many times, so that code grows with the program, not
+# exponentially with its conjunctions (q(X0) ∧ q(X1) ∧ ... on q(1). q(2).). Beyond, a call or a loop.
+_COPIES = 16
 
 Val: TypeAlias = tuple[Any, ...]
 Env: TypeAlias = dict[Any, Val]  # variable key -> what it is bound to
@@ -355,6 +359,7 @@ class _Fn:
         self.params = params
         self.generator = generator  # else it returns True at its first solution (a negation)
         self.inline = 0  # predicates being inlined, one inside another
+        self.copies = 1  # how many times the code being written now is written (see _COPIES)
 
     def add(self, indent: int, text: str) -> None:
         self.lines.append("    " * (indent + 1) + text)
@@ -710,8 +715,11 @@ class Code:
             elif isinstance(goal, Call):
                 self._call(fn, goal, inst, env, ind, rest)
             else:  # a disjunction the compiler made itself: each branch, then the rest
+                copies = fn.copies
+                fn.copies *= len(goal.goals)
                 for g in goal.goals:
                     self._seq(fn, [(g, inst)], 0, dict(env), ind, rest)
+                fn.copies = copies
         finally:
             self._nesting -= 1
 
@@ -721,6 +729,7 @@ class Code:
         params = sorted(set(fn.params) | self._live(goals, i, env))
         inner = _Fn(f"def {name}({', '.join(params)}):", params, generator=fn.generator)
         inner.inline = fn.inline
+        inner.copies = fn.copies  # written once per branch calling it
         self._pending.append(inner)
         call = f"{name}({', '.join(params)})"
         if fn.generator:
@@ -760,13 +769,15 @@ class Code:
         keys = [key for key in env if key[0] not in instances or seen.get(key, -1) >= i]
         names: set[str] = set()
         stack = [env[key] for key in keys if key in env]
+        followed: set[Any] = set()  # each variable's value walked once: values may share parts
         while stack:
             v = stack.pop()
             if v[0] == "x" and v[1].isidentifier():
                 names.add(v[1])
             elif v[0] == "s":
                 stack.extend(v[2])
-            elif v[0] == "f" and v[1] in env:
+            elif v[0] == "f" and v[1] in env and v[1] not in followed:
+                followed.add(v[1])
                 stack.append(env[v[1]])
             elif v[0] == "t":
                 stack.extend(env[(v[2][0], n)] for n in term_variables(v[1]) if (v[2][0], n) in env)
@@ -820,12 +831,35 @@ class Code:
         if p is None:  # the checker refuses it too
             fn.add(ind, f"raise _err({self.at(inst[1], goal, indicator)}, 'undefined predicate {indicator}')")
             return
-        if p.clauses and (p.recursive or fn.inline >= _MAX_INLINE or len(fn.lines) > _MAX_LINES):
+        if p.clauses and (
+            p.recursive
+            or fn.inline >= _MAX_INLINE
+            or len(fn.lines) > _MAX_LINES
+            or fn.copies * self._branches(p, args, env) > _COPIES
+        ):
             self._call_proc(fn, p, args, env, ind, k)
             return
         fn.inline += 1
         self._clauses(fn, p, args, env, ind, k)
         fn.inline -= 1
+
+    def _branches(self, p: Pred, args: list[Val], env: Env) -> int:
+        """How many times a predicate written out here writes what follows it: once per clause and row."""
+        n = len(p.clauses)
+        if p.table is not None:
+            _, static, filled = self.info.tables[p.table]
+            n += len(self._unrolled(p, args, env)) if filled == "program" and len(static) <= _UNROLL else 1
+        return max(n, 1)
+
+    def _unrolled(self, p: Pred, args: list[Val], env: Env) -> list[tuple[Any, ...]]:
+        """The rows of the program's facts for ``p`` that may match ``args`` (constants compared here)."""
+        assert p.table is not None  # noqa: S101 - only tables have rows
+        known = [self._resolve(a, env) for a in args]
+        return [
+            row
+            for row in self.info.tables[p.table][1]
+            if all(v[0] != "c" or same(v[1], x) for v, x in zip(known, row, strict=True))
+        ]
 
     def _clauses(self, fn: _Fn, p: Pred, args: list[Val], env: Env, ind: int, k: Kont) -> None:
         """Every solution of ``p`` on ``args``, written out here: its clauses, then its rows.
@@ -837,6 +871,9 @@ class Code:
         way, and the next ones take them from the record. Solutions, their
         order and errors are those of solving them again.
         """
+        copies = fn.copies
+        if p.clauses:
+            fn.copies *= self._branches(p, args, env)
         heads = []
         for c in p.clauses:
             inst = (self.local("i"), c)
@@ -857,6 +894,7 @@ class Code:
 
             self._unify_all(fn, pairs, dict(env), ind, after_head)
             i += 1
+        fn.copies = copies
         if p.table is not None:
             self._rows(fn, p, args, dict(env), ind, k)
 
@@ -1005,15 +1043,20 @@ class Code:
         t = p.table
         assert t is not None  # noqa: S101 - only tables have rows
         _, static, filled = self.info.tables[t]
-        if filled == "program" and len(static) <= _UNROLL:
-            # A few facts of the program itself: matched here and now, a branch of code per row
-            # (and no step charged: a search over them cannot run away).
-            for fact in static:
-                self._unify_all(
-                    fn, [(a, ("c", v)) for a, v in zip(args, fact, strict=True)], dict(env), ind, k
-                )
-            return
-        if not p.clauses:
+        small = filled == "program" and len(static) <= _UNROLL  # no step charged: a search cannot run away
+        if small:
+            rows = self._unrolled(p, args, env)
+            if fn.copies * len(rows) <= _COPIES:
+                # A few facts of the program itself: matched here and now, a branch of code per row.
+                copies = fn.copies
+                fn.copies *= max(len(rows), 1)
+                for fact in rows:
+                    self._unify_all(
+                        fn, [(a, ("c", v)) for a, v in zip(args, fact, strict=True)], dict(env), ind, k
+                    )
+                fn.copies = copies
+                return
+        if not p.clauses and not small:
             self._step(fn, ind, p)
         if filled == "external":
             fn.add(ind, f"if XT[{t}] != M.tick: XR({t})")
@@ -1197,6 +1240,8 @@ class Code:
             if name == "mod" and divisor:
                 return f"({left} % {right})"
             return f"{_fn(name, 2)}({left}, {right})"
+        if isinstance(term, Compound) and term.functor == "." and len(term.args) == 2:
+            return self._evaluated(term, inst, env, pre)  # a list of one character: see _arith
         if isinstance(term, Compound):
             return f"_nofun({term.functor!r}, {len(term.args)})"
         if isinstance(term, Atom):
@@ -1292,7 +1337,17 @@ class Code:
         return out
 
     def _value_pre(self, v: Val, env: Env, pre: list[str]) -> tuple[str, str]:
-        v = self._resolve(v, env)
+        key = None  # the variable whose value v is
+        while v[0] == "f" and v[1] in env:
+            key, v = v[1], env[v[1]]
+        if key is not None and v[0] == "s" and _big(v, env):
+            # A large structure a variable holds is built once, into a local, and shared from there:
+            # X1 = f(X0, X0), X2 = f(X1, X1), ... would be written out 2 ** n times.
+            expr, kind = self._value_pre(v, env, pre)
+            local = self._name(key)
+            pre.append(f"{local} = {expr}")
+            env[key] = ("x", local, kind)
+            return local, kind
         tag = v[0]
         if tag == "c":
             c = v[1]
@@ -1351,6 +1406,8 @@ class Code:
         if ta == "c" and tb == "c":
             if same(a[1], b[1]):
                 k(fn, env, ind)
+        elif ta in {"c", "s", "x"} and tb == "s" and (_big(a, env) or _big(b, env)):
+            self._generic(fn, a, b, env, ind, k)  # large structures (shared parts) unified at run time
         elif ta == "c" and tb == "s":
             c = a[1]
             if type(c) is tuple and len(c) == len(b[2]) + 1 and c[0] == b[1]:
@@ -1509,21 +1566,46 @@ def _eq(a: tuple[str, str], b: tuple[str, str]) -> str:
 
 
 def _fresh(v: Val, env: Env) -> list[Any]:
-    """The unbound variables in ``v``."""
-    out = []
+    """The unbound variables in ``v``, each once.
+
+    A variable's value is walked once: ``X1 = f(X0, X0), X2 = f(X1, X1), ...``
+    shares its parts, and walking each path through them would take 2 ** n steps.
+    """
+    out: list[Any] = []
     stack = [v]
+    seen: set[Any] = set()  # the variables met
     while stack:
         x = stack.pop()
-        while x[0] == "f" and x[1] in env:
+        while x[0] == "f" and x[1] in env and x[1] not in seen:
+            seen.add(x[1])
             x = env[x[1]]
         if x[0] == "f":
-            out.append(x[1])
+            if x[1] not in env and x[1] not in seen:  # unbound, met first here
+                seen.add(x[1])
+                out.append(x[1])
         elif x[0] == "s":
             stack.extend(x[2])
         elif x[0] == "t":
             inst = x[2]
             stack.extend(("f", (inst[0], n)) for n in set(term_variables(x[1])) - {"_"})
     return out
+
+
+def _big(v: Val, env: Env) -> bool:
+    """Whether the structure ``v`` has more than ``_SMALL`` nodes written out (walking at most that many)."""
+    stack, nodes = [v], 0
+    while stack:
+        x = stack.pop()
+        while x[0] == "f" and x[1] in env:
+            x = env[x[1]]
+        nodes += 1
+        if nodes > _SMALL:
+            return True
+        if x[0] == "s":
+            stack.extend(x[2])
+        elif x[0] == "t":
+            return True
+    return False
 
 
 class Hole:
