@@ -252,3 +252,26 @@ def test_an_answer_too_large_to_write_out_is_one_line_error(shape, depth):
         with pytest.raises(RuleRuntimeError, match="more than 1,000,000 nodes") as info:
             engine.query(goal)
         assert "\n" not in str(info.value)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 3000), st.integers(0, 2999))
+def test_heads_and_structures_of_thousands_of_arguments_compile_and_unify(n, k):
+    """A clause head or a structure of n arguments is compiled without deep recursion and unifies right."""
+    k %= n
+    args = ", ".join(f"X{i}" for i in range(n))
+    wanted = ", ".join(str(i) for i in range(n))
+    other = ", ".join(str(i + (i == k)) for i in range(n))
+    text = (
+        f"p({args}) <- X{k} = {k}.\n"
+        f"r(g({wanted})).\n"
+        f"yes1 <- p({wanted}).\n"
+        f"no1 <- p({other}).\n"
+        f"yes2 <- r(g({args})) ∧ X{k} = {k}.\n"
+        f"no2 <- r(g({other})).\n"
+    )
+    engine = Engine(parse_program(text))
+    assert engine.query("yes1") == [{}]
+    assert engine.query("yes2") == [{}]
+    assert engine.query("no1") == []
+    assert engine.query("no2") == []

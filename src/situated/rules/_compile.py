@@ -109,6 +109,7 @@ _DEEP = 60  # an arithmetic expression nested deeper is evaluated at run time, n
 _INLINE_PRODUCTS = 6
 _PRODUCTS = frozenset({"*", "^", "**"})
 _GOALS_KEPT = 256  # goals whose text is remembered (by identity), at most
+_MAX_PAIRS = 64  # more arguments than this in one unification are unified at run time
 _UNROLL = 4  # a predicate of at most this many facts of the program is matched at compile time
 # Code written in a branch of an unrolled predicate (a row, a clause) is written once per branch,
 # with what follows it: at most this many times, so that code grows with the program, not
@@ -1373,6 +1374,11 @@ class Code:
         """Unify each pair in turn, then ``k``: decided here where possible, else by code."""
         if not pairs:
             k(fn, env, ind)
+            return
+        if len(pairs) > _MAX_PAIRS:
+            # Each pair decided here nests the rest inside it (three calls a pair): so many are
+            # unified at run time, in one test, as a structure too large to write out is.
+            self._generic_all(fn, pairs, env, ind, k)
             return
         (a, b), rest = pairs[0], pairs[1:]
 
