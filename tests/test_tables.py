@@ -61,15 +61,18 @@ def reference_columns(
     """The table as flatten() defines it, a value at a time (the implementation before columns)."""
     rows = last_tick - first_tick + 1
     columns: dict[str, list[Any]] = {"tick": list(range(first_tick, last_tick + 1))}
+    traces: list[tuple[str, str, Trace[Any]]] = []
     for b in boundaries:
-        traces = [("percept", b.percepts)]
+        traces.append((b.lower, "percept", b.percepts))
         if b.commands is not None:
-            traces.append(("command", b.commands))
-        for kind, trace in traces:
-            for tick, value in trace.items():
-                if first_tick <= tick <= last_tick:
-                    for name, v in flatten(value, f"{b.lower}.{kind}").items():
-                        columns.setdefault(name, [None] * rows)[tick - first_tick] = v
+            traces.append((b.lower, "command", b.commands))
+    # Belief states come after every percept and command.
+    traces += [(b.lower, "belief", b.beliefs) for b in boundaries if b.beliefs is not None]
+    for lower, kind, trace in traces:
+        for tick, value in trace.items():
+            if first_tick <= tick <= last_tick:
+                for name, v in flatten(value, f"{lower}.{kind}", belief=kind == "belief").items():
+                    columns.setdefault(name, [None] * rows)[tick - first_tick] = v
     return columns
 
 
@@ -191,6 +194,7 @@ def chunks_of(
                         b.upper,
                         cut(b.percepts),
                         None if b.commands is None else cut(b.commands),
+                        None if b.beliefs is None else cut(b.beliefs),
                     )
                     for b in boundaries
                 ),
@@ -325,3 +329,76 @@ def test_nan_and_signed_zero_survive(tmp_path):
     assert (tmp_path / "t.csv").read_bytes() == reference_csv(reference_columns(b, len(data)))
     got = pq.read_table(tmp_path / "t.parquet").column("body.percept").to_pylist()
     assert list(map(repr, got)) == list(map(repr, data))
+
+
+# Belief states: a sequence is one text column, a mapping (a rule layer's fluents) a column per key.
+
+names = st.text(alphabet="abo19", min_size=1, max_size=4)
+belief_values = st.recursive(
+    leaves | st.lists(names, max_size=5).map(tuple),
+    lambda inner: (
+        st.builds(Pair, inner, inner)
+        | st.builds(Box, inner)
+        | st.dictionaries(st.sampled_from(["to_do", "goal", "x"]), inner, max_size=3)
+        | st.lists(inner, max_size=3)
+    ),
+    max_leaves=5,
+)
+
+
+@st.composite
+def belief_levels(draw: st.DrawFn) -> tuple[list[Boundary], int]:
+    """A body and a layer whose belief states (of any shape, a plan's names among them) run at its period."""
+    lower = draw(value_lists())
+    period = draw(st.integers(1, 4))
+    n = max(1, len(lower) // period)
+    pool = draw(st.lists(belief_values, min_size=1, max_size=3))
+    if draw(st.booleans()):
+        states = draw(st.lists(belief_values, min_size=1, max_size=n))
+    else:  # a few states held for many ticks, as a plan is between arrivals
+        states = [pool[i * len(pool) // n] for i in range(n)]
+    bs = [
+        Boundary("body", "top", Trace(lower), Trace(list(reversed(lower)))),
+        Boundary("top", "runner", Trace(states, period=period), None, Trace(states, period=period)),
+    ]
+    return bs, max(len(lower), (len(states) - 1) * period + 1)
+
+
+def test_a_belief_state_flattens_to_few_columns():
+    """A plan of any length is one column of names joined by a space; a mapping is a column per key."""
+    plan = tuple(f"l{i}" for i in range(3000))
+    assert flatten(Pair(plan, None), "top.belief", belief=True) == {
+        "top.belief.a": " ".join(plan),
+        "top.belief.b": None,
+    }
+    assert flatten({"to_do": "[a]", "goal": "o1"}, "top.belief", belief=True) == {
+        "top.belief.to_do": "[a]",
+        "top.belief.goal": "o1",
+    }
+    assert flatten((), "x", belief=True) == {"x": ""}
+    assert flatten(plan[:2], "x") == {"x.0": "l0", "x.1": "l1"}  # percepts and commands as before
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(belief_levels())
+def test_belief_columns_are_flatten_applied_to_every_state(levels):
+    """The belief columns are each state flattened as a belief and collected by name, after the rest."""
+    boundaries, last = levels
+    got = table_columns(boundaries, last)
+    assert same(got, reference_columns(boundaries, last))
+    beliefs = [n for n in got if n.startswith("top.belief")]
+    assert list(got)[len(got) - len(beliefs) :] == beliefs
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(belief_levels(), st.integers(1, 500))
+def test_streamed_belief_columns_equal_the_whole_table(tmp_path_factory, levels, size):
+    """Written a chunk at a time, a table with belief states is the one written at once, in both formats."""
+    boundaries, last = levels
+    folder = tmp_path_factory.mktemp("stream")
+    streamed(folder / "t.csv", boundaries, last, size)
+    assert (folder / "t.csv").read_bytes() == reference_csv(reference_columns(boundaries, last))
+    whole = arrow_or_error(reference_columns(boundaries, last))
+    if whole is not None:
+        streamed(folder / "t.parquet", boundaries, last, size)
+        assert same(pq.read_table(folder / "t.parquet").to_pydict(), whole.to_pydict())

@@ -5,18 +5,23 @@ command. Flattening each value with a Python call costs more than the
 simulation spends on a tick; this module takes a whole trace apart a field at
 a time with C-level passes (``zip``, ``map``), and takes apart a few objects
 that recur (constants, a goal held for a leg) once each.
+
+Belief states (``belief=True``) are flattened so that their columns stay few
+and fixed however long a plan grows: a sequence is one text column (its
+items' ``str`` joined by a space), and a mapping (a rule layer's fluents) a
+column per key.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from enum import Enum
 from itertools import accumulate, chain, compress, count, islice, repeat
 from operator import attrgetter, is_not, itemgetter, sub
 from typing import Any
 
-__all__ = ["SCALARS", "Cells", "Column", "Gathered", "Runs", "columns_of", "plain"]
+__all__ = ["SCALARS", "Cells", "Column", "Gathered", "Runs", "columns_of", "plain", "sequence_text"]
 
 SCALARS = (bool, int, float, str, type(None))
 _SCALAR_TYPES = frozenset(SCALARS)
@@ -91,27 +96,33 @@ def _ordered(columns: dict[str, Column]) -> dict[str, Column]:
 _SAMPLE = 256
 
 
-def columns_of(values: Sequence[Any], prefix: str) -> dict[str, Column]:
+def sequence_text(items: Iterable[object]) -> str:
+    """A sequence in a belief state as one cell: its items' ``str`` joined by a space."""
+    return " ".join(map(str, items))
+
+
+def columns_of(values: Sequence[Any], prefix: str, *, belief: bool = False) -> dict[str, Column]:
     """``flatten`` applied to every value, as columns: a whole field at a time, not a value at a time.
 
     The result equals flattening each value and collecting the cells by
     name (the tests check this), at the cost of a few C-level passes
     (``zip``, ``map``) per field instead of a Python call per value.
+    ``belief`` flattens belief states (see the module's docstring).
     """
     sample = values[:_SAMPLE]
     if set(map(type, sample)) <= _SCALAR_TYPES:
         types = frozenset(map(type, values))
         if types <= _SCALAR_TYPES:
             return {prefix: (0, (), values, types)}
-        return _each(values, prefix, types)
+        return _each(values, prefix, types, belief=belief)
     if len(values) > _SAMPLE:
         runs = 1 + sum(map(is_not, sample[1:], sample[:-1]))
         if runs * 4 <= _SAMPLE or len(set(map(id, sample))) * 4 <= _SAMPLE:
-            return _shared(values, prefix)
-    return _each(values, prefix)
+            return _shared(values, prefix, belief=belief)
+    return _each(values, prefix, belief=belief)
 
 
-def _shared(values: Sequence[Any], prefix: str) -> dict[str, Column]:
+def _shared(values: Sequence[Any], prefix: str, *, belief: bool = False) -> dict[str, Column]:
     """Columns of values that are a few objects over and over (constants, a goal held for a leg).
 
     Each object is taken apart once, and its cells copied to the rows where
@@ -130,7 +141,7 @@ def _shared(values: Sequence[Any], prefix: str) -> dict[str, Column]:
         ids = list(map(id, values))
         distinct = dict(zip(ids, values, strict=True))
         if len(distinct) * 4 > n:
-            return _each(values, prefix)
+            return _each(values, prefix, belief=belief)
         objects = list(distinct.values())
         index = dict(zip(distinct, range(len(objects)), strict=True))
         positions = list(map(index.__getitem__, ids))
@@ -138,7 +149,7 @@ def _shared(values: Sequence[Any], prefix: str) -> dict[str, Column]:
         first_rows = _FirstRows(positions)
     return {
         name: (first_rows[first], path, Gathered(plain(cells), runs), types)
-        for name, (first, path, cells, types) in _each(objects, prefix).items()
+        for name, (first, path, cells, types) in _each(objects, prefix, belief=belief).items()
     }
 
 
@@ -154,11 +165,13 @@ class _FirstRows:
         return self.positions.index(k)
 
 
-def _each(values: Sequence[Any], prefix: str, types: frozenset[type] | None = None) -> dict[str, Column]:
+def _each(
+    values: Sequence[Any], prefix: str, types: frozenset[type] | None = None, *, belief: bool = False
+) -> dict[str, Column]:
     if types is None:
         types = frozenset(map(type, values))
     if len(types) == 1:
-        return _typed(next(iter(types)), values, prefix)
+        return _typed(next(iter(types)), values, prefix, belief=belief)
     if all(issubclass(t, SCALARS) for t in types):  # e.g. a name or None
         return {prefix: (0, (), values, types)}
     # Values of several kinds: build each kind's columns on its own values, then put them in place.
@@ -167,7 +180,8 @@ def _each(values: Sequence[Any], prefix: str, types: frozenset[type] | None = No
         where.setdefault(t, []).append(i)
     out: dict[str, list[Any]] = {}
     for t, positions in where.items():
-        for name, (first, path, cells, _) in _typed(t, [values[i] for i in positions], prefix).items():
+        typed = _typed(t, [values[i] for i in positions], prefix, belief=belief)
+        for name, (first, path, cells, _) in typed.items():
             column = out.get(name)
             if column is None:
                 column = out[name] = [positions[first], path, [None] * len(values)]
@@ -179,29 +193,55 @@ def _each(values: Sequence[Any], prefix: str, types: frozenset[type] | None = No
     return _ordered({name: (c[0], c[1], c[2], None) for name, c in out.items()})
 
 
-def _nested(fields: Iterable[tuple[str, Sequence[Any]]], prefix: str) -> dict[str, Column]:
+def _nested(
+    fields: Iterable[tuple[str, Sequence[Any]]], prefix: str, *, belief: bool = False
+) -> dict[str, Column]:
     out: dict[str, Column] = {}
     for j, (name, cells) in enumerate(fields):
-        for sub_name, (first, path, col, types) in columns_of(cells, f"{prefix}.{name}").items():
+        columns = columns_of(cells, f"{prefix}.{name}", belief=belief)
+        for sub_name, (first, path, col, types) in columns.items():
             out[sub_name] = (first, (j, *path), col, types)
     return _ordered(out)
 
 
-def _typed(t: type, values: Sequence[Any], prefix: str) -> dict[str, Column]:
+def _typed(t: type, values: Sequence[Any], prefix: str, *, belief: bool = False) -> dict[str, Column]:  # noqa: PLR0911 - a return per kind
     """Columns for ``values``, all of type ``t``; the cases are flatten's, in its order."""
     if issubclass(t, SCALARS):
         return {prefix: (0, (), values, frozenset({t}))}
     if issubclass(t, Enum):
-        return columns_of([m.value for m in values], prefix)
+        return columns_of([m.value for m in values], prefix, belief=belief)
     if dataclasses.is_dataclass(t):
         names = [f.name for f in dataclasses.fields(t)]
-        return _nested(((name, list(map(attrgetter(name), values))) for name in names), prefix)
+        return _nested(((name, list(map(attrgetter(name), values))) for name in names), prefix, belief=belief)
     fields = getattr(t, "_fields", None)
     if issubclass(t, tuple) and fields is not None:
-        return _nested(zip(fields, _unzip(values, len(fields)), strict=True), prefix)
+        return _nested(zip(fields, _unzip(values, len(fields)), strict=True), prefix, belief=belief)
+    if belief and issubclass(t, Mapping):
+        return _keyed(values, prefix)
+    if belief and issubclass(t, tuple | list):
+        return {prefix: (0, (), list(map(sequence_text, values)), frozenset({str}))}
     if issubclass(t, tuple | list):
         return _indexed(values, prefix)
     return {prefix: (0, (), list(map(repr, values)), frozenset({str}))}
+
+
+def _keyed(values: Sequence[Mapping[Any, Any]], prefix: str) -> dict[str, Column]:
+    """A column per key of mappings (a rule layer's fluents); a key a mapping lacks is an empty cell."""
+    shapes = list(map(tuple, values))
+    if not shapes or shapes.count(shapes[0]) == len(shapes):  # the same keys in every one, as a dataclass
+        keys = shapes[0] if shapes else ()
+        return _nested(((str(k), [v[k] for v in values]) for k in keys), prefix, belief=True)
+    out: dict[str, Column] = {}
+    for k in dict.fromkeys(chain.from_iterable(shapes)):
+        positions = [i for i, v in enumerate(values) if k in v]
+        column = columns_of([values[i][k] for i in positions], f"{prefix}.{k}", belief=True)
+        for name, (first, path, cells, _) in column.items():
+            full: list[Any] = [None] * len(values)
+            for i, v in zip(positions, plain(cells), strict=True):
+                full[i] = v
+            row = positions[first]  # the column sits where its key does in the first mapping that has it
+            out[name] = (row, (shapes[row].index(k), *path), full, None)
+    return _ordered(out)
 
 
 def _unzip(rows: Sequence[Sequence[Any]], width: int) -> list[Sequence[Any]]:

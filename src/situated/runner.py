@@ -8,6 +8,7 @@ chunk of ticks at a time, and keeps none of them, or only the latest ticks.
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,7 +22,16 @@ from situated.body import Body, VirtualBody, name_of, period_of
 from situated.layer import Layer, check_latency
 from situated.trace import FIRST_TICK, Trace
 
-__all__ = ["CHUNK_TICKS", "Boundary", "Recorder", "RunResult", "Runner", "StopReason", "levels_of"]
+__all__ = [
+    "CHUNK_TICKS",
+    "Boundary",
+    "Recorder",
+    "RunResult",
+    "Runner",
+    "StopReason",
+    "belief_value",
+    "levels_of",
+]
 
 R = TypeVar("R")
 
@@ -52,6 +62,12 @@ class Boundary:
     upper: str
     percepts: Trace[Any]
     commands: Trace[Any] | None
+    beliefs: Trace[Any] | None = None
+    """``lower``'s belief state after each of its ticks, when the runner traces beliefs; else ``None``.
+
+    Its period is ``lower``'s own. A state that changes in place (a rule
+    layer's) is kept as the value it had at that tick (:func:`belief_value`).
+    """
 
 
 class Recorder(Protocol):
@@ -77,6 +93,19 @@ class RunResult(Generic[R]):
     reason: StopReason
     report: R | None
     """The top layer's latest report to the runner."""
+
+
+def belief_value(state: object) -> object:
+    """A belief state that changes in place, as a value that stays as it is now.
+
+    A state that describes itself (a rule layer's :class:`~situated.rules.layer.RuleBelief`:
+    fluent to the text of its latest value) is kept as a copy of that
+    description; anything else as a deep copy.
+    """
+    describe = getattr(state, "describe", None)
+    if callable(describe):
+        return dict(describe())
+    return copy.deepcopy(state)
 
 
 def levels_of(
@@ -107,8 +136,11 @@ class Runner(Generic[R]):
     bounds what ``runner.boundaries`` holds: ``None`` (the default) keeps
     every tick, ``0`` none, and ``k`` at least the latest ``k`` ticks (trimmed
     in steps, so up to ``max(1024, k // 8)`` more). ``record=False`` records
-    nothing at all, for speed; it takes no recorders. Like the latencies,
-    these are read when the runner is built.
+    nothing at all, for speed; it takes no recorders. ``trace_beliefs=True``
+    also records each layer's belief state after each of its ticks
+    (:attr:`beliefs`, and each boundary's ``beliefs``), kept and handed over
+    as the other traces are. Like the latencies, these are read when the
+    runner is built.
     """
 
     def __init__(  # noqa: PLR0913 - the options are keyword-only
@@ -120,6 +152,7 @@ class Runner(Generic[R]):
         keep: int | None = None,
         recorders: tuple[Recorder, ...] | list[Recorder] = (),
         chunk: int = CHUNK_TICKS,
+        trace_beliefs: bool = False,
     ) -> None:
         """Prepare to run ``top`` from tick 1."""
         if keep is not None and keep < 0:
@@ -128,12 +161,15 @@ class Runner(Generic[R]):
             raise ValueError(f"chunk must be a positive number of ticks, got {chunk}")
         if recorders and not record:
             raise ValueError("a runner that does not record (record=False) has nothing for recorders")
+        if trace_beliefs and not record:
+            raise ValueError("a runner that does not record (record=False) cannot trace beliefs")
         self.top = top
         self.record = record
         self.command = command
         self.keep = keep
         self.recorders = tuple(recorders)
         self.chunk = chunk
+        self.trace_beliefs = trace_beliefs
         # Recording in chunks costs a few calls a chunk; a runner that keeps everything for
         # nobody else runs its loop straight through.
         self._chunked = record and (keep is not None or bool(self.recorders))
@@ -158,6 +194,8 @@ class Runner(Generic[R]):
                 raise ValueError(f"layer {name!r}: {err}") from None
         self._periods = periods
         self._latencies = tuple(layer.latency for layer in self.layers)
+        # A state that changes in place is recorded as its value at the tick, not as the store itself.
+        self._mutable = tuple(bool(layer.mutable_state) for layer in self.layers)
         self._delayed = any(self._latencies)
         self._cycle = periods[-1] if self.layers else 1
         # How many layers (counted from the bottom) run at each phase of the cycle.
@@ -195,9 +233,15 @@ class Runner(Generic[R]):
                 names[i + 1] if i < n else "runner",
                 Trace(period=periods[i + 1] if i < n else self._cycle),
                 Trace(period=periods[i + 1]) if i < n else None,
+                Trace(period=periods[i]) if i and self.trace_beliefs else None,
             )
             for i in range(n + 1)
         )
+
+    @property
+    def beliefs(self) -> tuple[Trace[Any], ...]:
+        """Each layer's belief states, bottom layer first (with ``trace_beliefs=True``; else empty)."""
+        return tuple(b.beliefs for b in self.boundaries if b.beliefs is not None)
 
     def boundary(self, lower: str) -> Boundary:
         """The boundary above the level called ``lower``."""
@@ -240,7 +284,13 @@ class Runner(Generic[R]):
         if self.recorders:
             since = self._handed
             chunk = tuple(
-                Boundary(b.lower, b.upper, _after(b.percepts, since), _after_or_none(b.commands, since))
+                Boundary(
+                    b.lower,
+                    b.upper,
+                    _after(b.percepts, since),
+                    _after_or_none(b.commands, since),
+                    _after_or_none(b.beliefs, since),
+                )
                 for b in self.boundaries
             )
             for recorder in self.recorders:
@@ -252,6 +302,8 @@ class Runner(Generic[R]):
                 _forget(b.percepts, last - keep, self._trim_slack)
                 if b.commands is not None:
                     _forget(b.commands, last - keep, self._trim_slack)
+                if b.beliefs is not None:
+                    _forget(b.beliefs, last - keep, self._trim_slack)
 
     def _run(self, max_ticks: int, until: Callable[[R], bool] | None) -> RunResult[R]:  # noqa: C901, PLR0912, PLR0915 - one tick loop, inlined
         """Run up to ``max_ticks`` ticks, recording into ``self.boundaries``.
@@ -269,6 +321,10 @@ class Runner(Generic[R]):
         record = self.record
         pts = [b.percepts.data for b in self.boundaries]
         cts = [b.commands.data for b in self.boundaries if b.commands is not None]
+        # Boundaries handed in from outside (a viewer's, after stepping back) may have no belief traces.
+        bts = [b.beliefs.data for b in self.boundaries[1:] if b.beliefs is not None]
+        beliefs = self.trace_beliefs and len(bts) == n_layers
+        mutable = self._mutable
         report = self.report
         t = self.tick
         done = 0
@@ -332,6 +388,10 @@ class Runner(Generic[R]):
                     cts[i].append(held[i])
                 if n == n_layers:
                     pts[n].append(report)
+                if beliefs:
+                    for i in range(n):
+                        state = layers[i].state
+                        bts[i].append(belief_value(state) if mutable[i] else state)
             if until is not None and report is not None and until(report):
                 reason = StopReason.UNTIL
                 break

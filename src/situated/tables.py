@@ -1,9 +1,15 @@
 """Traces as tables: one row per base tick, one column per field at every boundary.
 
-Column names are ``<level>.percept.<field>`` for what a level reported up and
-``<level>.command[.<field>]`` for what it was told. A layer that runs every
-fifth tick has values in every fifth row and empty cells in between. The files
-open directly with ``pandas.read_csv`` or ``pandas.read_parquet``.
+Column names are ``<level>.percept.<field>`` for what a level reported up,
+``<level>.command[.<field>]`` for what it was told, and, from a runner that
+traces beliefs, ``<layer>.belief.<field>`` for a layer's belief state after
+its tick, after all the others. A layer that runs every fifth tick has values
+in every fifth row and empty cells in between. The files open directly with
+``pandas.read_csv`` or ``pandas.read_parquet``.
+
+A belief state's columns stay few and fixed however long the run: a plan's
+``to_do`` of any length is one text column (its names joined by a space), and
+a rule layer's fluents are a column each, holding the text of the latest value.
 
 :class:`TableWriter` writes the table while the run makes it: the runner hands
 it the traces a chunk of ticks at a time (see :class:`situated.Runner`'s
@@ -24,12 +30,13 @@ from enum import Enum
 from pathlib import Path
 from typing import Any, Final, Literal, TypeVar
 
-from situated._columns import Column, Gathered, columns_of, plain
+from situated._columns import Column, Gathered, columns_of, plain, sequence_text
 from situated._files import atomic_write
 from situated.errors import SituatedError
 from situated.runner import Boundary
+from situated.trace import Trace
 
-__all__ = ["Scalar", "TableWriter", "flatten", "record_table", "table_columns", "write_table"]
+__all__ = ["Scalar", "TableWriter", "csv_cell", "flatten", "record_table", "table_columns", "write_table"]
 
 Scalar = bool | int | float | str | None
 Format = Literal["csv", "parquet"]
@@ -40,23 +47,34 @@ ROW_GROUP: Final = 1 << 16
 T = TypeVar("T")
 
 
-def flatten(value: object, prefix: str) -> dict[str, Scalar]:
-    """Flatten a percept or command into named scalar columns under ``prefix``."""
+def flatten(value: object, prefix: str, *, belief: bool = False) -> dict[str, Scalar]:  # noqa: C901, PLR0911 - a case per kind
+    """Flatten a percept or command into named scalar columns under ``prefix``.
+
+    With ``belief``, a belief state: a sequence is one text column (its items'
+    ``str`` joined by a space) and a mapping a column per key.
+    """
     if value is None or isinstance(value, bool | int | float | str):
         return {prefix: value}
     if isinstance(value, Enum):
-        return flatten(value.value, prefix)
+        return flatten(value.value, prefix, belief=belief)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         out: dict[str, Scalar] = {}
         for f in dataclasses.fields(value):
-            out.update(flatten(getattr(value, f.name), f"{prefix}.{f.name}"))
+            out.update(flatten(getattr(value, f.name), f"{prefix}.{f.name}", belief=belief))
         return out
     fields = getattr(value, "_fields", None)  # NamedTuple
     if isinstance(value, tuple) and fields is not None:
         out = {}
         for name, v in zip(fields, value, strict=True):
-            out.update(flatten(v, f"{prefix}.{name}"))
+            out.update(flatten(v, f"{prefix}.{name}", belief=belief))
         return out
+    if belief and isinstance(value, Mapping):
+        out = {}
+        for key, v in value.items():
+            out.update(flatten(v, f"{prefix}.{key}", belief=belief))
+        return out
+    if belief and isinstance(value, tuple | list):
+        return {prefix: sequence_text(value)}
     if isinstance(value, tuple | list):
         out = {}
         for i, v in enumerate(value):
@@ -92,24 +110,34 @@ class _TraceRows:
         return cells.take(pa.array(indices, pa.int32()))
 
 
+def _traces(boundaries: Sequence[Boundary]) -> Iterator[tuple[str, str, Trace[Any]]]:
+    """Each trace's level, kind and trace, in the table's order: belief states after the rest.
+
+    So a trace from a runner that traces no beliefs has the same columns, in the same order.
+    """
+    for b in boundaries:
+        yield b.lower, "percept", b.percepts
+        if b.commands is not None:
+            yield b.lower, "command", b.commands
+    for b in boundaries:
+        if b.beliefs is not None:
+            yield b.lower, "belief", b.beliefs
+
+
 def _trace_rows(boundaries: Sequence[Boundary], first_tick: int, last_tick: int) -> list[_TraceRows]:
     """Each trace's columns over the rows for ticks ``first_tick..last_tick``, trace by trace."""
     rows = max(0, last_tick - first_tick + 1)
     out: list[_TraceRows] = []
-    for b in boundaries:
-        traces = [("percept", b.percepts)]
-        if b.commands is not None:
-            traces.append(("command", b.commands))
-        for kind, trace in traces:
-            start, period = trace.start, trace.period
-            # The values at ticks in range are data[lo:hi]; value k sits in row start + k * period - first.
-            lo = max(0, -((start - first_tick) // period))
-            hi = min(len(trace.data), (last_tick - start) // period + 1)
-            if lo >= hi:
-                out.append(_TraceRows({}, 0, 0, period, rows))
-                continue
-            columns = columns_of(trace.data[lo:hi], f"{b.lower}.{kind}")
-            out.append(_TraceRows(columns, hi - lo, start + lo * period - first_tick, period, rows))
+    for lower, kind, trace in _traces(boundaries):
+        start, period = trace.start, trace.period
+        # The values at ticks in range are data[lo:hi]; value k sits in row start + k * period - first.
+        lo = max(0, -((start - first_tick) // period))
+        hi = min(len(trace.data), (last_tick - start) // period + 1)
+        if lo >= hi:
+            out.append(_TraceRows({}, 0, 0, period, rows))
+            continue
+        columns = columns_of(trace.data[lo:hi], f"{lower}.{kind}", belief=kind == "belief")
+        out.append(_TraceRows(columns, hi - lo, start + lo * period - first_tick, period, rows))
     return out
 
 
@@ -182,8 +210,8 @@ _NEEDS_QUOTES = (",", '"', "\r", "\n")
 _FORMAT: dict[type, Callable[[Any], str]] = {float: float.__repr__, int: int.__repr__, bool: bool.__repr__}
 
 
-def _cell(value: Scalar) -> str:
-    """A value as :mod:`csv`'s writer writes it (before quoting)."""
+def csv_cell(value: Scalar) -> str:
+    """A value as a trace's CSV holds it (before quoting): a float's ``repr``, others' ``str``, None empty."""
     if value is None:
         return ""
     if isinstance(value, str):
@@ -213,7 +241,7 @@ def _csv_cells(column: Sequence[Any], types: frozenset[type] | None = None) -> S
             return list(map(_FORMAT[t], column))
         if t is _NONE:
             return [""] * len(column)
-    cells: Sequence[str] = column if types == {str} else list(map(_cell, column))
+    cells: Sequence[str] = column if types == {str} else list(map(csv_cell, column))
     if types - _FORMAT.keys() - {_NONE}:  # strings, or reprs, may need quotes
         joined = "".join(cells)
         if any(c in joined for c in _NEEDS_QUOTES):
