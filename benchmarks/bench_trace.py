@@ -1,4 +1,4 @@
-"""Ticks per second and peak memory of a long ``situated run``, with and without ``--trace``.
+"""Ticks per second and peak memory of a long ``situated run``, with and without ``--trace`` and beliefs.
 
 Each configuration runs ``situated run benchmarks/endless.yaml --steps N`` in a
 fresh process (a world whose run never ends, so every run lasts N ticks) and
@@ -6,7 +6,9 @@ prints the ticks per second of the command, its wall-clock and CPU seconds
 (on a shared machine the CPU time is the steadier figure), and the process's
 peak resident memory. The configurations take turns, ``--repeats`` times, and
 the medians are printed. The traced runs write CSV and Parquet into a
-temporary folder.
+temporary folder, without the layers' belief states (``--no-beliefs``) and
+with them (``--beliefs``); the last column is a traced run's CPU time with
+beliefs against the same format's without.
 
 Usage: python benchmarks/bench_trace.py [--steps 2000000] [--repeats 1] [--plot]
 """
@@ -63,11 +65,11 @@ def main() -> None:
         return
     base = ["run", str(WORLD), "--steps", str(args.steps), "--json"]
     with tempfile.TemporaryDirectory(prefix="bench-trace-") as folder:
-        configs = {
-            "no outputs (--no-plot)": [*base, "--no-plot"],
-            "--trace t.csv": [*base, "--no-plot", "--trace", f"{folder}/t.csv"],
-            "--trace t.parquet": [*base, "--no-plot", "--trace", f"{folder}/t.parquet"],
-        }
+        configs = {"no outputs (--no-plot)": [*base, "--no-plot"]}
+        for suffix in ("csv", "parquet"):
+            for beliefs in ("--no-beliefs", "--beliefs"):
+                trace = [*base, "--no-plot", "--trace", f"{folder}/t.{suffix}", beliefs]
+                configs[f"--trace t.{suffix} {beliefs}"] = trace
         if args.plot:
             configs["--plot p.png"] = [*base, "--plot", f"{folder}/p.png"]
         results: dict[str, list[dict[str, float]]] = {name: [] for name in configs}
@@ -78,16 +80,22 @@ def main() -> None:
         f"{args.steps:,} ticks of {WORLD.name}, {args.repeats} run(s) each (median),"
         f" load average {os.getloadavg()[0]:.2f}"
     )
-    print(f"  {'':<24} {'ticks/s':>10} {'wall s':>7} {'CPU s':>7} {'CPU vs none':>11} {'peak MB':>8}")
+    print(
+        f"  {'':<32} {'ticks/s':>10} {'wall s':>7} {'CPU s':>7} {'CPU vs none':>11} {'peak MB':>8}"
+        f" {'beliefs vs not':>14}"
+    )
     untraced = None
+    cpus: dict[str, float] = {}
     for name, runs in results.items():
         wall = statistics.median(r["seconds"] for r in runs)
-        cpu = statistics.median(r["cpu"] for r in runs)
+        cpu = cpus[name] = statistics.median(r["cpu"] for r in runs)
         peak = max(r["peak_mb"] for r in runs)
         untraced = untraced or cpu
+        without = cpus.get(name.replace("--beliefs", "--no-beliefs")) if name.endswith(" --beliefs") else None
+        versus = f"{cpu / without:>13.2f}x" if without else ""
         print(
-            f"  {name:<24} {args.steps / wall:>10,.0f} {wall:>7.1f} {cpu:>7.1f}"
-            f" {cpu / untraced:>10.2f}x {peak:>8.0f}"
+            f"  {name:<32} {args.steps / wall:>10,.0f} {wall:>7.1f} {cpu:>7.1f}"
+            f" {cpu / untraced:>10.2f}x {peak:>8.0f} {versus}"
         )
 
 

@@ -39,21 +39,24 @@ def endless(tmp_path: Path) -> Path:
     return path
 
 
-def whole_run(world: Path | str, ticks: int, **options: Any) -> Runner[Any]:
+def whole_run(world: Path | str, ticks: int, *, trace_beliefs: bool = False, **options: Any) -> Runner[Any]:
     sc = load_scenario(str(world))
-    runner = Runner(delivery_robot(sc.world, sc.plan, body=sc.body, middle=sc.middle, **options))
+    robot = delivery_robot(sc.world, sc.plan, body=sc.body, middle=sc.middle, **options)
+    runner = Runner(robot, trace_beliefs=trace_beliefs)
     runner.run(ticks, plan_finished)
     return runner
 
 
+@pytest.mark.parametrize("beliefs", [False, True])
 @pytest.mark.parametrize("suffix", ["csv", "parquet"])
-def test_a_long_trace_is_the_whole_runs_table(capsys, tmp_path, endless, suffix):
+def test_a_long_trace_is_the_whole_runs_table(capsys, tmp_path, endless, suffix, beliefs):
     """A trace of several chunks, written as the run goes, equals the table of a run that kept everything."""
     got = tmp_path / f"got.{suffix}"
     args = ["run", str(endless), "--steps", str(TICKS), "--no-plot", "--json", "--trace", str(got)]
+    args += ["--beliefs"] if beliefs else []
     assert main([*args, "--middle-period", "2", "--top-period", "3"]) == 0
     assert json.loads(capsys.readouterr().out)["ticks"] == TICKS
-    runner = whole_run(endless, TICKS, middle_period=2, top_period=6)
+    runner = whole_run(endless, TICKS, middle_period=2, top_period=6, trace_beliefs=beliefs)
     want = tmp_path / f"want.{suffix}"
     write_table(want, table_columns(runner.boundaries, runner.tick))
     if suffix == "csv":
@@ -87,6 +90,33 @@ def test_a_run_with_no_outputs_holds_a_chunk_at_most(capsys, monkeypatch, endles
     assert json.loads(capsys.readouterr().out)["ticks"] == TICKS
     assert len(held) >= 3
     assert max(held) <= 5 * CHUNK_TICKS  # three percepts and two commands a tick
+
+
+def test_a_trace_with_beliefs_holds_a_chunk_at_most(capsys, monkeypatch, tmp_path, endless):
+    """Writing the belief states too, a run of any length holds no more than a chunk of its traces."""
+    held: list[int] = []
+
+    def counting(top: Any, **options: Any) -> Runner[Any]:
+        """The CLI's runner, with a recorder that counts what the runner holds at each hand-over."""
+        runners: list[Runner[Any]] = []
+
+        class Probe:
+            def record(self, _ticks: range, _boundaries: Any, /) -> None:
+                bs = runners[0].boundaries
+                held.append(sum(len(b.percepts) + len(b.commands or ()) + len(b.beliefs or ()) for b in bs))
+
+        runners.append(Runner(top, **{**options, "recorders": [*options.get("recorders", ()), Probe()]}))
+        assert runners[0].trace_beliefs
+        return runners[0]
+
+    monkeypatch.setattr(situated.cli, "Runner", counting)
+    trace = tmp_path / "t.parquet"
+    args = ["run", str(endless), "--steps", str(TICKS), "--no-plot", "--json", "--trace", str(trace)]
+    assert main([*args, "--beliefs"]) == 0
+    assert json.loads(capsys.readouterr().out)["ticks"] == TICKS
+    assert len(held) >= 3
+    assert max(held) <= 7 * CHUNK_TICKS  # three percepts, two commands and two belief states a tick
+    assert len(pd.read_parquet(trace)) == TICKS
 
 
 @settings(max_examples=15, deadline=None)

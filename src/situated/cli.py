@@ -262,6 +262,12 @@ def cli() -> None:
     type=click.Path(dir_okay=False, path_type=Path),
     help="Write every boundary's traces as CSV (or Parquet for .parquet).",
 )
+@click.option(
+    "--beliefs/--no-beliefs",
+    default=False,
+    show_default=True,
+    help="With --trace, also write each layer's belief state after each of its ticks (about 20% more time).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object with the outcome.")
 @click.option(
     "--middle-period",
@@ -306,6 +312,7 @@ def run(
     fps: int,
     stride: int | None,
     trace_path: Path | None,
+    beliefs: bool,
     as_json: bool,
     middle_period: int,
     top_period: int,
@@ -365,7 +372,8 @@ def run(
 
     def simulate(*more: Recorder) -> tuple[Runner[PlanReport], RunResult[PlanReport]]:
         keep = None if animate_path is not None else 0
-        runner = Runner(top, keep=keep, recorders=[*recorders, *more])
+        trace_beliefs = beliefs and trace_path is not None
+        runner = Runner(top, keep=keep, recorders=[*recorders, *more], trace_beliefs=trace_beliefs)
         if bundle.later():  # programs replaced live: each swapped in before its tick, as it was
             rules_top = cast("TopRules", top)  # a bundle's programs run on the rules robot
             later = bundle.later()

@@ -36,7 +36,16 @@ from situated.errors import SituatedError
 from situated.runner import Boundary
 from situated.trace import Trace
 
-__all__ = ["Scalar", "TableWriter", "csv_cell", "flatten", "record_table", "table_columns", "write_table"]
+__all__ = [
+    "Scalar",
+    "TableWriter",
+    "csv_cell",
+    "csv_texts",
+    "flatten",
+    "record_table",
+    "table_columns",
+    "write_table",
+]
 
 Scalar = bool | int | float | str | None
 Format = Literal["csv", "parquet"]
@@ -217,6 +226,18 @@ def csv_cell(value: Scalar) -> str:
     if isinstance(value, str):
         return value
     return repr(value) if isinstance(value, float) else str(value)
+
+
+def csv_texts(column: Sequence[Any]) -> list[str]:
+    """A column's cells as a trace's CSV holds them, unquoted (as :mod:`csv`'s reader gives them back)."""
+    types = set(map(type, column))
+    if len(types) == 1:
+        t = types.pop()
+        if t in _FORMAT:
+            return list(map(_FORMAT[t], column))
+        if t is str:
+            return list(column)
+    return list(map(csv_cell, column))
 
 
 def _quoted(cell: str) -> str:

@@ -40,7 +40,9 @@ def test_a_sweep_records_the_episodes_asked_for_and_they_replay(tmp_path):
         rec = read_recording(trace)
         row = table[table.episode == episodes[n].id].iloc[0]
         assert rec.ticks == row.ticks  # the single-robot engine's run is the batch's, tick for tick
-        replay = ReplaySession(trace)  # checks every tick's position against the trace
+        columns = pd.read_parquet(trace).columns
+        assert {"middle.belief.leg_ticks", "top.belief.to_do"} <= set(columns)  # the layers' states too
+        replay = ReplaySession(trace)  # checks every cell of every row against the replay
         assert replay.checked == rec.ticks
         replay.seek(rec.ticks)
         assert replay.runner.tick == rec.ticks

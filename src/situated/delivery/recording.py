@@ -25,6 +25,7 @@ import csv
 import dataclasses
 import functools
 import hashlib
+import itertools
 import json
 import math
 import tempfile
@@ -50,10 +51,11 @@ __all__ = [
     "MAX_EDITS",
     "MAX_REPLAY_TICKS",
     "METADATA_KEY",
+    "RecordedRows",
     "Recording",
     "RulesFile",
     "WorldSource",
-    "check_poses",
+    "check_rows",
     "read_recording",
     "record_trace",
     "robot_builder",
@@ -469,85 +471,135 @@ def _one_line(err: BaseException) -> str:
 
 # -- checking a replay against the trace --------------------------------------------------------------
 
-
-#: A trace's row as a replay checks it: the tick, and the body's x and y (``None`` where not sensed).
-Pose2D = tuple[int, float | None, float | None]
-
-
-def recorded_poses(path: Path, level: str = "body") -> Iterator[Pose2D]:
-    """The ``(tick, x, y)`` of each row of the trace, read a block at a time (bounded memory)."""
-    names = ["tick", f"{level}.percept.x", f"{level}.percept.y"]
-    if path.suffix == ".parquet":
-        yield from _parquet_poses(path, names)
-    else:
-        yield from _csv_poses(path, names)
+#: Rows read from a trace at a time: what a replay holds of the file, however long the run.
+_BLOCK_ROWS: Final = 1 << 14
+#: The longest value shown in an error about a cell.
+_SHOWN: Final = 60
 
 
-def _parquet_poses(path: Path, names: list[str]) -> Iterator[Pose2D]:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+class RecordedRows:
+    """A trace's rows, read a block at a time (bounded memory), handed out as columns of the next rows.
 
-    try:
-        source = pq.ParquetFile(path)
-        missing = [n for n in names if n not in source.schema_arrow.names]
-        if missing:
-            raise SituatedError(
-                f"{path}: no column {missing[0]!r}; expected a trace of 'situated run --trace'"
-            )
-        for batch in source.iter_batches(batch_size=1 << 14, columns=names):
-            yield from zip(*(batch.column(i).to_pylist() for i in range(3)), strict=True)
-    except (pa.ArrowException, OSError) as err:
-        raise SituatedError(f"{path}: cannot read the trace ({_one_line(err)}); {_HINT}") from None
-
-
-def _csv_poses(path: Path, names: list[str]) -> Iterator[Pose2D]:
-    # Fields are bounded by csv's field size limit; a longer one, or a NUL, is csv.Error.
-    with path.open(newline="", encoding="utf-8", errors="replace") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = next(reader, [])
-            missing = [n for n in names if n not in header]
-            if missing:
-                raise SituatedError(
-                    f"{path}: no column {missing[0]!r}; expected a trace of 'situated run --trace'"
-                )
-            where = [header.index(n) for n in names]
-            for line, row in enumerate(reader, start=2):
-                try:
-                    x, y = row[where[1]], row[where[2]]
-                    yield (int(row[where[0]]), float(x) if x else None, float(y) if y else None)
-                except (IndexError, ValueError):
-                    raise SituatedError(f"{path}:{line}: expected a tick and the body's x and y") from None
-        except csv.Error as err:
-            raise SituatedError(f"{path}:{reader.line_num}: not a trace's CSV ({err})") from None
-
-
-def check_poses(
-    path: Path,
-    poses: Iterator[Pose2D],
-    replayed: Callable[[int], tuple[float, float] | None],
-    *,
-    first: int | None = None,
-) -> int:
-    """Check each recorded ``(tick, x, y)`` (from tick ``first``) against ``replayed(tick)``; return the rows.
-
-    A row without a position (a body whose layer above runs every few ticks) must be one
-    ``replayed`` has none for. The first row that differs (or is out of order) is a one-line
-    error naming its tick.
+    A Parquet trace's cells are its values; a CSV trace's are the text of
+    each cell, as :mod:`csv` reads it back. The trace must have a ``tick``
+    column and the body's ``x`` and ``y`` (``level`` names the body).
     """
-    n = 0
-    expected_tick = first
-    for tick, x, y in poses:
-        if expected_tick is not None and tick != expected_tick:
-            raise SituatedError(f"{path}: row {n + 1}: tick {tick}, expected {expected_tick}")
-        got = replayed(tick)
-        recorded = None if x is None and y is None else (x, y)
-        same = recorded == got and (got is None or (math.isfinite(got[0]) and math.isfinite(got[1])))
-        if not same:
-            raise SituatedError(
-                f"{path}: tick {tick}: the trace has the robot at {recorded!r}, its replay at {got!r};"
-                " the trace was edited, or written by another version of situated"
-            )
-        expected_tick = tick + 1
-        n += 1
-    return n
+
+    def __init__(self, path: Path, level: str = "body") -> None:
+        """Open the trace at ``path`` and read its column names."""
+        self.path = path
+        self.csv = path.suffix != ".parquet"
+        self._rows = 0
+        self._buffer: dict[str, list[Any]] = {}
+        self._blocks = self._csv_blocks() if self.csv else self._parquet_blocks()
+        self.names: list[str] = next(self._blocks)
+        for name in ("tick", f"{level}.percept.x", f"{level}.percept.y"):
+            if name not in self.names:
+                raise SituatedError(f"{path}: no column {name!r}; expected a trace of 'situated run --trace'")
+        self._buffer = {name: [] for name in self.names}
+
+    def take(self, rows: int) -> dict[str, list[Any]]:
+        """The next ``rows`` rows (fewer at the end of the file), a list of cells per column."""
+        buffer = self._buffer
+        while len(buffer["tick"]) < rows:
+            block = next(self._blocks, None)
+            if block is None:
+                break
+            for name, cells in zip(self.names, block, strict=True):
+                buffer[name].extend(cells)
+        out = {name: cells[:rows] for name, cells in buffer.items()}
+        for cells in buffer.values():
+            del cells[:rows]
+        self._rows += len(out["tick"])
+        return out
+
+    @property
+    def rows(self) -> int:
+        """How many rows have been taken so far."""
+        return self._rows
+
+    def _parquet_blocks(self) -> Iterator[Any]:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        try:
+            source = pq.ParquetFile(self.path)
+            yield list(source.schema_arrow.names)
+            for batch in source.iter_batches(batch_size=_BLOCK_ROWS):
+                yield [column.to_pylist() for column in batch.columns]
+        except (pa.ArrowException, OSError) as err:
+            raise SituatedError(f"{self.path}: cannot read the trace ({_one_line(err)}); {_HINT}") from None
+
+    def _csv_blocks(self) -> Iterator[Any]:
+        # Fields are bounded by csv's field size limit; a longer one, or a NUL, is csv.Error.
+        with self.path.open(newline="", encoding="utf-8", errors="replace") as fh:
+            reader = csv.reader(fh)
+            try:
+                header = next(reader, [])
+                yield header
+                width = len(header)
+                while True:
+                    block = []
+                    for row in itertools.islice(reader, _BLOCK_ROWS):
+                        if len(row) != width:
+                            raise SituatedError(
+                                f"{self.path}:{reader.line_num}: {len(row)} cells, the header {width}"
+                            )
+                        block.append(row)
+                    if not block:
+                        return
+                    yield list(zip(*block, strict=True))
+            except csv.Error as err:
+                raise SituatedError(f"{self.path}:{reader.line_num}: not a trace's CSV ({err})") from None
+
+
+def _same(recorded: object, replayed: object) -> bool:
+    """Equal, exactly (a float only as itself); a NaN recorded where the replay has NaN too."""
+    if recorded == replayed:
+        return True
+    if isinstance(recorded, float) and isinstance(replayed, float):
+        return math.isnan(recorded) and math.isnan(replayed)
+    return False
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= _SHOWN else text[: _SHOWN - 1] + "…"
+
+
+def check_rows(recorded: RecordedRows, replayed: dict[str, list[Any]], ticks: range) -> int:
+    """Check the trace's next rows against ``replayed``, the replay's table of ``ticks``; return the rows.
+
+    Every column the trace has is checked, cell by cell, exactly (a column
+    the replay does not make must be empty); a column the trace lacks (a
+    trace written before situated recorded belief states) is not. The first
+    cell that differs, or a row out of order, is a one-line error naming its
+    tick and column.
+    """
+    from situated.tables import csv_texts
+
+    path = recorded.path
+    rows = recorded.take(len(ticks))
+    got = rows["tick"]
+    expected = list(map(str, ticks)) if recorded.csv else list(ticks)
+    if got != expected:
+        i = next((i for i, (a, b) in enumerate(zip(got, expected, strict=False)) if a != b), len(got))
+        row = recorded.rows - len(got) + i + 1
+        if i == len(got):
+            raise SituatedError(f"{path}: the trace ends at row {row - 1}, before tick {ticks[i]}; {_HINT}")
+        raise SituatedError(f"{path}: row {row}: tick {got[i]}, expected {expected[i]}")
+    empty: list[Any] = [None] * len(ticks)
+    for name in recorded.names[1:]:
+        mine = replayed.get(name, empty)
+        if recorded.csv:
+            mine = csv_texts(mine)
+        theirs = rows[name]
+        if theirs == mine:
+            continue
+        for tick, a, b in zip(ticks, theirs, mine, strict=True):
+            if not _same(a, b):
+                raise SituatedError(
+                    f"{path}: tick {tick}: {name} is {_shown(a)} in the trace, {_shown(b)} in its replay;"
+                    " the trace was edited, or written by another version of situated"
+                )
+    return len(ticks)

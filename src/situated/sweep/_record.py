@@ -4,7 +4,8 @@ The sweep runs its episodes on the batched engine, which keeps no traces. An
 episode asked for (the spec's ``record:`` or ``--record``) is run again by
 the single-robot engine, which the batched one equals tick for tick, and
 written as ``OUT.traces/episode-N.parquet`` beside the sweep's table: whole
-or absent, with its recording (:mod:`situated.delivery.recording`).
+or absent, with its recording (:mod:`situated.delivery.recording`) and the
+layers' belief states (as ``situated run --trace --beliefs`` writes them).
 """
 
 from __future__ import annotations
@@ -87,7 +88,8 @@ def record_episode(ep: Episode, path: Path) -> int:
 
     def simulate(writer: Any) -> tuple[Runner[Any], int]:
         top = delivery_robot(sc.world, plan, body=sc.body, middle=sc.middle, script=sc.script)
-        runner = Runner(top, keep=0, recorders=[writer])
+        # An episode is recorded once, after the sweep: its belief states cost little more.
+        runner = Runner(top, keep=0, recorders=[writer], trace_beliefs=True)
         runner.run(ep.max_ticks, plan_finished)
         return runner, runner.tick
 

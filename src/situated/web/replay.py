@@ -4,7 +4,8 @@ A :class:`ReplaySession` is a :class:`~situated.web.session.Session` built from
 a trace's recording (:mod:`situated.delivery.recording`): the same world, plan,
 controller and periods, with the recorded edits ahead in its edit log
 (:mod:`situated.web.rewind`). When it opens, it simulates the whole run once,
-checking the robot's position at every tick against the trace's row, and goes
+checking every column of every row of the trace (the percepts, the commands,
+and the belief states where the trace has them) against its own, and goes
 back to tick 0; from then on the page's timeline seeks to any tick, and every
 frame and panel is the live session's own, at that tick. It cannot be edited.
 
@@ -21,18 +22,18 @@ from typing import Any, Final
 
 from situated.delivery.recording import (
     METADATA_KEY,
+    RecordedRows,
     Recording,
     WorldSource,
-    check_poses,
+    check_rows,
     read_recording,
-    recorded_poses,
     robot_builder,
 )
 from situated.errors import SituatedError
-from situated.runner import Boundary
+from situated.runner import Boundary, Runner
 from situated.tables import table_columns
 from situated.trace import Trace
-from situated.web import dispatch, rewind
+from situated.web import dispatch, rewind, timelines
 from situated.web import protocol as msg
 from situated.web.limits import Limits
 from situated.web.pacing import NORMAL_SPEED
@@ -83,9 +84,14 @@ class ReplaySession(Session):
         return self.recording.ticks
 
     def _check(self) -> int:
-        """Simulate the whole run, checking each tick's position against the trace; return the rows."""
-        name = self.levels[0].name
-        rows = iter(recorded_poses(self.path, name))
+        """Simulate the whole run, checking each row of the trace against the replay's; return the rows.
+
+        The run is simulated on a runner that traces the layers' belief states too, and forgets
+        them once checked; the one the page then sees (from the snapshots) traces none.
+        """
+        rows = RecordedRows(self.path, self.levels[0].name)
+        self.runner = Runner(self.robot, trace_beliefs=True)
+        self.levels = timelines.levels_of(self.runner)
         checked = 0
 
         while self.runner.tick < self.last_tick:
@@ -101,15 +107,13 @@ class ReplaySession(Session):
                     f" but the trace goes on to tick {self.last_tick}; it was written by another version of"
                     " situated, or edited"
                 )
-            trace: Trace[Any] = self.runner.boundaries[0].percepts
             first = max(before + 1, self.recording.first_tick)
-
-            def at(tick: int, trace: Trace[Any] = trace) -> tuple[float, float] | None:
-                p = trace.get(tick)
-                return None if p is None else (p.x, p.y)
-
-            window = (r for _, r in zip(range(self.runner.tick - first + 1), rows, strict=False))
-            checked += check_poses(self.path, window, at, first=first)
+            if first <= self.runner.tick:
+                replayed = table_columns(self.runner.boundaries, self.runner.tick, first_tick=first)
+                checked += check_rows(rows, replayed, range(first, self.runner.tick + 1))
+            for trace in self.runner.beliefs:  # checked: forgotten, so a long run stays in bounded memory
+                trace.start += len(trace.data) * trace.period
+                trace.data.clear()
         return checked
 
     # -- what a replay does differently ----------------------------------------------------------------
