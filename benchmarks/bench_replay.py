@@ -8,7 +8,9 @@ two sessions take turns within each repeat, first one then the other first):
   and with none taken, and their ratio;
 * the time one step back takes (``seek`` to the tick before) late in a run;
 * ticks per second a replay checks when it opens (``situated serve --replay``),
-  on a run of a quarter as many ticks in ``benchmarks/endless.yaml``.
+  on a run of a quarter as many ticks in ``benchmarks/endless.yaml``, traced
+  without the layers' belief states and with them (``--beliefs``): it checks
+  every cell of every row.
 
 Usage: python benchmarks/bench_replay.py [--ticks 40000] [--repeats 5]
 """
@@ -56,10 +58,11 @@ def step_back_ms(ticks: int) -> float:
     return 1e3 * statistics.median(times)
 
 
-def replay_rate(folder: Path, ticks: int) -> float:
+def replay_rate(folder: Path, ticks: int, *, beliefs: bool = False) -> float:
     trace = folder / "run.parquet"
     world = str(Path(__file__).with_name("endless.yaml"))
-    situated(["run", world, "--no-plot", "--steps", str(ticks), "--trace", str(trace)])
+    extra = ["--beliefs"] if beliefs else []
+    situated(["run", world, "--no-plot", "--steps", str(ticks), "--trace", str(trace), *extra])
     start = time.perf_counter()
     replay = ReplaySession(trace)
     return replay.checked / (time.perf_counter() - start)
@@ -70,7 +73,7 @@ def main() -> None:
     parser.add_argument("--ticks", type=int, default=40_000, help="ticks per live measurement")
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    with_, without, back, replays = [], [], [], []
+    with_, without, back, replays, believed = [], [], [], [], []
     ticks_per_second(args.ticks, snapshots=False)  # warm up: the first run in a process is slower
     with tempfile.TemporaryDirectory() as folder:
         for i in range(args.repeats):
@@ -80,11 +83,13 @@ def main() -> None:
                 (with_ if snapshots else without).append(ticks_per_second(args.ticks, snapshots=snapshots))
             back.append(step_back_ms(args.ticks))
             replays.append(replay_rate(Path(folder), args.ticks // 4))
+            believed.append(replay_rate(Path(folder), args.ticks // 4, beliefs=True))
     w, wo = statistics.median(with_), statistics.median(without)
     print(f"live session, full speed, with snapshots:  {w:12,.0f} ticks/s")
     print(f"live session, full speed, none taken:      {wo:12,.0f} ticks/s  (with/none: {w / wo:.3f})")
     print(f"one step back at tick ~{args.ticks:,}:          {statistics.median(back):12.1f} ms")
     print(f"replay opening (checking every tick):      {statistics.median(replays):12,.0f} ticks/s")
+    print(f"  the same, a trace with belief states:    {statistics.median(believed):12,.0f} ticks/s")
 
 
 if __name__ == "__main__":

@@ -86,12 +86,13 @@ class ReplaySession(Session):
     def _check(self) -> int:
         """Simulate the whole run, checking each row of the trace against the replay's; return the rows.
 
-        The run is simulated on a runner that traces the layers' belief states too, and forgets
-        them once checked; the one the page then sees (from the snapshots) traces none.
+        For a trace with belief states, the run is simulated on a runner that traces them too,
+        and forgets them once checked; the one the page then sees (from the snapshots) traces none.
         """
         rows = RecordedRows(self.path, self.levels[0].name)
-        self.runner = Runner(self.robot, trace_beliefs=True)
-        self.levels = timelines.levels_of(self.runner)
+        if any(".belief." in name for name in rows.names):
+            self.runner = Runner(self.robot, trace_beliefs=True)
+            self.levels = timelines.levels_of(self.runner)
         checked = 0
 
         while self.runner.tick < self.last_tick:
