@@ -90,6 +90,7 @@ def test_trace_as_parquet(capsys, tmp_path):
         (["run", "--steps", "-3"], "--steps"),
         (["run", "--top-period", "0"], "--top-period"),
         (["run", "--plan", ","], "--plan"),
+        (["run", "--beliefs"], "--beliefs: the belief states are written into the trace"),
     ],
 )
 def test_errors_are_one_line_with_exit_status_2(capsys, tmp_path, monkeypatch, args, message):

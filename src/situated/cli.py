@@ -333,7 +333,7 @@ def run(
     bundle = open_bundle(world) if is_bundle(world) else Bundle(load_scenario(world))
     scenario = bundle.scenario
     names = _parse_plan(plan, scenario)
-    _check_outputs(None if no_plot else plot_path, trace_path, animate_path)
+    _check_outputs(None if no_plot else plot_path, trace_path, animate_path, beliefs=beliefs)
     top: TopLayer | TopRules
     if bundle.rules:
         if middle_rules or top_rules:
@@ -465,8 +465,12 @@ def _bundle_recording(bundle: Any, name: str, plan: tuple[str, ...] | None) -> A
     )
 
 
-def _check_outputs(plot: Path | None, trace: Path | None, animation: Path | None) -> None:
-    """Find a path that cannot be written before the run, not after it."""
+def _check_outputs(
+    plot: Path | None, trace: Path | None, animation: Path | None, *, beliefs: bool = False
+) -> None:
+    """Find a path that cannot be written before the run, not after it (and --beliefs without a trace)."""
+    if beliefs and trace is None:
+        raise SituatedError("--beliefs: the belief states are written into the trace; give --trace PATH too")
     for out in (plot, trace):
         if out is not None:
             check_output(out)
