@@ -152,3 +152,18 @@ def test_belief_columns_are_the_layers_states(controller):
                 assert columns[name][row] == getattr(state.goal, field[5:])
             else:
                 assert columns[name][row] == getattr(state, field), (tick, name)
+
+
+def test_a_rule_layers_description_is_each_fluents_latest_value_at_every_tick():
+    """describe() (which writes a fluent's text again only when it changes) reads as the store does afresh."""
+    sc = load_scenario("default")
+    runner = Runner(rule_robot(sc.world, sc.plan, top_period=3))
+    texts = []
+    for _ in range(300):
+        runner.step()
+        for layer in runner.layers:
+            store = layer.state.engine.fluents
+            fresh = {str(f): repr(store.latest(f)) for f in store.fluents()}
+            assert layer.state.describe() == fresh
+            texts.append(fresh)
+    assert len({t["to_do"] for t in texts if "to_do" in t}) >= 3  # the plan changed on the way

@@ -53,6 +53,9 @@ Format = Literal["csv", "parquet"]
 #: The fewest rows in a Parquet row group the writer makes (but the last): a runner hands
 #: over a few thousand ticks at a time, and readers like row groups much larger.
 ROW_GROUP: Final = 1 << 16
+#: ... or fewer, once the chunks waiting hold this many bytes: rows with long text (a belief
+#: state's plan of thousands of names) would otherwise hold gigabytes until a row group is full.
+ROW_GROUP_BYTES: Final = 1 << 26
 T = TypeVar("T")
 
 
@@ -374,6 +377,7 @@ class TableWriter:
         self._out: Any = None  # the current part's open file (CSV) or ParquetWriter
         self._pending: list[Any] = []  # Arrow tables of chunks not yet written
         self._pending_rows = 0
+        self._pending_bytes = 0
         self._closed = False
         #: Called when a Parquet file is finished: key-value metadata for its footer (a recording's).
         self.metadata: Callable[[], Mapping[bytes, bytes]] | None = None
@@ -479,10 +483,11 @@ class TableWriter:
         self._buffer(table.cast(wide))
 
     def _buffer(self, table: Any) -> None:
-        """Write chunks a row group of at least :data:`ROW_GROUP` rows at a time."""
+        """Write chunks a row group of :data:`ROW_GROUP` rows, or :data:`ROW_GROUP_BYTES`, at a time."""
         self._pending.append(table)
         self._pending_rows += table.num_rows
-        if self._pending_rows >= ROW_GROUP:
+        self._pending_bytes += table.nbytes
+        if self._pending_rows >= ROW_GROUP or self._pending_bytes >= ROW_GROUP_BYTES:
             self._write_pending()
 
     def _write_pending(self) -> None:
@@ -490,6 +495,7 @@ class TableWriter:
             self._out.write_table(self._pa.concat_tables(self._pending), row_group_size=self._pending_rows)
             self._pending.clear()
             self._pending_rows = 0
+            self._pending_bytes = 0
 
     def _widened(self, schema: Any) -> Any:
         """The schema that both the parts so far and a chunk of ``schema`` fit, as pyarrow would infer it."""

@@ -23,6 +23,7 @@ from typing import Any, Generic, TypeVar
 from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.layer import Layer
+from situated.rules._runtime import same, to_python
 from situated.rules.engine import CompiledProgram, Engine, External
 from situated.rules.errors import RuleError
 from situated.rules.terms import Program
@@ -78,11 +79,25 @@ class RuleBelief:
     commanded: int = field(default=0, repr=False)
     due: int = field(default=FIRST_TICK, repr=False)  # the tick the layer runs next
     period: int = field(default=1, repr=False)  # the layer's, read here quickly
+    # Each fluent's name and the text of its latest value, with that value: a plan of thousands of
+    # entries is written out again only when it changes, not at every tick a trace or a panel reads it.
+    _texts: dict[Any, tuple[object, str, str]] = field(default_factory=dict, repr=False)
 
     def describe(self) -> dict[str, str]:
         """The latest value of every fluent, for viewers."""
-        store = self.engine.fluents
-        return {str(f): repr(store.latest(f)) for f in store.fluents()}
+        texts = self._texts
+        out: dict[str, str] = {}
+        for key, history in self.engine.fluents.table().items():
+            value = history.lv[-1]
+            known = texts.get(key)
+            if known is None or known[0] is not value:  # a term is never changed in place
+                if known is not None and same(known[0], value):  # assigned again, the same
+                    known = (value, known[1], known[2])
+                else:
+                    known = (value, str(to_python(key)), repr(to_python(value)))
+                texts[key] = known
+            out[known[1]] = known[2]
+        return out
 
 
 class RuleLayer(Layer[RuleBelief, PB, CB, PA, CA]):
