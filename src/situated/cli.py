@@ -14,7 +14,7 @@ from enum import Enum
 from itertools import compress, count, islice
 from operator import is_not
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -320,7 +320,7 @@ def run(
 
     The run ends when the plan is finished, the robot crashes, or --steps ticks pass.
     """
-    from situated.delivery.bundle import Bundle, is_bundle, open_bundle, run_with_versions
+    from situated.delivery.bundle import Bundle, is_bundle, open_bundle, run_scheduled
 
     # A world file, or a scenario folder or zip that the viewer's "Export scenario" wrote.
     bundle = open_bundle(world) if is_bundle(world) else Bundle(load_scenario(world))
@@ -366,10 +366,17 @@ def run(
     def simulate(*more: Recorder) -> tuple[Runner[PlanReport], RunResult[PlanReport]]:
         keep = None if animate_path is not None else 0
         runner = Runner(top, keep=keep, recorders=[*recorders, *more])
-        if bundle.later():  # programs replaced live: each swapped in before its tick, as it was
-            rules_top = cast("TopRules", top)  # a bundle's programs run on the rules robot
-            later = bundle.later()
-            return runner, run_with_versions(runner, rules_top, later, steps, plan_finished, scenario.world)
+        if bundle.later() or bundle.plan_changes:
+            # Programs replaced and plans edited live: each made before its tick, as it was.
+            return runner, run_scheduled(
+                runner,
+                top,
+                steps,
+                plan_finished,
+                scenario.world,
+                versions=bundle.later(),
+                plan_changes=bundle.plan_changes,
+            )
         return runner, runner.run(steps, plan_finished)
 
     if trace_path is None:
@@ -435,25 +442,23 @@ def _recording(
 
 
 def _bundle_recording(bundle: Any, name: str, plan: tuple[str, ...] | None) -> Any:
-    """``rec`` for a scenario folder or zip: its world as a world file's text, its first programs.
+    """``rec`` for a scenario folder or zip: its world as a world file's text, its programs and plan changes.
 
-    A program the scenario swaps in later is not in the recording, whose replay then stops, in one
-    line, at the first tick that differs from the trace.
+    A plan change is recorded as the edit a viewer makes (``plan_set``) after the tick before its own.
     """
-    from situated.delivery.bundle import dump_yaml, world_data
-    from situated.delivery.recording import Recording, RulesFile, WorldSource
+    from situated.delivery.recording import Recording, bundle_world_source
 
     sc = bundle.scenario
-    data, _ = world_data(sc, sc.world, sc.plan)
-    rules = bundle.rules
     return Recording(
-        WorldSource(f"{name}: world.yaml", dump_yaml(data)),
+        bundle_world_source(bundle, name),
         plan if plan is not None else sc.plan,
-        "rules" if rules else "python",
+        "rules" if bundle.rules else "python",
         sc.body,
         sc.middle,
-        middle_rules=(RulesFile(f"{name}: middle.pl", bundle.first("middle")),) if rules else (),
-        top_rules=(RulesFile(f"{name}: top.pl", bundle.first("top")),) if rules else (),
+        edits=tuple(
+            (c.from_tick - 1, {"type": "plan_set", "names": list(c.plan)}) for c in bundle.plan_changes
+        ),
+        programs=bundle.versions,
     )
 
 

@@ -233,6 +233,13 @@ class World:
         except KeyError:
             raise SituatedError(f"unknown wall {wall_id!r}") from None
 
+    def free_wall_id(self) -> str:
+        """The id :meth:`add_wall` would give a new wall now (the counter is not moved on)."""
+        n = self._next_wall
+        while f"wall-{n}" in self._walls:
+            n += 1
+        return f"wall-{n}"
+
     def _free_wall_id(self) -> str:
         """The next ``wall-N`` not in use (a caller may have named a wall so)."""
         wall_id = f"wall-{self._next_wall}"

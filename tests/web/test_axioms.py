@@ -17,9 +17,10 @@ from situated.delivery.scenario import load_scenario
 from situated.rules import check_program, parse_program
 from situated.web import ControllerKind, Session, create_app
 from situated.web import export as web_export
-from situated.web.axioms import WATCHDOG, LiveRules, RuleTimeout, scenario_files
+from situated.web.axioms import WATCHDOG, LiveRules, RuleTimeout
 from situated.web.frames import Watcher
 from situated.web.protocol import MAX_MESSAGE_BYTES
+from situated.web.scenario_export import scenario_files
 
 #: The shipped middle layer with the straight-ahead threshold at 40 degrees instead of the world's 11.
 WIDE = shipped_text("middle").replace("straight_within(W)", "W = 40")

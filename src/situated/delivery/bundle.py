@@ -12,7 +12,10 @@ run`` and ``situated serve`` open where they take a world file. It holds::
 ``scenario.yaml`` lists each layer's programs with the tick each took over,
 so a run in which programs were replaced live is run again tick for tick: a
 program replaced at tick ``t`` is swapped in just before tick ``t``, keeping
-the layer's fluent history (see :func:`replace_program`).
+the layer's fluent history (see :func:`replace_program`). It also lists the
+plan's changes (``plan_changes``: the plan editor's edits, each as the plan
+it left and the tick before which it was made), and the world file's
+``events:`` hold the world's edits made by hand while the robot ran.
 
 Bundles are read within bounds: at most :data:`MAX_MEMBERS` files, each at
 most :data:`MAX_MEMBER_BYTES` (a world file at most
@@ -42,7 +45,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from situated._files import atomic_write, read_input
 from situated._yaml import load_yaml
 from situated.errors import SituatedError
-from situated.world import World
+from situated.world import MAX_LOCATIONS, World
 from situated.world_script import (
     AddLocation,
     AddObstacle,
@@ -66,6 +69,7 @@ if TYPE_CHECKING:
 
     from .body import BodyConfig
     from .middle import MiddleConfig
+    from .plan import PlanLayer
     from .rules import MiddleRules, TopRules
     from .top import PlanReport
 
@@ -76,6 +80,7 @@ __all__ = [
     "MAX_MEMBER_BYTES",
     "MAX_PROGRAM_BYTES",
     "Bundle",
+    "PlanChange",
     "ProgramVersion",
     "dump_yaml",
     "is_bundle",
@@ -84,8 +89,9 @@ __all__ = [
     "parse_rules",
     "replace_program",
     "rule_robot_of",
-    "run_with_versions",
+    "run_scheduled",
     "shipped_text",
+    "split_programs",
     "world_data",
     "write_bundle",
 ]
@@ -102,6 +108,8 @@ MAX_MEMBERS: Final = 64
 MAX_MEMBER_BYTES: Final = MAX_PROGRAM_BYTES
 #: The most bytes a bundle's files may hold together, uncompressed.
 MAX_BUNDLE_BYTES: Final = MAX_WORLD_FILE_BYTES + 8 * 1024 * 1024
+#: The most plan changes a bundle may list.
+MAX_PLAN_CHANGES: Final = 10_000
 #: The name of a bundle's manifest.
 MANIFEST: Final = "scenario.yaml"
 
@@ -118,12 +126,22 @@ class ProgramVersion:
 
 
 @dataclass(frozen=True, slots=True)
+class PlanChange:
+    """The plan made ``plan`` just before tick ``from_tick`` (the first name the current goal)."""
+
+    from_tick: int
+    plan: tuple[str, ...]
+
+
+@dataclass(frozen=True, slots=True)
 class Bundle:
     """An opened scenario: the world and plan, and, for the rules controller, each layer's programs."""
 
     scenario: Scenario
     versions: tuple[ProgramVersion, ...] = ()
     """Every program of the rule layers, by layer and tick; empty for the Python controller."""
+    plan_changes: tuple[PlanChange, ...] = ()
+    """The plan's changes during the run, in tick order."""
 
     @property
     def rules(self) -> bool:
@@ -149,9 +167,20 @@ class Bundle:
             top_period=top_period,
         )
 
+    def programs(self) -> tuple[str, str, tuple[ProgramVersion, ...]]:
+        """The middle and top programs the run starts with, and those swapped in later (tick order)."""
+        return split_programs(self.versions)
+
     def later(self) -> tuple[ProgramVersion, ...]:
         """The programs swapped in during the run, in tick order."""
-        return tuple(sorted((v for v in self.versions if v.from_tick > 1), key=lambda v: v.from_tick))
+        return split_programs(self.versions)[2]
+
+
+def split_programs(versions: Sequence[ProgramVersion]) -> tuple[str, str, tuple[ProgramVersion, ...]]:
+    """The middle and top programs of tick 1, and the programs swapped in later (tick order)."""
+    first = {v.layer: v.text for v in versions if v.from_tick == 1}
+    later = tuple(sorted((v for v in versions if v.from_tick > 1), key=lambda v: v.from_tick))
+    return first.get("middle", ""), first.get("top", ""), later
 
 
 # -- the shipped programs as one text per layer ------------------------------------------------
@@ -245,22 +274,30 @@ def replace_program(layer: MiddleRules | TopRules, program: Program, world: Worl
     belief.engine, belief.io = engine, io
 
 
-def run_with_versions(  # noqa: PLR0913, PLR0917 - runner.run's arguments, and what to swap in
+def run_scheduled(  # noqa: PLR0913 - runner.run's arguments, and what to change on the way
     runner: Runner[PlanReport],
-    top: TopRules,
-    versions: Sequence[ProgramVersion],
+    top: PlanLayer,
     steps: int,
     until: Callable[[PlanReport], bool],
     world: World,
+    *,
+    versions: Sequence[ProgramVersion] = (),
+    plan_changes: Sequence[PlanChange] = (),
 ) -> RunResult[PlanReport]:
-    """``runner.run(steps, until)``, swapping in each of ``versions`` (tick order) just before its tick."""
+    """``runner.run(steps, until)``, making each plan change and then each program swap just before its tick.
+
+    That is the order a viewer's session makes them in at one tick. ``versions`` are for a rules
+    robot (``top`` a :class:`~situated.delivery.rules.TopRules`), in tick order, as are ``plan_changes``.
+    """
     from situated.runner import RunResult, StopReason
 
-    layers: dict[str, MiddleRules | TopRules] = {"top": top, "middle": cast("MiddleRules", top.below)}
+    changes: list[tuple[int, int, PlanChange | ProgramVersion]] = [(c.from_tick, 0, c) for c in plan_changes]
+    changes += [(v.from_tick, 1, v) for v in versions]
+    changes.sort(key=lambda c: (c[0], c[1]))
     done = 0
     result = None
-    for v in versions:
-        ahead = min(steps - done, v.from_tick - 1 - runner.tick)
+    for k, (from_tick, _, change) in enumerate(changes):
+        ahead = min(steps - done, from_tick - 1 - runner.tick)
         if ahead > 0:
             result = runner.run(ahead, until)
             done += result.ticks
@@ -268,8 +305,19 @@ def run_with_versions(  # noqa: PLR0913, PLR0917 - runner.run's arguments, and w
                 return RunResult(done, runner.tick, result.reason, result.report)
         if done >= steps:
             break
-        program = parse_rules(v.text, f"{v.layer} from tick {v.from_tick}")
-        replace_program(layers[v.layer], program, world)
+        if isinstance(change, PlanChange):
+            try:
+                top.set_plan(world.check_plan(change.plan))
+            except SituatedError as err:
+                raise SituatedError(f"plan_changes.{k}, from tick {from_tick}: {err}") from None
+            continue
+        rules_top = cast("TopRules", top)
+        layers: dict[str, MiddleRules | TopRules] = {
+            "top": rules_top,
+            "middle": cast("MiddleRules", rules_top.below),
+        }
+        program = parse_rules(change.text, f"{change.layer} from tick {from_tick}")
+        replace_program(layers[change.layer], program, world)
     if done < steps or result is None:
         result = runner.run(steps - done, until)
         done += result.ticks
@@ -345,8 +393,13 @@ def _obstacles(walls: Mapping[str, Any]) -> tuple[list[tuple[str, Any]], list[tu
     return plain, list(obstacles.items())
 
 
-def world_data(scenario: Scenario, world: World, plan: Sequence[str]) -> tuple[dict[str, Any], list[str]]:
-    """``world`` (as before tick 1) as a world file's data, with ``scenario``'s events; and any warnings.
+def world_data(
+    scenario: Scenario,
+    world: World,
+    plan: Sequence[str],
+    events: Sequence[ScriptEvent] | None = None,
+) -> tuple[dict[str, Any], list[str]]:
+    """``world`` (as before tick 1) as a world file's data with ``events`` (``scenario``'s); any warnings.
 
     The data is read back and compared with ``world``: a world that a world file cannot
     say exactly (a wall whose id a file cannot give) is written as near as it can be, with a warning.
@@ -360,7 +413,7 @@ def world_data(scenario: Scenario, world: World, plan: Sequence[str]) -> tuple[d
         "plan": [name for name in plan if name in world.locations],
         "robot": dataclasses.asdict(scenario.body),
         "controller": dataclasses.asdict(scenario.middle),
-        "events": [_event_data(e) for e in scenario.script.events],
+        "events": [_event_data(e) for e in (scenario.script.events if events is None else events)],
     }
     warnings = []
     try:
@@ -388,9 +441,12 @@ def bundle_files(
     plan: Sequence[str],
     versions: Iterable[ProgramVersion],
     header: str = "",
+    plan_changes: Sequence[PlanChange] = (),
 ) -> dict[str, bytes]:
     """The files of a bundle, by name: the manifest, the world file and each program."""
     manifest: dict[str, Any] = {"world": "world.yaml", "plan": list(plan)}
+    if plan_changes:
+        manifest["plan_changes"] = [{"from_tick": c.from_tick, "plan": list(c.plan)} for c in plan_changes]
     files: dict[str, bytes] = {}
     versions = list(versions)
     manifest["controller"] = "rules" if versions else "python"
@@ -453,10 +509,17 @@ class _Version(BaseModel):
     file: Annotated[str, Field(pattern=_FILE_NAME.pattern)]
 
 
+class _PlanChange(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    from_tick: Annotated[int, Field(ge=1, le=10**12, strict=True)]
+    plan: Annotated[list[Annotated[str, Field(min_length=1)]], Field(max_length=MAX_LOCATIONS)]
+
+
 class _Manifest(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     world: Annotated[str, Field(pattern=_FILE_NAME.pattern)] = "world.yaml"
     plan: list[Annotated[str, Field(min_length=1)]] | None = None
+    plan_changes: list[_PlanChange] = Field([], max_length=MAX_PLAN_CHANGES)
     controller: Literal["python", "rules"] = "python"
     middle: list[_Version] = Field([], max_length=MAX_MEMBERS)
     top: list[_Version] = Field([], max_length=MAX_MEMBERS)
@@ -536,6 +599,20 @@ def _text(body: bytes, where: str) -> str:
         raise SituatedError(f"{where}: not UTF-8 text (byte {err.start})") from None
 
 
+def _plan_changes(listed: Sequence[_PlanChange], scenario: Scenario, where: str) -> tuple[PlanChange, ...]:
+    """The manifest's plan changes, each naming locations the world has or its events add."""
+    known = set(scenario.world.locations)
+    known.update(e.edit.name for e in scenario.script.events if isinstance(e.edit, AddLocation))
+    ticks = [c.from_tick for c in listed]
+    if ticks != sorted(ticks):
+        raise SituatedError(f"{where}: plan_changes: from_tick must not decrease")
+    for i, change in enumerate(listed):
+        for j, name in enumerate(change.plan):
+            if name not in known:
+                raise SituatedError(f"{where}: plan_changes.{i}.plan.{j}: unknown location {name!r}")
+    return tuple(PlanChange(c.from_tick, tuple(c.plan)) for c in listed)
+
+
 def open_bundle(path: str | Path) -> Bundle:  # noqa: C901, PLR0912 - one check per part of the bundle
     """Open the bundle at ``path``; any problem is a one-line :class:`SituatedError`."""
     path = Path(path)
@@ -575,6 +652,7 @@ def open_bundle(path: str | Path) -> Bundle:  # noqa: C901, PLR0912 - one check 
             if name not in scenario.world.locations:
                 raise SituatedError(f"{where(MANIFEST)}: plan.{i}: unknown location {name!r}")
         scenario = dataclasses.replace(scenario, plan=tuple(manifest.plan))
+    plan_changes = _plan_changes(manifest.plan_changes, scenario, where(MANIFEST))
     versions: list[ProgramVersion] = []
     for layer in _LAYER_NAMES:
         listed: list[_Version] = getattr(manifest, layer)
@@ -594,7 +672,7 @@ def open_bundle(path: str | Path) -> Bundle:  # noqa: C901, PLR0912 - one check 
             text = _text(member, where(v.file))
             parse_rules(text, where(v.file))  # a syntax error names the file, now, not mid-run
             versions.append(ProgramVersion(layer, v.from_tick, text))
-    return Bundle(scenario, tuple(versions))
+    return Bundle(scenario, tuple(versions), plan_changes)
 
 
 def open_world(name_or_path: str | Path) -> Bundle:

@@ -3,8 +3,9 @@
 A trace (``situated run --trace``) is one row per tick. Its *recording* says
 how the run was made: the world file as it was read (its ``events:``
 included), the start pose, the robot's and the controller's numbers, the
-plan, the controller (Python or rules, with any rule files' text), the
-layers' periods, and the edits made from the viewer, each at its tick. The
+plan, the controller (Python or rules, with any rule files' text, and every
+program that replaced a layer during the run with its tick), the layers'
+periods, and the edits made from the viewer, each at its tick. The
 engines are deterministic, so that is all a replay needs: it simulates the
 run again and shows the world, the pose, the percepts, the commands and the
 belief states at any tick, and checks each tick's pose against the row
@@ -43,6 +44,16 @@ from situated.errors import SituatedError
 from situated.world import Pose
 
 from . import BodyConfig, MiddleConfig, delivery_robot
+from .bundle import (
+    LAYERS,
+    MAX_PROGRAM_BYTES,
+    Bundle,
+    ProgramVersion,
+    dump_yaml,
+    rule_robot_of,
+    split_programs,
+    world_data,
+)
 from .scenario import MAX_WORLD_FILE_BYTES, SHIPPED_WORLDS, Scenario, parse_scenario
 from .top import PlanReport
 
@@ -53,6 +64,7 @@ __all__ = [
     "Recording",
     "RulesFile",
     "WorldSource",
+    "bundle_world_source",
     "check_poses",
     "read_recording",
     "record_trace",
@@ -64,7 +76,8 @@ __all__ = [
 #: The Parquet schema metadata key the recording is stored under (JSON).
 METADATA_KEY: Final = b"situated.recording"
 #: The recording's format; a later situated reads older versions, and refuses newer ones by name.
-VERSION: Final = 1
+#: Version 2 added ``programs``.
+VERSION: Final = 2
 #: The most ticks a replay simulates (a few minutes of CPU); a recording claiming more is refused.
 MAX_REPLAY_TICKS: Final = 2_000_000
 #: The most viewer edits one recording holds.
@@ -100,6 +113,13 @@ def world_source(name_or_path: str | Path) -> WorldSource:
     return WorldSource(str(path), read_input(path, what="world file", limit=MAX_WORLD_FILE_BYTES))
 
 
+def bundle_world_source(bundle: Bundle, name: str | Path) -> WorldSource:
+    """The world of a scenario folder or zip (``name``) as a world file's text, its events included."""
+    sc = bundle.scenario
+    data, _ = world_data(sc, sc.world, sc.plan)
+    return WorldSource(f"{name}: world.yaml", dump_yaml(data))
+
+
 @dataclass(frozen=True, slots=True)
 class RulesFile:
     """One rule file of a layer's program: its name and its text."""
@@ -128,6 +148,9 @@ class Recording:
     top_rules: tuple[RulesFile, ...] = ()
     edits: tuple[tuple[int, dict[str, Any]], ...] = ()
     """The viewer's edits, in order: the tick after which each was made, and its message."""
+    programs: tuple[ProgramVersion, ...] = ()
+    """The rule layers' programs by the tick each took over (a viewer's session, a scenario's run);
+    when given, they are the rule layers' programs instead of ``middle_rules`` and ``top_rules``."""
     ticks: int = 0
     """The ticks the run lasted; the trace has a row for each of ``first_tick..ticks``."""
     first_tick: int = 1
@@ -158,6 +181,7 @@ class Recording:
                 "middle_rules": [dataclasses.asdict(f) for f in self.middle_rules],
                 "top_rules": [dataclasses.asdict(f) for f in self.top_rules],
                 "edits": [{"tick": t, "message": m} for t, m in self.edits],
+                "programs": [dataclasses.asdict(v) for v in self.programs],
                 "ticks": self.ticks,
                 "first_tick": self.first_tick,
             },
@@ -170,6 +194,25 @@ def robot_builder(rec: Recording) -> Callable[..., VirtualBody[PlanReport, None]
     """Builds the recorded robot, called as ``build(world, plan, body=..., middle=..., script=...)``."""
     if rec.controller == "python":
         return functools.partial(delivery_robot, middle_period=rec.middle_period, top_period=rec.top_period)
+    if rec.programs:
+        from .bundle import parse_rules
+
+        middle_text, top_text, _ = split_programs(rec.programs)
+        middle_program = parse_rules(middle_text, "the recording's middle program")
+        top_program = parse_rules(top_text, "the recording's top program")
+
+        def build_first(world: Any, plan: Sequence[str], **kwargs: Any) -> VirtualBody[PlanReport, None]:
+            return rule_robot_of(
+                world,
+                plan,
+                middle_program,
+                top_program,
+                middle_period=rec.middle_period,
+                top_period=rec.top_period,
+                **kwargs,
+            )
+
+        return build_first
     from .rules import load_rules, rule_robot
 
     middle = _load_rules(load_rules, rec.middle_rules) if rec.middle_rules else None
@@ -302,6 +345,12 @@ class _Edit(_Strict):
     message: dict[str, Any]
 
 
+class _Program(_Strict):
+    layer: Literal["middle", "top"]
+    from_tick: Annotated[int, Field(ge=1, le=MAX_REPLAY_TICKS + 1, strict=True)]
+    text: Annotated[str, Field(max_length=MAX_PROGRAM_BYTES)]
+
+
 class _Header(_Strict):
     format: Literal["situated.recording"]
     version: Annotated[int, Field(ge=1, strict=True)]
@@ -316,6 +365,7 @@ class _Header(_Strict):
     middle_rules: Annotated[list[_Rules], Field(max_length=MAX_RULES_FILES)] = []
     top_rules: Annotated[list[_Rules], Field(max_length=MAX_RULES_FILES)] = []
     edits: Annotated[list[_Edit], Field(max_length=MAX_EDITS)] = []
+    programs: Annotated[list[_Program], Field(max_length=2 * MAX_RULES_FILES)] = []
     ticks: Ticks
     first_tick: Annotated[int, Field(ge=1, le=MAX_REPLAY_TICKS + 1, strict=True)] = 1
     trace: dict[str, Any] | None = None
@@ -347,6 +397,8 @@ def _recording_of(header: _Header, where: str) -> Recording:
         raise SituatedError(
             f"{where}: first_tick: {header.first_tick} is after the last tick, {header.ticks}"
         )
+    programs = tuple(ProgramVersion(p.layer, p.from_tick, p.text) for p in header.programs)
+    _check_programs(programs, header.controller, where)
     return Recording(
         WorldSource(w.source, w.text),
         None if header.plan is None else tuple(header.plan),
@@ -359,9 +411,24 @@ def _recording_of(header: _Header, where: str) -> Recording:
         tuple(RulesFile(f.name, f.text) for f in header.middle_rules),
         tuple(RulesFile(f.name, f.text) for f in header.top_rules),
         tuple((e.tick, e.message) for e in header.edits),
+        programs,
         header.ticks,
         header.first_tick,
     )
+
+
+def _check_programs(programs: tuple[ProgramVersion, ...], controller: str, where: str) -> None:
+    """Programs are for the rules controller: each layer's first from tick 1, the ticks increasing."""
+    if not programs:
+        return
+    if controller != "rules":
+        raise SituatedError(f"{where}: recording: programs: they are for controller 'rules'")
+    for layer in LAYERS:
+        ticks = [p.from_tick for p in programs if p.layer == layer]
+        if ticks[:1] != [1] or ticks != sorted(set(ticks)):
+            raise SituatedError(
+                f"{where}: recording: programs: the {layer} layer's must start at tick 1 and increase"
+            )
 
 
 def _parse_header(raw: bytes | str, where: str) -> _Header:

@@ -20,15 +20,13 @@ top layer's ``at/2``). It is bounded in size
 answers in steps and depth (the engine's ``max_steps`` and ``max_depth``),
 so a runaway program stops the run with its error rather than the server.
 
-"Export scenario" (:func:`scenario_zip`) writes the world as it was before
-tick 1 (with its events), the starting plan, and every program with the tick
-it took over: ``situated run`` on it runs the session's run again, tick for tick.
+"Export scenario" (:mod:`situated.web.scenario_export`) writes every program
+with the tick it took over (:attr:`LiveRules.versions`).
 """
 
 from __future__ import annotations
 
 import contextlib
-import copy
 import ctypes
 import re
 import threading
@@ -43,13 +41,10 @@ from situated.delivery.bundle import (
     LAYERS,
     MAX_PROGRAM_BYTES,
     ProgramVersion,
-    bundle_files,
     parse_rules,
     replace_program,
     rule_robot_of,
     shipped_text,
-    world_data,
-    zip_bytes,
 )
 from situated.errors import SituatedError
 from situated.rules import Diagnostic, RuleError, RuleLoadError, check_program
@@ -75,7 +70,6 @@ __all__ = [
     "Watchdog",
     "handle_apply",
     "handle_get",
-    "scenario_zip",
 ]
 
 #: Longest a program may take to be built (checked, compiled, its time 0 derived) before it is refused.
@@ -195,13 +189,21 @@ class LiveRules:
     """The programs of a session's rule layers, as the page edits them."""
 
     def __init__(
-        self, middle: str | None = None, top: str | None = None, scheduled: Sequence[ProgramVersion] = ()
+        self,
+        middle: str | None = None,
+        top: str | None = None,
+        scheduled: Sequence[ProgramVersion] = (),
+        *,
+        middle_period: int = 1,
+        top_period: int = 1,
     ) -> None:
         """Start with these texts (the shipped programs by default); they are checked when the robot is built.
 
         ``scheduled`` are programs to swap in at their ticks, as an exported run did (tick order);
-        a program applied from the page drops those still to come.
+        a program applied from the page drops those still to come. The periods are the layers'
+        base ticks per tick (a recorded run's).
         """
+        self.periods = (middle_period, top_period)
         self.texts: dict[str, str] = {
             "middle": shipped_text("middle") if middle is None else middle,
             "top": shipped_text("top") if top is None else top,
@@ -269,6 +271,8 @@ class LiveRules:
             body=body,
             middle=middle,
             script=script,
+            middle_period=self.periods[0],
+            top_period=self.periods[1],
         )
         self.versions = [ProgramVersion(layer, 1, self.texts[layer]) for layer in LAYERS]
         return top
@@ -288,7 +292,7 @@ def live_rules_for(bundle: Bundle, middle: Sequence[Path], top: Sequence[Path]) 
     if bundle.rules:
         if middle or top:
             raise SituatedError("--middle-rules/--top-rules: the scenario has rule programs of its own")
-        return LiveRules(bundle.first("middle"), bundle.first("top"), bundle.later())
+        return LiveRules(*bundle.programs())
     if not (middle or top):
         return None
     return LiveRules(_read_files(middle), _read_files(top))
@@ -422,34 +426,3 @@ def handle_apply(session: Session, m: RulesApply) -> dict[str, Any]:
         for w in session.watchers:
             w.post(programs)
     return reply
-
-
-def _world_before_tick_1(session: Session) -> World:
-    """The world as it was before the run's first tick: the scripted events' edits undone, on a copy."""
-    player = getattr(session.runner.body, "player", None)
-    if player is None:
-        return session.world
-    again = copy.deepcopy(player)  # the player and its world together: the copy undoes on the copy
-    again.undo()
-    world: World = again.world
-    return world
-
-
-def scenario_files(session: Session) -> tuple[dict[str, bytes], list[str]]:
-    """The files of the session's scenario (see :mod:`situated.delivery.bundle`), and any warnings."""
-    world = _world_before_tick_1(session)
-    plan = [name for name in session.plan if name in world.locations]
-    data, warnings = world_data(session.scenario, world, plan)
-    live = session.rules
-    versions = [] if live is None else live.versions
-    header = (
-        f"Exported by `situated serve` from {session.scenario.source} at tick {session.runner.tick}.\n"
-        "Run it again with: situated run scenario.zip (or situated serve scenario.zip)."
-    )
-    return bundle_files(data, plan, versions, header), warnings
-
-
-def scenario_zip(session: Session) -> bytes:
-    """The session's scenario as a zip, for the page's "Export scenario"."""
-    files, _ = scenario_files(session)
-    return zip_bytes(files)

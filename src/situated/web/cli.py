@@ -14,7 +14,7 @@ import click
 from click.core import ParameterSource
 
 from situated.delivery.bundle import Bundle, is_bundle, open_bundle
-from situated.delivery.recording import world_source
+from situated.delivery.recording import bundle_world_source, world_source
 from situated.delivery.scenario import load_scenario
 from situated.errors import SituatedError
 
@@ -230,6 +230,7 @@ def _live_session(  # noqa: PLR0913, PLR0917 - serve's options
 ) -> Session:
     """The session of ``serve WORLD``: a world file, or a scenario folder or zip "Export scenario" wrote."""
     from situated.web.axioms import live_rules_for
+    from situated.web.scenario_export import plan_change_edits
     from situated.web.session import ControllerKind, Session
 
     bundle = open_bundle(world) if is_bundle(world) else Bundle(load_scenario(world))
@@ -244,8 +245,10 @@ def _live_session(  # noqa: PLR0913, PLR0917 - serve's options
                 known = ", ".join(sorted(scenario.world.locations)) or "none"
                 raise SituatedError(f"--plan: unknown location {name!r} (the world has: {known})")
     kind = ControllerKind(controller)
-    session = Session(scenario, names, controller=kind, speed=speed, history=history, rules=live)
-    if not is_bundle(world):
-        # The world file's text, for the recording the page can export (situated.web.replay).
-        session.world_source = world_source(world)  # type: ignore[attr-defined]
+    # The world file's text, for the recording the page can export (situated.web.replay).
+    source = bundle_world_source(bundle, world) if is_bundle(world) else world_source(world)
+    session = Session(
+        scenario, names, controller=kind, speed=speed, history=history, rules=live, world_source=source
+    )
+    session.rewind.schedule(plan_change_edits(bundle.plan_changes))
     return session

@@ -22,6 +22,9 @@ def handle(session: Session, m: msg.Message) -> Reply:
 
     Raises :class:`SituatedError` when the message cannot be carried out now.
     """
+    if isinstance(m, msg.AddWall) and m.id is None:
+        # The wall's id is chosen now and logged with the edit: made again, it is the same wall.
+        m = m.model_copy(update={"id": session.world.free_wall_id()})
     reply = _HANDLERS[type(m)](session, m)
     if isinstance(m, rewind.EDIT_MESSAGES):
         session.rewind.note(session, m)
@@ -66,7 +69,7 @@ def _add_wall(s: Session, m: msg.AddWall) -> Reply:
     w = s.world
     if len(w.walls) >= s.limits.walls:
         raise SituatedError(f"the world has {len(w.walls)} walls, as many as a page may add")
-    w.add_wall(m.start, m.end)
+    w.add_wall(m.start, m.end, m.id)
     return None
 
 
@@ -105,6 +108,11 @@ def _edit_plan(s: Session, m: msg.PlanInsert | msg.PlanRemove | msg.PlanMove) ->
     return None
 
 
+def _set_plan(s: Session, m: msg.PlanSet) -> Reply:
+    s.set_plan(m.names)
+    return None
+
+
 def _timeline(s: Session, m: msg.Timeline) -> Reply:
     return s.timeline(m.level, m.first_row, m.count)
 
@@ -129,6 +137,7 @@ _HANDLERS: dict[type, Callable[[Session, Any], Reply]] = {
     msg.PlanInsert: _edit_plan,
     msg.PlanRemove: _edit_plan,
     msg.PlanMove: _edit_plan,
+    msg.PlanSet: _set_plan,
     msg.Timeline: _timeline,
     msg.RulesGet: axioms.handle_get,
     msg.RulesApply: axioms.handle_apply,

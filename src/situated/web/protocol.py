@@ -26,7 +26,7 @@ from pydantic import (
 
 from situated.delivery.bundle import MAX_PROGRAM_BYTES
 from situated.errors import SituatedError
-from situated.world import World
+from situated.world import MAX_LOCATIONS, World
 
 __all__ = [
     "MAX_COORDINATE",
@@ -36,9 +36,11 @@ __all__ = [
     "MAX_STEP_TICKS",
     "MAX_TIMELINE_ROWS",
     "Message",
+    "PlanSet",
     "ProtocolError",
     "RulesApply",
     "RulesGet",
+    "parse_edit",
     "parse_message",
     "ref_of",
 ]
@@ -127,11 +129,22 @@ class Speed(_Message):
 
 
 class AddWall(_Message):
-    """A new wall segment."""
+    """A new wall segment; ``id`` names it (``None``: the world picks a free ``wall-N``).
+
+    The server logs each wall a page adds with the id it was given, so that the edit made again
+    (a step back's, a replay's, an exported scenario's event) makes the same wall.
+    """
 
     type: Literal["add_wall"]
     start: XY
     end: XY
+    id: Name | None = None
+
+    @model_validator(mode="after")
+    def _new(self, info: ValidationInfo) -> AddWall:
+        if self.id is not None and self.id in _context(info).world.walls:
+            raise ValueError(f"there is already a wall {self.id!r}")
+        return self
 
 
 class _NamedWall(_Message):
@@ -221,6 +234,26 @@ class PlanMove(_Message):
     to: Index
 
 
+class PlanSet(_Message):
+    """Make ``names`` the plan: the first is the current goal, the rest ``to_do``.
+
+    The server logs the plan editor's edits in this form, the plan as the edit left it,
+    so that the edit made again at its tick gives the same plan.
+    """
+
+    type: Literal["plan_set"]
+    # A plan as long as the world's (a recording's may be): a page's message is bounded by its size.
+    names: Annotated[list[Name], Field(max_length=MAX_LOCATIONS)]
+
+    @model_validator(mode="after")
+    def _exist(self, info: ValidationInfo) -> PlanSet:
+        locations = _context(info).world.locations
+        for i, name in enumerate(self.names):
+            if name not in locations:
+                raise ValueError(f"names.{i}: unknown location {name!r}")
+        return self
+
+
 class Timeline(_Message):
     """Ask for ``count`` rows of a level's traces from row ``first_row`` (0: its first tick still kept).
 
@@ -276,6 +309,7 @@ Message: TypeAlias = Annotated[
     | PlanInsert
     | PlanRemove
     | PlanMove
+    | PlanSet
     | Timeline
     | RulesGet
     | RulesApply
@@ -314,6 +348,17 @@ def ref_of(text: str | bytes) -> int | None:
 def _too_long(size: int) -> ProtocolError:
     bound = f"at most {MAX_MESSAGE_BYTES}, or {MAX_PROGRAM_MESSAGE_BYTES} for a rule program (rules_apply)"
     return ProtocolError(f"message too long: {size} bytes, {bound}")
+
+
+def parse_edit(data: object, world: World, levels: Collection[str]) -> Message:
+    """Validate a message already read from JSON (a recording's edit) as :func:`parse_message` does.
+
+    The size bound is the recording's, not a page message's: a plan set may name thousands of locations.
+    """
+    try:
+        return _ADAPTER.validate_python(data, context=Context(world, levels))
+    except ValidationError as err:
+        raise ProtocolError(_describe(err)) from None
 
 
 def parse_message(text: str | bytes, world: World, levels: Collection[str]) -> Message:

@@ -19,10 +19,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Final
 
+from situated.delivery.bundle import split_programs
 from situated.delivery.recording import (
     METADATA_KEY,
     Recording,
-    WorldSource,
     check_poses,
     read_recording,
     recorded_poses,
@@ -34,6 +34,7 @@ from situated.tables import table_columns
 from situated.trace import Trace
 from situated.web import dispatch, rewind
 from situated.web import protocol as msg
+from situated.web.axioms import LiveRules
 from situated.web.limits import Limits
 from situated.web.pacing import NORMAL_SPEED
 from situated.web.session import ControllerKind, Session, Status
@@ -60,13 +61,17 @@ class ReplaySession(Session):
             scenario = rec.scenario()
         except SituatedError as err:
             raise SituatedError(f"{path}: the recorded world: {err}") from None
+        # Programs that replaced a layer during the run are swapped in again at their ticks.
+        later = split_programs(rec.programs)[2]
         super().__init__(
             scenario,
             scenario.plan,
             controller=ControllerKind(rec.controller),
             speed=speed,
             limits=limits,
-            robot=robot_builder(rec),
+            robot=robot_builder(rec) if not later else None,
+            rules=_scheduled(rec) if later else None,
+            world_source=rec.world,
         )
         # A replay is for scrubbing: snapshots close together, so that any tick is a few ticks away.
         self.rewind = rewind.Rewind(capacity=REPLAY_SNAPSHOTS, spacing=max(50, rec.ticks // REPLAY_SNAPSHOTS))
@@ -128,7 +133,7 @@ class ReplaySession(Session):
 
     def handle(self, m: msg.Message) -> dict[str, Any] | None:
         """Carry out a page's message; edits are refused, and reset goes back to tick 0."""
-        if isinstance(m, rewind.EDIT_MESSAGES):
+        if isinstance(m, (*rewind.EDIT_MESSAGES, msg.RulesApply)):
             raise SituatedError(
                 "a replay shows a recorded run and cannot be edited;"
                 " run 'situated serve WORLD' to edit a world"
@@ -145,10 +150,17 @@ class ReplaySession(Session):
         """As a live session's, saying which trace this is."""
         out = super().hello()
         out["plan_editable"] = False
+        out["rules_editor"] = False
         out["plan_readonly_reason"] = "a replay cannot be edited"
         out["replay"] = {"path": str(self.path), "ticks": self.last_tick, "checked": self.checked}
         out["source"] = f"replay of {self.path} ({self.scenario.source})"
         return out
+
+
+def _scheduled(rec: Recording) -> LiveRules:
+    """The rule layers of a recorded run whose programs were replaced: each swapped in at its tick."""
+    middle, top, later = split_programs(rec.programs)
+    return LiveRules(middle, top, later, middle_period=rec.middle_period, top_period=rec.top_period)
 
 
 # -- the live viewer's recording export -------------------------------------------------------------------
@@ -160,7 +172,7 @@ def _copy(trace: Trace[Any]) -> Trace[Any]:
 
 def recording_of(session: Session) -> Recording:
     """How ``session``'s run so far was made: its world file, plan, controller, and the pages' edits."""
-    source: WorldSource | None = getattr(session, "world_source", None)
+    source = session.world_source
     if source is None:
         raise SituatedError("this session was not started from a world file, so its run cannot be recorded")
     runner = session.runner
@@ -177,6 +189,7 @@ def recording_of(session: Session) -> Recording:
         periods[-1],
         start=session.scenario.world.start,
         edits=tuple((t, m.model_dump(mode="json", exclude={"ref"})) for t, m in log),
+        programs=() if session.rules is None else tuple(session.rules.versions),
         ticks=runner.tick,
         first_tick=min(first, runner.tick + 1),
     )

@@ -19,10 +19,9 @@ with the recording's edits, all ahead.
 
 from __future__ import annotations
 
-import json
 import pickle
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any, Final
+from typing import TYPE_CHECKING, Any, Final, cast
 
 from situated import snapshots
 from situated.delivery import DeliveryBody, PlanReport
@@ -31,10 +30,11 @@ from situated.runner import Boundary, RunResult, StopReason
 from situated.trace import Trace
 from situated.web import protocol as msg
 from situated.web import timelines
-from situated.world_script import scripted_column
+from situated.world_script import ScriptPlayer, scripted_column
 
 if TYPE_CHECKING:
     from situated.web.session import Session
+    from situated.world import World
 
 __all__ = ["EDIT_MESSAGES", "MAX_LOGGED_EDITS", "Rewind"]
 
@@ -51,9 +51,10 @@ EDIT_MESSAGES: Final = (
     msg.PlanInsert,
     msg.PlanRemove,
     msg.PlanMove,
+    msg.PlanSet,
 )
 
-_PLAN_EDITS: Final = (msg.PlanInsert, msg.PlanRemove, msg.PlanMove)
+_PLAN_EDITS: Final = (msg.PlanInsert, msg.PlanRemove, msg.PlanMove, msg.PlanSet)
 
 #: Carries out one logged edit on the session (the handler the page's message had).
 Apply = Callable[["Session", msg.Message], None]
@@ -76,6 +77,12 @@ class Rewind:
         self._start: bytes | None = None  # the world before the robot was built, pickled
         self._start_mark = 0
         self._plan: tuple[str, ...] = ()
+        # The world (with its script's player) as the run's first tick began, pickled: see start_world.
+        self._first: bytes | None = None
+        # The plan as each plan edit left it, by the edit's number: what an exported scenario says.
+        self._plans: dict[int, tuple[str, ...]] = {}
+        #: Edits every run of the session starts with, ahead (a scenario's plan changes): (tick, message).
+        self.scheduled: list[tuple[int, msg.Message]] = []
         #: Whether the robot can be pickled; a rule layer's compiled rules cannot, and a step back then
         #: builds the robot again and simulates from tick 0.
         self.copyable = True
@@ -99,19 +106,62 @@ class Rewind:
         self.log = [(0, m) for _, m in self.log if not isinstance(m, _PLAN_EDITS)]
         self.applied = len(self.log)
         self._base = 0
+        self._plans.clear()
+        self._first = None
         self._start = snapshots.dump(session.world)
         self._start_mark = self.applied
         self._plan = tuple(plan)
+        self.log.extend(self.scheduled)
+
+    def schedule(self, edits: Sequence[tuple[int, msg.Message]]) -> None:
+        """Make ``edits`` ahead in this run and in every run after a reset (call it before the first tick)."""
+        self.scheduled = list(edits)
+        del self.log[self.applied :]
+        self.log.extend(self.scheduled)
+
+    def run_edits(self) -> tuple[list[tuple[int, msg.Message, tuple[str, ...] | None]], int]:
+        """The edits made in this run so far, each with the plan it left (plan edits); and how many are lost.
+
+        Those made before the run started (a reset keeps the world's) are in its start world instead.
+        An edit is lost when the log has forgotten it (:data:`MAX_LOGGED_EDITS`).
+        """
+        first = self._start_mark - self._base
+        out = []
+        for k in range(max(0, first), self.applied):
+            t, m = self.log[k]
+            plan = self._plans.get(self._base + k) if isinstance(m, _PLAN_EDITS) else None
+            if isinstance(m, msg.PlanSet):
+                plan = tuple(m.names)
+            out.append((t, m, plan))
+        return out, max(0, -first)
+
+    def start_world(self, session: Session) -> World:
+        """A copy of the world as it was before the run's first tick, its scripted events undone.
+
+        Every edit made before the first tick is in it, those made from Python on the world too.
+        """
+        data = self._first if self._first is not None else _world_and_player(session)
+        kept = snapshots.load(data)
+        if isinstance(kept, ScriptPlayer):
+            kept.undo()
+            world: World = kept.world
+            return world
+        return cast("World", kept)
 
     def note(self, session: Session, m: msg.Message) -> None:
         """Log an edit a page just made; the edits ahead (a step back's) go, and the snapshots after now."""
         tick = session.runner.tick
+        if tick == 0:
+            self._first = None  # the run's start changed: kept again as its first tick begins
         del self.log[self.applied :]
         self.snapshots.drop_after(tick)
         self.log.append((tick, m))
+        if isinstance(m, _PLAN_EDITS):
+            self._plans[self._base + self.applied] = tuple(session.plan_list())
         self.applied += 1
         if len(self.log) > MAX_LOGGED_EDITS:
             # A snapshot numbered below the new base would need the edit forgotten: it goes too.
+            self._plans.pop(self._base, None)
             del self.log[0]
             self.applied -= 1
             self._base += 1
@@ -123,6 +173,8 @@ class Rewind:
         """Run up to ``ticks`` ticks, as ``runner.run`` would, taking snapshots and making the edits ahead."""
         done = 0
         self._catch_up(session, apply)
+        if self._first is None and session.runner.tick == 0:
+            self._first = _world_and_player(session)
         while True:
             runner = session.runner
             if self.snapshots.due(runner.tick):
@@ -148,13 +200,15 @@ class Rewind:
             if isinstance(m, dict):
                 where = f"{self.source}.{self._base + self.applied} at tick {t}"
                 try:
-                    m = session.parse(json.dumps(m))
+                    m = msg.parse_edit(m, session.world, [v.name for v in session.levels])
                 except msg.ProtocolError as err:
                     raise SituatedError(f"{where}: {err}") from None
                 if not isinstance(m, EDIT_MESSAGES):
                     raise SituatedError(f"{where}: {m.type!r} is not an edit of the world or the plan")
                 self.log[self.applied] = (t, m)
             apply(session, m)
+            if isinstance(m, _PLAN_EDITS):
+                self._plans[self._base + self.applied] = tuple(session.plan_list())
             self.applied += 1
 
     def take(self, session: Session) -> None:
@@ -208,6 +262,12 @@ class Rewind:
         """Run on to ``tick``, past the plan's end if need be (each run stops at a tick it is finished at)."""
         while session.runner.tick < tick and self.run(session, tick - session.runner.tick, apply).ticks:
             pass
+
+
+def _world_and_player(session: Session) -> bytes:
+    """The session's world pickled, with the player of its script if it has one (which holds it)."""
+    player = getattr(session.runner.body, "player", None)
+    return snapshots.dump(player if isinstance(player, ScriptPlayer) else session.world)
 
 
 def _rejoin(session: Session, live: tuple[Boundary, ...], tick: int, *, restart: bool = False) -> None:

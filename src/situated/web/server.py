@@ -32,7 +32,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from starlette.websockets import WebSocket, WebSocketDisconnect, WebSocketState
 
 from situated.errors import SituatedError
-from situated.web import axioms, export
+from situated.web import export, scenario_export
 from situated.web.frames import MAX_FPS, MAX_FPS_FULL_SPEED, Watcher
 from situated.web.limits import Allowance
 from situated.web.protocol import MAX_PROGRAM_MESSAGE_BYTES
@@ -234,7 +234,7 @@ class _Handlers:
     @_one_at_a_time
     async def scenario(self, _: Request) -> Response:
         """The world (with its events), the plan and the rule programs, as a zip ``situated run`` opens."""
-        return _download(axioms.scenario_zip(self.session), "application/zip", "scenario.zip")
+        return _download(scenario_export.scenario_zip(self.session), "application/zip", "scenario.zip")
 
     async def live(self, websocket: WebSocket) -> None:
         """One page's connection: frames go out, edits and controls come in."""

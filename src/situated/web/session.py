@@ -53,6 +53,7 @@ from situated.world_script import scripted_column
 
 if TYPE_CHECKING:
     from situated.delivery import BodyPercept
+    from situated.delivery.recording import WorldSource
 
 __all__ = [
     "MAX_FPS",
@@ -117,6 +118,7 @@ class Session:
         limits: Limits | None = None,
         robot: RobotBuilder | None = None,
         rules: LiveRules | None = None,
+        world_source: WorldSource | None = None,
     ) -> None:
         """Build the robot for ``scenario`` following ``plan`` (the scenario's own by default).
 
@@ -133,6 +135,8 @@ class Session:
         what the pages are told). ``rules`` holds the rule layers' programs
         that the page edits (:mod:`situated.web.axioms`); with the rules
         controller and no ``robot`` they are the shipped programs.
+        ``world_source`` is the world file's text, for the recording a page
+        may export (:func:`situated.web.replay.recording_job`).
         """
         if rules is None and robot is None and controller is ControllerKind.RULES:
             rules = LiveRules()
@@ -140,6 +144,7 @@ class Session:
         if rules is not None:
             robot = rules.build
         self.scenario = scenario
+        self.world_source = world_source
         self.limits = limits if limits is not None else Limits()
         self.world: World = scenario.world
         self.plan = self.world.check_plan(scenario.plan if plan is None else plan)
