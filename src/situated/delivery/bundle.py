@@ -301,7 +301,9 @@ def run_scheduled(  # noqa: PLR0913 - runner.run's arguments, and what to change
         if ahead > 0:
             result = runner.run(ahead, until)
             done += result.ticks
-            if result.reason is StopReason.UNTIL:
+            # A finished plan given more to do right after (a viewer's plan editor did) runs on.
+            goes_on = isinstance(change, PlanChange) and from_tick == runner.tick + 1
+            if result.reason is StopReason.UNTIL and not (goes_on and not _crashed(result.report)):
                 return RunResult(done, runner.tick, result.reason, result.report)
         if done >= steps:
             break
@@ -322,6 +324,10 @@ def run_scheduled(  # noqa: PLR0913 - runner.run's arguments, and what to change
         result = runner.run(steps - done, until)
         done += result.ticks
     return RunResult(done, runner.tick, result.reason, result.report)
+
+
+def _crashed(report: PlanReport | None) -> bool:
+    return report is not None and report.crashed
 
 
 # -- writing ---------------------------------------------------------------------------------------

@@ -54,7 +54,11 @@ def world_edit(m: msg.Message) -> WorldEdit | None:  # noqa: PLR0911 - one retur
 
 def plan_change_edits(changes: Sequence[PlanChange]) -> list[tuple[int, msg.Message]]:
     """A scenario's plan changes as a session's edits ahead: each made after the tick before its own."""
-    return [(c.from_tick - 1, msg.PlanSet(type="plan_set", names=list(c.plan))) for c in changes]
+    # Built without validation against a world: open_bundle checked the names, and each is
+    # checked again when the edit is made (set_plan).
+    return [
+        (c.from_tick - 1, msg.PlanSet.model_construct(type="plan_set", names=list(c.plan))) for c in changes
+    ]
 
 
 def scenario_files(session: Session) -> tuple[dict[str, bytes], list[str]]:
