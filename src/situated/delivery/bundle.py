@@ -61,14 +61,14 @@ from situated.world_script import (
     WorldScript,
 )
 
+from .body import BodyConfig
+from .middle import MiddleConfig
 from .scenario import MAX_WORLD_FILE_BYTES, Scenario, load_scenario, parse_scenario
 
 if TYPE_CHECKING:
     from situated.rules import Program
     from situated.runner import Runner, RunResult
 
-    from .body import BodyConfig
-    from .middle import MiddleConfig
     from .plan import PlanLayer
     from .rules import MiddleRules, TopRules
     from .top import PlanReport
@@ -93,6 +93,7 @@ __all__ = [
     "shipped_text",
     "split_programs",
     "world_data",
+    "world_file_data",
     "write_bundle",
 ]
 
@@ -405,10 +406,29 @@ def world_data(
     plan: Sequence[str],
     events: Sequence[ScriptEvent] | None = None,
 ) -> tuple[dict[str, Any], list[str]]:
-    """``world`` (as before tick 1) as a world file's data with ``events`` (``scenario``'s); any warnings.
+    """``world`` (as before tick 1) as a world file's data with ``events`` (``scenario``'s); any warnings."""
+    return world_file_data(
+        world,
+        plan,
+        scenario.script.events if events is None else events,
+        body=scenario.body,
+        middle=scenario.middle,
+    )
+
+
+def world_file_data(
+    world: World,
+    plan: Sequence[str],
+    events: Sequence[ScriptEvent] = (),
+    *,
+    body: BodyConfig | None = None,
+    middle: MiddleConfig | None = None,
+) -> tuple[dict[str, Any], list[str]]:
+    """``world`` as a world file's data (obstacles as obstacles), with ``events``; and any warnings.
 
     The data is read back and compared with ``world``: a world that a world file cannot
     say exactly (a wall whose id a file cannot give) is written as near as it can be, with a warning.
+    The robot's and the controller's numbers are written when given.
     """
     plain, obstacles = _obstacles(world.walls)
     data: dict[str, Any] = {
@@ -417,10 +437,13 @@ def world_data(
         "locations": {name: _xy(p) for name, p in world.locations.items()},
         "start": {"x": world.start.x, "y": world.start.y, "heading": world.start.heading},
         "plan": [name for name in plan if name in world.locations],
-        "robot": dataclasses.asdict(scenario.body),
-        "controller": dataclasses.asdict(scenario.middle),
-        "events": [_event_data(e) for e in (scenario.script.events if events is None else events)],
     }
+    if body is not None:
+        data["robot"] = dataclasses.asdict(body)
+    if middle is not None:
+        data["controller"] = dataclasses.asdict(middle)
+    if events:
+        data["events"] = [_event_data(e) for e in events]
     warnings = []
     try:
         again = parse_scenario(data, "the exported world").world

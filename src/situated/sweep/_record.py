@@ -14,9 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from situated.delivery import BodyConfig, MiddleConfig, delivery_robot, plan_finished
+from situated.delivery.bundle import dump_yaml, world_file_data
 from situated.delivery.recording import Recording, WorldSource, record_trace, world_source
 from situated.errors import SituatedError
 from situated.runner import Runner
@@ -44,13 +43,8 @@ def check_record(indices: Sequence[int], episodes: int, where: str) -> None:
 
 def _world_text(world: World, plan: Sequence[str]) -> str:
     """A generated world as a world file (it has no events)."""
-    data: dict[str, Any] = {
-        "walls": [[[s.start.x, s.start.y], [s.end.x, s.end.y]] for s in world.walls.values()],
-        "locations": {name: [p.x, p.y] for name, p in world.locations.items()},
-        "start": {"x": world.start.x, "y": world.start.y, "heading": world.start.heading},
-        "plan": list(plan),
-    }
-    return yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+    data, _ = world_file_data(world, plan)
+    return dump_yaml(data)
 
 
 def recording_of(ep: Episode) -> Recording:

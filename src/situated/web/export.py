@@ -13,9 +13,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from situated.delivery import BodyPercept, PlanReport
+from situated.delivery.bundle import dump_yaml, world_file_data
 from situated.errors import SituatedError
 from situated.geometry import Segment
 from situated.runner import Boundary
@@ -31,19 +30,13 @@ def world_yaml(session: Session) -> str:
     """The live world as a world file that ``situated run`` and ``situated serve`` load again.
 
     Its plan is the session's starting plan (what Reset goes back to), less
-    any location deleted since. Obstacles are written as plain walls.
+    any location deleted since. It has no events: those already made are in
+    the world as it is (Export scenario writes the run, events included).
     """
-    w = session.world
-    data: dict[str, Any] = {
-        "walls": [[[s.start.x, s.start.y], [s.end.x, s.end.y]] for s in w.walls.values()],
-        "locations": {name: [p.x, p.y] for name, p in w.locations.items()},
-        "start": {"x": w.start.x, "y": w.start.y, "heading": w.start.heading},
-        "plan": [name for name in session.plan if name in w.locations],
-        "robot": dataclasses.asdict(session.scenario.body),
-        "controller": dataclasses.asdict(session.scenario.middle),
-    }
-    header = f"# Exported by `situated serve` from {session.scenario.source} at tick {session.runner.tick}.\n"
-    return header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None)
+    sc = session.scenario
+    data, _ = world_file_data(session.world, session.plan, body=sc.body, middle=sc.middle)
+    header = f"# Exported by `situated serve` from {sc.source} at tick {session.runner.tick}.\n"
+    return header + dump_yaml(data)
 
 
 def _copy(trace: Trace[Any]) -> Trace[Any]:
