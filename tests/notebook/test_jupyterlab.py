@@ -18,7 +18,7 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not 
 # Chromium is launched as the viewer's browser tests launch it.
 sys.path.append(str(Path(__file__).parents[1] / "web"))
 from jupytertools import WAIT_MS, Front, Server, jupyter_server, write_notebook  # noqa: E402
-from livetools import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
+from livetools import CHROMIUM, chromium  # noqa: E402
 
 if not CHROMIUM.exists():
     pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install -y chromium)", allow_module_level=True)
@@ -43,10 +43,8 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
     """One Chromium for the module; never downloaded, always the system's."""
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+    with chromium() as b:
         yield b
-        b.close()
 
 
 #: What JupyterLab 4.7 itself may log as a notebook connects to its kernel (its debugger sidebar asks

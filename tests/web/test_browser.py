@@ -7,7 +7,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from livetools import CHROMIUM, CHROMIUM_ARGS, live_server
+from livetools import CHROMIUM, chromium, live_server
 from webtools import endless_world, open_world, session_for
 
 from situated.delivery.scenario import load_scenario
@@ -25,10 +25,8 @@ WAIT_MS = 15_000
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
     """One Chromium for the module; never downloaded, always the system's."""
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+    with chromium() as b:
         yield b
-        b.close()
 
 
 class Page:

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from livetools import CHROMIUM, CHROMIUM_ARGS, live_server
+from livetools import CHROMIUM, chromium, live_server
 from webtools import session_for
 
 from situated.cli import main
@@ -31,10 +31,8 @@ TOP_PERCEPT = "document.querySelector('[data-level=top] dd[data-field=percept_up
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
     """One Chromium for the module; never downloaded, always the system's."""
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+    with chromium() as b:
         yield b
-        b.close()
 
 
 def _serve_replay(trace: Path) -> Iterator[str]:
