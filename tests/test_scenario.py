@@ -71,6 +71,15 @@ def test_obstacles_become_their_edges(tmp_path: Path):
         ("controller: {arrive_within: 1e308}\n", r"controller\.arrive_within"),
         ("controller: {give_up_after: 100000000000000000000}\n", r"controller\.give_up_after: .*less than"),
         ("obstacles: [{name: '', corners: [[0, 0], [1, 1]]}]\n", r"obstacles\.0\.name"),
+        ("walls: [{id: door}]\n", r"w\.yaml: walls\.0\.wall: field required"),
+        ("walls: [{id: '', wall: [[0, 0], [1, 1]]}]\n", r"walls\.0\.id: .*at least 1"),
+        ("walls: [{id: d, wall: [[0, 0], [1, x]]}]\n", r"walls\.0\.wall\.1\.1: .*valid number"),
+        ("walls: [{id: d, wall: [[0, 0], [1, 1]], colour: red}]\n", r"walls\.0\.colour: extra inputs"),
+        (
+            "walls: [[[0, 0], [1, 1]], {id: wall-0, wall: [[2, 2], [3, 3]]}]\n",
+            r"walls\.1\.id: .*already a wall",
+        ),
+        ("walls: [5]\n", r"walls\.0: .*valid tuple"),
     ],
 )
 def test_bad_world_files_give_one_line_errors(tmp_path: Path, text: str, message: str):
@@ -221,3 +230,26 @@ def test_numbers_read_as_pyyaml_reads_them(text: str):
     """Each spelling of a number (YAML 1.1's octal, sexagesimal and the rest) has PyYAML's value and type."""
     ours, theirs = load_yaml(text, "n.yaml"), yaml.safe_load(text)
     assert (ours, type(ours)) == (theirs, type(theirs))
+
+
+_ids = st.sampled_from(["wall-0", "wall-1", "wall-2", "wall-3", "door", "box.0", "box.1"])
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.booleans(), _ids, st.integers(-50, 50)), max_size=12))
+def test_a_world_file_keeps_every_walls_id(edits):
+    """Walls added with ids, or numbered, and removed in any order: the world file written has each id."""
+    from situated.delivery.bundle import world_file_data
+    from situated.delivery.scenario import parse_scenario
+    from situated.world import World
+
+    world = World()
+    for add, wall_id, x in edits:
+        if add and wall_id not in world.walls:
+            world.add_wall((x, 0), (x, 5), None if wall_id == "wall-0" else wall_id)
+        elif not add and wall_id in world.walls:
+            world.remove_wall(wall_id)
+    data, warnings = world_file_data(world, [])
+    again = parse_scenario(yaml.safe_load(yaml.safe_dump(data)), "again").world
+    assert dict(again.walls) == dict(world.walls)
+    assert warnings == []

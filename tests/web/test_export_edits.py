@@ -259,3 +259,38 @@ def test_a_bad_plan_change_is_one_line_and_status_2(tmp_path, capsys, changes, m
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert message in err
+
+
+def test_a_wall_a_file_cannot_number_is_written_with_its_id(tmp_path):
+    """With wall-0 removed before the run, wall-1 keeps its id in the export, so events naming it find it."""
+    s = Session(load_scenario("default"), speed=None)
+    page = s.attach()
+    s.carry_out(json.dumps({"type": "remove_wall", "id": "wall-0"}), page)
+    s.advance(5)
+    s.carry_out(json.dumps({"type": "move_wall", "id": "wall-1", "start": [50, 0], "end": [50, 9]}), page)
+    s.advance(5)
+    files, warnings = scenario_files(s)
+    assert warnings == []
+    world = yaml.safe_load(files["world.yaml"])
+    assert [w["id"] for w in world["walls"] if isinstance(w, dict)] == ["wall-1"]
+    write_bundle(tmp_path / "s", files)
+    again = open_bundle(tmp_path / "s").scenario.world
+    expected = dict(load_scenario("default").world.walls)
+    del expected["wall-0"]
+    assert dict(again.walls) == expected
+
+
+def test_an_export_that_cannot_be_exact_says_so_in_the_scenario(monkeypatch):
+    """A session that has forgotten its oldest edits exports what it has, and says so in scenario.yaml."""
+    from situated.web import rewind
+
+    monkeypatch.setattr(rewind, "MAX_LOGGED_EDITS", 3)
+    s = Session(load_scenario("default"), speed=None)
+    page = s.attach()
+    s.advance(5)
+    for x in range(5):
+        s.carry_out(json.dumps({"type": "move_location", "name": "mail", "at": [x, 1]}), page)
+    files, warnings = scenario_files(s)
+    assert any("the first 2 edits of the run are forgotten" in w for w in warnings)
+    comments = [line for line in files["scenario.yaml"].decode().splitlines() if line.startswith("# Warning")]
+    assert comments == [f"# Warning: {w}." for w in warnings]

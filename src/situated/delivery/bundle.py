@@ -400,6 +400,22 @@ def _obstacles(walls: Mapping[str, Any]) -> tuple[list[tuple[str, Any]], list[tu
     return plain, list(obstacles.items())
 
 
+def _wall_entries(walls: Sequence[tuple[str, Any]]) -> list[Any]:
+    """The walls as a world file lists them: a segment where the file's own numbering gives its id.
+
+    A file names its segments ``wall-0``, ``wall-1``, ... in order; any other wall is written with its id.
+    """
+    out: list[Any] = []
+    segments = 0
+    for wall_id, seg in walls:
+        if wall_id == f"wall-{segments}":
+            out.append([_xy(seg.start), _xy(seg.end)])
+            segments += 1
+        else:
+            out.append({"id": wall_id, "wall": [_xy(seg.start), _xy(seg.end)]})
+    return out
+
+
 def world_data(
     scenario: Scenario,
     world: World,
@@ -426,13 +442,14 @@ def world_file_data(
 ) -> tuple[dict[str, Any], list[str]]:
     """``world`` as a world file's data (obstacles as obstacles), with ``events``; and any warnings.
 
-    The data is read back and compared with ``world``: a world that a world file cannot
-    say exactly (a wall whose id a file cannot give) is written as near as it can be, with a warning.
-    The robot's and the controller's numbers are written when given.
+    Each wall keeps its id (a wall the file's numbering would not give it is written with its
+    id). The data is read back and compared with ``world``; a difference (an events list that
+    no longer fits the world) is a warning. The robot's and the controller's numbers are
+    written when given.
     """
     plain, obstacles = _obstacles(world.walls)
     data: dict[str, Any] = {
-        "walls": [[_xy(s.start), _xy(s.end)] for _, s in plain],
+        "walls": _wall_entries(plain),
         "obstacles": [{"name": name, "corners": [_xy(c) for c in corners]} for name, corners in obstacles],
         "locations": {name: _xy(p) for name, p in world.locations.items()},
         "start": {"x": world.start.x, "y": world.start.y, "heading": world.start.heading},
@@ -452,7 +469,7 @@ def world_file_data(
     if dict(again.walls) != dict(world.walls):
         lost = sorted(set(world.walls) - set(again.walls))[:5]
         warnings.append(
-            "a world file cannot give every wall its id"
+            "the world file does not give every wall its id"
             f" ({', '.join(lost) or 'their order'}): events naming them may not find them"
         )
     if dict(again.locations) != dict(world.locations) or again.start != world.start:

@@ -3,7 +3,7 @@
 A world file looks like this (every key but ``walls`` and ``locations`` is
 optional)::
 
-    walls:                      # segments [[x0, y0], [x1, y1]]
+    walls:                      # segments [[x0, y0], [x1, y1]], or with an id {id: door, wall: ...}
       - [[20, 0], [30, 20]]
     obstacles:                  # polygons, each stored as its edges
       - name: box
@@ -30,7 +30,16 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Final
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from situated._files import read_input
 from situated._yaml import load_yaml
@@ -89,6 +98,20 @@ class _Start(_Strict):
     x: Coordinate = 0.0
     y: Coordinate = 0.0
     heading: Finite = 90.0
+
+
+class _NamedWall(_Strict):
+    id: Name
+    wall: tuple[XY, XY]
+
+
+#: Where a wall entry's form shows in a validation error's location (``walls.3.<form>.id``), left out.
+_WALL_FORMS: Final = ("segment", "named")
+#: A wall: a segment, named ``wall-N`` by its place among the segments; or a segment with an id of its own.
+_WallEntry = Annotated[
+    Annotated[tuple[XY, XY], Tag("segment")] | Annotated[_NamedWall, Tag("named")],
+    Discriminator(lambda v: "named" if isinstance(v, dict | _NamedWall) else "segment"),
+]
 
 
 class _Obstacle(_Strict):
@@ -231,7 +254,7 @@ class _Event(_Strict):
 
 
 class _WorldFile(_Strict):
-    walls: list[tuple[XY, XY]] = []
+    walls: list[_WallEntry] = []
     obstacles: list[_Obstacle] = []
     locations: dict[str, XY] = {}
     start: _Start = _Start()
@@ -264,7 +287,10 @@ class Scenario:
 
 def _describe(err: ValidationError, source: str) -> str:
     first = err.errors()[0]
-    where = ".".join(str(part) for part in first["loc"]) or "(top level)"
+    loc = list(first["loc"])
+    if loc[:1] == ["walls"] and len(loc) > 2 and loc[2] in _WALL_FORMS:
+        del loc[2]
+    where = ".".join(str(part) for part in loc) or "(top level)"
     got = first.get("input")
     shown = "" if isinstance(got, dict | list) else f", got {got!r}"
     msg = first["msg"].lower().removeprefix("value error, ")
@@ -292,6 +318,21 @@ def _check_sizes(spec: _WorldFile, source: str) -> None:
             raise SituatedError(f"{source}: obstacles.{i}.name: {again}")
 
 
+def _world(spec: _WorldFile) -> World:
+    """The file's walls, locations and start: segments named ``wall-0``, ... in order, then named walls."""
+    world = World(
+        [Segment(Point(*w[0]), Point(*w[1])) for w in spec.walls if not isinstance(w, _NamedWall)],
+        {name: Point(*xy) for name, xy in spec.locations.items()},
+        Pose(spec.start.x, spec.start.y, spec.start.heading),
+    )
+    for i, w in enumerate(spec.walls):
+        if isinstance(w, _NamedWall):
+            if w.id in world.walls:
+                raise SituatedError(f"walls.{i}.id: there is already a wall {w.id!r}")
+            world.add_wall(Point(*w.wall[0]), Point(*w.wall[1]), w.id)
+    return world
+
+
 def parse_scenario(data: Any, source: str) -> Scenario:
     """Build a scenario from parsed YAML ``data``; ``source`` names it in errors."""
     if data is None:
@@ -308,11 +349,7 @@ def parse_scenario(data: Any, source: str) -> Scenario:
             known = ", ".join(sorted(spec.locations)) or "none"
             raise SituatedError(f"{source}: plan.{i}: unknown location {name!r} (the world has: {known})")
     try:
-        world = World(
-            [Segment(Point(*a), Point(*b)) for a, b in spec.walls],
-            {name: Point(*xy) for name, xy in spec.locations.items()},
-            Pose(spec.start.x, spec.start.y, spec.start.heading),
-        )
+        world = _world(spec)
         for ob in spec.obstacles:
             world.add_obstacle(ob.corners, ob.name)
         body = BodyConfig(**spec.robot.model_dump())

@@ -86,11 +86,12 @@ def scenario_files(session: Session) -> tuple[dict[str, bytes], list[str]]:
     data, more = world_data(session.scenario, world, plan, events)
     live = session.rules
     versions = [] if live is None else live.versions
+    warnings += more
     header = (
         f"Exported by `situated serve` from {session.scenario.source} at tick {session.runner.tick}.\n"
-        "Run it again with: situated run scenario.zip (or situated serve scenario.zip)."
-    )
-    return bundle_files(data, plan, versions, header, changes), warnings + more
+        "Run it again with: situated run scenario.zip (or situated serve scenario.zip).\n"
+    ) + "".join(f"Warning: {w}.\n" for w in warnings)
+    return bundle_files(data, plan, versions, header, changes), warnings
 
 
 def scenario_zip(session: Session) -> bytes:
