@@ -12,6 +12,7 @@ from situated import Boundary, Runner
 from situated.delivery import delivery_robot, plan_finished
 from situated.delivery.rules import rule_robot
 from situated.delivery.scenario import load_scenario
+from situated.rules.terms import format_term, to_term
 from situated.runner import belief_value
 from situated.tables import table_columns
 from toys import Counter, EventCounter, Threshold
@@ -155,7 +156,7 @@ def test_belief_columns_are_the_layers_states(controller):
 
 
 def test_a_rule_layers_description_is_each_fluents_latest_value_at_every_tick():
-    """describe() (which writes a fluent's text again only when it changes) reads as the store does afresh."""
+    """describe(), which writes a fluent's text again only when it changes, writes the store's terms afresh."""
     sc = load_scenario("default")
     runner = Runner(rule_robot(sc.world, sc.plan, top_period=3))
     texts = []
@@ -163,7 +164,7 @@ def test_a_rule_layers_description_is_each_fluents_latest_value_at_every_tick():
         runner.step()
         for layer in runner.layers:
             store = layer.state.engine.fluents
-            fresh = {str(f): repr(store.latest(f)) for f in store.fluents()}
+            fresh = {format_term(to_term(f)): format_term(to_term(store.latest(f))) for f in store.fluents()}
             assert layer.state.describe() == fresh
             texts.append(fresh)
     assert len({t["to_do"] for t in texts if "to_do" in t}) >= 3  # the plan changed on the way

@@ -145,14 +145,15 @@ def test_the_engine_agrees_with_the_reference_interpreter(
         raise
     try:
         reference = Reference(program, max_depth=25, max_steps=3000)
-    except Failed:
+        reference.begin_tick(1)
+        for v in inputs:
+            reference.add_fact(parse_term(f"in({v})"))  # type: ignore[arg-type]
+    except (Failed, RecursionError):  # RecursionError: a cyclic term, which the reference cannot follow
         assume(False)
         raise
-    for e in (engine, reference):
-        e.begin_tick(1)
+    engine.begin_tick(1)
     for v in inputs:
         engine.add_fact("in", (parse_term(v),))
-        reference.add_fact(parse_term(f"in({v})"))  # type: ignore[arg-type]
     got, want = _engine(engine, goal), _reference(reference, goal)
     assume(("error", "limit") not in (got, want))
     assert got == want

@@ -23,10 +23,10 @@ from typing import Any, Generic, TypeVar
 from situated.body import VirtualBody
 from situated.errors import SituatedError
 from situated.layer import Layer
-from situated.rules._runtime import same, to_python
+from situated.rules._runtime import same, to_surface
 from situated.rules.engine import CompiledProgram, Engine, External
 from situated.rules.errors import RuleError
-from situated.rules.terms import Program
+from situated.rules.terms import Program, format_term
 from situated.trace import FIRST_TICK
 
 __all__ = ["RuleBelief", "RuleIO", "RuleLayer"]
@@ -94,7 +94,8 @@ class RuleBelief:
                 if known is not None and same(known[0], value):  # assigned again, the same
                     known = (value, known[1], known[2])
                 else:
-                    known = (value, str(to_python(key)), repr(to_python(value)))
+                    # As the rule language writes terms (SWI-Prolog's way), e.g. [goto(o109),goto(o103)].
+                    known = (value, format_term(to_surface(key)), format_term(to_surface(value)))
                 texts[key] = known
             out[known[1]] = known[2]
         return out
