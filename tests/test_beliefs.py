@@ -156,7 +156,7 @@ def test_belief_columns_are_the_layers_states(controller):
 
 
 def test_a_rule_layers_description_is_each_fluents_latest_value_at_every_tick():
-    """describe(), which writes a fluent's text again only when it changes, writes the store's terms afresh."""
+    """describe(), which writes a fluent's text again only when it changes, gives the store's terms afresh."""
     sc = load_scenario("default")
     runner = Runner(rule_robot(sc.world, sc.plan, top_period=3))
     texts = []

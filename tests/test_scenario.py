@@ -77,7 +77,15 @@ def test_obstacles_become_their_edges(tmp_path: Path):
         ("walls: [{id: d, wall: [[0, 0], [1, 1]], colour: red}]\n", r"walls\.0\.colour: extra inputs"),
         (
             "walls: [[[0, 0], [1, 1]], {id: wall-0, wall: [[2, 2], [3, 3]]}]\n",
-            r"walls\.1\.id: .*already a wall",
+            r"walls\.1\.id: 'wall-0' is the id of the plain segment walls\.0 ",
+        ),
+        (
+            "walls: [{id: wall-0, wall: [[2, 2], [3, 3]]}, [[0, 0], [1, 1]]]\n",
+            r"walls\.0\.id: 'wall-0' is the id of the plain segment walls\.1 ",
+        ),
+        (
+            "walls: [{id: d, wall: [[0, 0], [1, 1]]}, {id: d, wall: [[0, 0], [1, 2]]}]\n",
+            r"walls\.1\.id: walls\.0 is already called 'd'",
         ),
         ("walls: [5]\n", r"walls\.0: .*valid tuple"),
     ],

@@ -325,10 +325,19 @@ def _world(spec: _WorldFile) -> World:
         {name: Point(*xy) for name, xy in spec.locations.items()},
         Pose(spec.start.x, spec.start.y, spec.start.heading),
     )
+    plain = [i for i, w in enumerate(spec.walls) if not isinstance(w, _NamedWall)]
+    named: dict[str, int] = {}
     for i, w in enumerate(spec.walls):
         if isinstance(w, _NamedWall):
+            if w.id in named:
+                raise SituatedError(f"walls.{i}.id: walls.{named[w.id]} is already called {w.id!r}")
             if w.id in world.walls:
-                raise SituatedError(f"walls.{i}.id: there is already a wall {w.id!r}")
+                k = int(w.id.removeprefix("wall-"))
+                raise SituatedError(
+                    f"walls.{i}.id: {w.id!r} is the id of the plain segment walls.{plain[k]}"
+                    f" (plain segments are wall-0, wall-1, ... in order); give this wall another id"
+                )
+            named[w.id] = i
             world.add_wall(Point(*w.wall[0]), Point(*w.wall[1]), w.id)
     return world
 

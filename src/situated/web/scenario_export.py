@@ -89,7 +89,7 @@ def scenario_files(session: Session) -> tuple[dict[str, bytes], list[str]]:
     warnings += more
     header = (
         f"Exported by `situated serve` from {session.scenario.source} at tick {session.runner.tick}.\n"
-        "Run it again with: situated run scenario.zip (or situated serve scenario.zip).\n"
+        "Run it again with: situated run SCENARIO, or situated serve SCENARIO (this zip, or its folder).\n"
     ) + "".join(f"Warning: {w}.\n" for w in warnings)
     return bundle_files(data, plan, versions, header, changes), warnings
 
