@@ -452,7 +452,7 @@ def _recording(
 def _bundle_recording(bundle: Any, name: str, plan: tuple[str, ...] | None) -> Any:
     """``rec`` for a scenario folder or zip: its world as a world file's text, its programs and plan changes.
 
-    A plan change is recorded as the edit a viewer makes (``plan_set``) after the tick before its own.
+    A plan change is recorded as the edit a viewer makes (``plan_set``), see ``PlanChange.as_edit``.
     """
     from situated.delivery.recording import Recording, bundle_world_source
 
@@ -463,9 +463,7 @@ def _bundle_recording(bundle: Any, name: str, plan: tuple[str, ...] | None) -> A
         "rules" if bundle.rules else "python",
         sc.body,
         sc.middle,
-        edits=tuple(
-            (c.from_tick - 1, {"type": "plan_set", "names": list(c.plan)}) for c in bundle.plan_changes
-        ),
+        edits=tuple(c.as_edit() for c in bundle.plan_changes),
         programs=bundle.versions,
     )
 

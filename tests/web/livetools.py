@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import re
 import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -67,3 +70,27 @@ def live_server(session: Session) -> Iterator[str]:
         server.should_exit = True
         thread.join(START_LIMIT)
         sock.close()
+
+
+@contextmanager
+def serve_process(*args: str) -> Iterator[tuple[subprocess.Popen[str], str]]:
+    """``situated serve ARGS --port 0`` in a child process: yield it and the address it printed.
+
+    The caller stops it (SIGINT, as Ctrl-C does) and reads what it wrote; it is killed if still running.
+    """
+    code = "import sys; from situated.cli import main; sys.exit(main(sys.argv[1:]))"
+    with subprocess.Popen(  # noqa: S603 - our own interpreter and the test's arguments
+        [sys.executable, "-c", code, "serve", *args, "--port", "0"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    ) as proc:
+        try:
+            assert proc.stdout is not None
+            line = proc.stdout.readline()
+            found = re.search(r"http://127\.0\.0\.1:\d+/", line)
+            assert found, (line, proc.stderr.read() if proc.stderr else "")
+            yield proc, found.group(0)
+        finally:
+            if proc.poll() is None:
+                proc.kill()

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from livetools import CHROMIUM, chromium, live_server
+from livetools import CHROMIUM
 from webtools import endless_world, open_world, session_for
 
 from situated.delivery.scenario import load_scenario
@@ -20,13 +19,6 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not 
 
 #: Longest wait for anything to show on the page, in milliseconds.
 WAIT_MS = 15_000
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    """One Chromium for the module; never downloaded, always the system's."""
-    with chromium() as b:
-        yield b
 
 
 class Page:
@@ -68,22 +60,6 @@ class Page:
 
     def click_world(self, x: float, y: float) -> None:
         self.page.mouse.click(*self.screen(x, y))
-
-
-@pytest.fixture
-def serve() -> Iterator[Any]:
-    """Start a live server for a session; every server started is stopped after the test."""
-    with_servers: list[Any] = []
-
-    def start(session: Session) -> str:
-        cm = live_server(session)
-        with_servers.append(cm)
-        url: str = cm.__enter__()
-        return url
-
-    yield start
-    for cm in reversed(with_servers):
-        cm.__exit__(None, None, None)
 
 
 def test_page_loads_offline_without_console_errors(browser, serve):

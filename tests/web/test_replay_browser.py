@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import json
-import re
 import signal
-import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from livetools import CHROMIUM, chromium, live_server
+from livetools import CHROMIUM, live_server, serve_process
 from webtools import session_for
 
 from situated.cli import main
@@ -28,32 +25,11 @@ LIMIT = 60.0
 TOP_PERCEPT = "document.querySelector('[data-level=top] dd[data-field=percept_up]').textContent"
 
 
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    """One Chromium for the module; never downloaded, always the system's."""
-    with chromium() as b:
-        yield b
-
-
 def _serve_replay(trace: Path) -> Iterator[str]:
-    code = "import sys; from situated.cli import main; sys.exit(main(sys.argv[1:]))"
-    with subprocess.Popen(  # noqa: S603 - our own interpreter and fixed arguments
-        [sys.executable, "-c", code, "serve", "--replay", str(trace), "--port", "0"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    ) as proc:
-        try:
-            assert proc.stdout is not None
-            line = proc.stdout.readline()
-            found = re.search(r"http://127\.0\.0\.1:\d+/", line)
-            assert found, (line, proc.stderr.read() if proc.stderr else "")
-            yield found.group(0)
-            proc.send_signal(signal.SIGINT)
-            proc.communicate(timeout=LIMIT)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+    with serve_process("--replay", str(trace)) as (proc, url):
+        yield url
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=LIMIT)
 
 
 def _open(browser: Any, url: str) -> tuple[Any, list[str]]:

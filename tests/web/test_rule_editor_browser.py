@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
-from livetools import CHROMIUM, chromium, live_server
+from livetools import CHROMIUM
 from webtools import endless_world, session_for
 
 from situated.cli import main
@@ -26,29 +25,6 @@ WAIT_MS = 30_000
 #: The line of the shipped middle layer's first steer clause, as the editor numbers it.
 STEER_LINE = 1 + shipped_text("middle").splitlines().index("steer(left, T) <- whisker_sensor(on, T).")
 CM = "window.situatedRules.layers.middle.cm"
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    """One Chromium for the module; never downloaded, always the system's."""
-    with chromium() as b:
-        yield b
-
-
-@pytest.fixture
-def serve() -> Iterator[Any]:
-    """Start a live server for a session; every server started is stopped after the test."""
-    started: list[Any] = []
-
-    def start(session: Session) -> str:
-        cm = live_server(session)
-        started.append(cm)
-        url: str = cm.__enter__()
-        return url
-
-    yield start
-    for cm in reversed(started):
-        cm.__exit__(None, None, None)
 
 
 class Tab:

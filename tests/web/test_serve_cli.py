@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import signal
-import subprocess
-import sys
 import urllib.error
 import urllib.request
 
 import pytest
 from click.testing import CliRunner
+from livetools import serve_process
 
 from situated.errors import SituatedError
 from situated.web.cli import serve
@@ -65,33 +64,17 @@ def test_ctrl_c_stops_the_server_cleanly():
 
     It answers under its own names and ``--allow-host``'s, and refuses any other with 403.
     """
-    code = (
-        "import sys; from situated.web.cli import serve; serve.main(sys.argv[1:], prog_name='situated serve')"
-    )
-    with subprocess.Popen(  # noqa: S603 - our own interpreter and fixed arguments
-        [sys.executable, "-c", code, "--port", "0", "--play", "--allow-host", "robot.lan"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    ) as proc:
-        try:
-            assert proc.stdout is not None
-            line = proc.stdout.readline()
-            assert "http://127.0.0.1:" in line
-            url = line.split(" at ")[1].split()[0]
-            with urllib.request.urlopen(url, timeout=LIMIT) as page:  # noqa: S310 - our own server on 127.0.0.1
-                assert b"situated" in page.read()
-            port = url.rstrip("/").rsplit(":", 1)[1]
-            world = url + "export/world.yaml"
-            assert [status(world, f"{name}:{port}") for name in ("localhost", "127.0.0.1", "robot.lan")] == [
-                200
-            ] * 3
-            assert status(world, f"evil.example:{port}") == 403
-            proc.send_signal(signal.SIGINT)
-            out, err = proc.communicate(timeout=LIMIT)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
+    with serve_process("--play", "--allow-host", "robot.lan") as (proc, url):
+        with urllib.request.urlopen(url, timeout=LIMIT) as page:  # noqa: S310 - our own server on 127.0.0.1
+            assert b"situated" in page.read()
+        port = url.rstrip("/").rsplit(":", 1)[1]
+        world = url + "export/world.yaml"
+        assert [status(world, f"{name}:{port}") for name in ("localhost", "127.0.0.1", "robot.lan")] == [
+            200
+        ] * 3
+        assert status(world, f"evil.example:{port}") == 403
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=LIMIT)
     assert proc.returncode == 0
     assert "Traceback" not in err
     assert "stopped" in out

@@ -88,10 +88,12 @@ __all__ = [
     "open_world",
     "parse_rules",
     "replace_program",
+    "rule_layers",
     "rule_robot_of",
     "run_scheduled",
     "shipped_text",
     "split_programs",
+    "swap_in",
     "world_data",
     "world_file_data",
     "write_bundle",
@@ -132,6 +134,10 @@ class PlanChange:
 
     from_tick: int
     plan: tuple[str, ...]
+
+    def as_edit(self) -> tuple[int, dict[str, Any]]:
+        """The change as a viewer's logged edit: the tick after which it is made, and its message."""
+        return self.from_tick - 1, {"type": "plan_set", "names": list(self.plan)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -275,6 +281,18 @@ def replace_program(layer: MiddleRules | TopRules, program: Program, world: Worl
     belief.engine, belief.io = engine, io
 
 
+def rule_layers(top: object) -> dict[str, MiddleRules | TopRules]:
+    """A rules robot's layers by name: its top layer (``top``) and the middle layer below it."""
+    rules_top = cast("TopRules", top)
+    return {"top": rules_top, "middle": cast("MiddleRules", rules_top.below)}
+
+
+def swap_in(layers: Mapping[str, MiddleRules | TopRules], version: ProgramVersion, world: World) -> None:
+    """Run ``version``'s program in its layer from the next tick on (see :func:`replace_program`)."""
+    program = parse_rules(version.text, f"{version.layer} from tick {version.from_tick}")
+    replace_program(layers[version.layer], program, world)
+
+
 def run_scheduled(  # noqa: PLR0913 - runner.run's arguments, and what to change on the way
     runner: Runner[PlanReport],
     top: PlanLayer,
@@ -314,13 +332,7 @@ def run_scheduled(  # noqa: PLR0913 - runner.run's arguments, and what to change
             except SituatedError as err:
                 raise SituatedError(f"plan_changes.{k}, from tick {from_tick}: {err}") from None
             continue
-        rules_top = cast("TopRules", top)
-        layers: dict[str, MiddleRules | TopRules] = {
-            "top": rules_top,
-            "middle": cast("MiddleRules", rules_top.below),
-        }
-        program = parse_rules(change.text, f"{change.layer} from tick {from_tick}")
-        replace_program(layers[change.layer], program, world)
+        swap_in(rule_layers(top), change, world)
     if done < steps or result is None:
         result = runner.run(steps - done, until)
         done += result.ticks

@@ -51,8 +51,6 @@ from .bundle import (
     Bundle,
     ProgramVersion,
     dump_yaml,
-    rule_robot_of,
-    split_programs,
     world_data,
 )
 from .scenario import MAX_WORLD_FILE_BYTES, SHIPPED_WORLDS, Scenario, parse_scenario
@@ -193,28 +191,12 @@ class Recording:
 
 
 def robot_builder(rec: Recording) -> Callable[..., VirtualBody[PlanReport, None]]:
-    """Builds the recorded robot, called as ``build(world, plan, body=..., middle=..., script=...)``."""
+    """Builds the recorded robot, called as ``build(world, plan, body=..., middle=..., script=...)``.
+
+    A recording with ``programs`` (a viewer's) is built by the viewer's own rule layers instead.
+    """
     if rec.controller == "python":
         return functools.partial(delivery_robot, middle_period=rec.middle_period, top_period=rec.top_period)
-    if rec.programs:
-        from .bundle import parse_rules
-
-        middle_text, top_text, _ = split_programs(rec.programs)
-        middle_program = parse_rules(middle_text, "the recording's middle program")
-        top_program = parse_rules(top_text, "the recording's top program")
-
-        def build_first(world: Any, plan: Sequence[str], **kwargs: Any) -> VirtualBody[PlanReport, None]:
-            return rule_robot_of(
-                world,
-                plan,
-                middle_program,
-                top_program,
-                middle_period=rec.middle_period,
-                top_period=rec.top_period,
-                **kwargs,
-            )
-
-        return build_first
     from .rules import load_rules, rule_robot
 
     middle = _load_rules(load_rules, rec.middle_rules) if rec.middle_rules else None

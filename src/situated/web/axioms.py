@@ -43,8 +43,10 @@ from situated.delivery.bundle import (
     ProgramVersion,
     parse_rules,
     replace_program,
+    rule_layers,
     rule_robot_of,
     shipped_text,
+    swap_in,
 )
 from situated.errors import SituatedError
 from situated.rules import Diagnostic, RuleError, RuleLoadError, check_program
@@ -55,7 +57,7 @@ if TYPE_CHECKING:
 
     from situated.delivery import BodyConfig, MiddleConfig, PlanReport
     from situated.delivery.bundle import Bundle
-    from situated.delivery.rules import MiddleRules, TopRules
+    from situated.delivery.rules import TopRules
     from situated.web.protocol import RulesApply, RulesGet
     from situated.web.session import Session
     from situated.world import World
@@ -218,7 +220,7 @@ class LiveRules:
 
     def watch_ticks(self, session: Session) -> contextlib.AbstractContextManager[None]:
         """Guard running ticks: stop them when the rule layers start no new tick for :data:`STUCK_SECONDS`."""
-        layers = _layers(session)
+        layers = rule_layers(session.top)
 
         def ticks() -> tuple[int, ...]:
             return tuple(layer.state.engine.tick for layer in layers.values())
@@ -232,8 +234,7 @@ class LiveRules:
         while True:
             while pending and pending[0].from_tick <= runner.tick + 1:
                 v = pending.pop(0)
-                program = parse_rules(v.text, f"{v.layer} from tick {v.from_tick}")
-                replace_program(_layers(session)[v.layer], program, session.world)
+                swap_in(rule_layers(session.top), v, session.world)
                 self.texts[v.layer] = v.text
                 self.versions.append(v)
             room = ticks - done
@@ -330,11 +331,6 @@ def _errors_of(err: SituatedError) -> list[dict[str, Any]]:
     return [_error_at(1, 1, str(err), "error")]
 
 
-def _layers(session: Session) -> dict[str, MiddleRules | TopRules]:
-    top: Any = session.top
-    return {"top": top, "middle": top.below}
-
-
 def check_and_apply(session: Session, live: LiveRules, layer: str, text: str) -> dict[str, Any]:
     """Check ``text`` for ``layer``; with no errors, run it from the next tick. The reply for the page.
 
@@ -381,7 +377,7 @@ def _check_and_apply(session: Session, live: LiveRules, layer: str, text: str) -
             if playing:
                 session.play()
         else:
-            replace_program(_layers(session)[layer], program, session.world)
+            replace_program(rule_layers(session.top)[layer], program, session.world)
             live.texts[layer] = text
             live.scheduled, live.pending = (), []
             live.versions.append(ProgramVersion(layer, tick + 1, text))  # type: ignore[arg-type]

@@ -62,16 +62,15 @@ class ReplaySession(Session):
             scenario = rec.scenario()
         except SituatedError as err:
             raise SituatedError(f"{path}: the recorded world: {err}") from None
-        # Programs that replaced a layer during the run are swapped in again at their ticks.
-        later = split_programs(rec.programs)[2]
+        # A recording's programs run as they ran live: each swapped in again at its tick.
         super().__init__(
             scenario,
             scenario.plan,
             controller=ControllerKind(rec.controller),
             speed=speed,
             limits=limits,
-            robot=robot_builder(rec) if not later else None,
-            rules=_scheduled(rec) if later else None,
+            robot=None if rec.programs else robot_builder(rec),
+            rules=_scheduled(rec) if rec.programs else None,
             world_source=rec.world,
         )
         # A replay is for scrubbing: snapshots close together, so that any tick is a few ticks away.
@@ -163,7 +162,7 @@ class ReplaySession(Session):
 
 
 def _scheduled(rec: Recording) -> LiveRules:
-    """The rule layers of a recorded run whose programs were replaced: each swapped in at its tick."""
+    """A recorded run's rule programs: the first ones, and the later ones swapped in at their ticks."""
     middle, top, later = split_programs(rec.programs)
     return LiveRules(middle, top, later, middle_period=rec.middle_period, top_period=rec.top_period)
 

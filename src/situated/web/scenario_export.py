@@ -56,9 +56,7 @@ def plan_change_edits(changes: Sequence[PlanChange]) -> list[tuple[int, msg.Mess
     """A scenario's plan changes as a session's edits ahead: each made after the tick before its own."""
     # Built without validation against a world: open_bundle checked the names, and each is
     # checked again when the edit is made (set_plan).
-    return [
-        (c.from_tick - 1, msg.PlanSet.model_construct(type="plan_set", names=list(c.plan))) for c in changes
-    ]
+    return [(t, msg.PlanSet.model_construct(**m)) for t, m in (c.as_edit() for c in changes)]
 
 
 def scenario_files(session: Session) -> tuple[dict[str, bytes], list[str]]:
