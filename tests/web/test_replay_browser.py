@@ -43,7 +43,12 @@ def _open(browser: Any, url: str) -> tuple[Any, list[str]]:
 
 
 def _scrub_to(page: Any, tick: int) -> None:
-    """Move the timeline's scrub to ``tick`` as a user's drag ends there."""
+    """Move the timeline's scrub to ``tick`` as a user's drag ends there.
+
+    The scrub reaches ``tick`` once the timeline has read the run's length (a range input clamps
+    a value past its max), so the drag waits for that, as a user sees the scrub before dragging it.
+    """
+    page.wait_for_function(f"() => Number(document.querySelector('#scrub').max) >= {tick}", timeout=WAIT_MS)
     page.evaluate(
         "(t) => { const s = document.querySelector('#scrub'); s.value = String(t);"
         " s.dispatchEvent(new Event('input')); s.dispatchEvent(new Event('change')); }",
